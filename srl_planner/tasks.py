@@ -1,0 +1,374 @@
+"""Task files (``tasks/*.toml``): schema, validation and loading.
+
+A task says where the wearer stands, where the end-effector meets the wall,
+the phases of the motion and the verdict the task is expected to get. Every
+key carries its unit in its name. Validation is strict: a missing key, an
+unknown key, a wrong type, a non-finite number or a value out of range raises
+:class:`~srl_planner.errors.TaskError` naming the file, the key path (e.g.
+``phase[2].force_N``) and the allowed values.
+
+Schema (``?`` marks an optional key, with its default)::
+
+    name = "panel_hold_drilling"            # [a-z0-9_-]+
+    description = "..."                     # ? ""
+    controller = "force_pi"                 # ? "force_pi" | "open_loop" | "pressure_pi"
+    [wearer]
+    wall_distance_m = 0.55                  # (0.05, 3] horizontal pelvis frame -> wall
+    motion = "sway"                         # "still" | "sway"
+    sway_amplitude_m = 0.01                 # sway only: [0, 0.1] forward amplitude
+    sway_vertical_amplitude_m = 0.0         # ? 0, sway only: [0, 0.1] up amplitude
+    sway_frequency_Hz = 0.5                 # sway only: (0, 5]
+    drilling = false                        # ? false: add the drilling vibration to tracking
+    [contact]
+    height_m = 1.20                         # (0, 2.5] above the ground
+    friction = 0.5                          # [0, 2] Coulomb coefficient
+    panel_mass_kg = 0.0                     # ? 0, [0, 50]
+    [[phase]]                               # 1..20 phases: reach, press, then hold/stroke/press, release
+    kind = "reach"                          # reach | press | hold | stroke | release
+    duration_s = 1.0                        # (0, 60]
+    force_N = 23.0                          # press, hold, stroke: [0, 500]
+    to_height_m = 1.4                       # stroke only: (0, 2.5]
+    [expect]
+    feasible = true
+    limits = ["joint_torque"]               # ? []: limits an infeasible task must report
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import TaskError
+from .feasibility import Limit
+
+__all__ = [
+    "Task",
+    "PhaseSpec",
+    "PhaseKindName",
+    "WearerSpec",
+    "ContactSpec",
+    "Expectation",
+    "Controller",
+    "load_task",
+    "parse_task",
+    "task_files",
+]
+
+
+class PhaseKindName(enum.StrEnum):
+    """Phase kinds of a task file."""
+
+    REACH = "reach"
+    PRESS = "press"
+    HOLD = "hold"
+    STROKE = "stroke"
+    RELEASE = "release"
+
+
+class Controller(enum.StrEnum):
+    """Force controller used while in contact (paper Fig. 8)."""
+
+    OPEN_LOOP = "open_loop"
+    FORCE_PI = "force_pi"
+    PRESSURE_PI = "pressure_pi"
+
+
+@dataclass(frozen=True)
+class WearerSpec:
+    """Where the wearer stands and how the pelvis moves [m, Hz]."""
+
+    wall_distance_m: float
+    motion: str
+    sway_amplitude_m: float = 0.0
+    sway_vertical_amplitude_m: float = 0.0
+    sway_frequency_Hz: float = 0.0
+    drilling: bool = False
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """Where the end-effector meets the wall [m] and what the contact carries."""
+
+    height_m: float
+    friction: float
+    panel_mass_kg: float = 0.0
+
+
+@dataclass(frozen=True)
+class PhaseSpec:
+    """One phase: kind, duration [s], normal force [N], stroke target height [m]."""
+
+    kind: PhaseKindName
+    duration_s: float
+    force_N: float = 0.0
+    to_height_m: float | None = None
+
+
+@dataclass(frozen=True)
+class Expectation:
+    """The verdict a task must get: feasible or not, and which limits it must report."""
+
+    feasible: bool
+    limits: tuple[Limit, ...] = ()
+
+
+@dataclass(frozen=True)
+class Task:
+    """A validated task file."""
+
+    name: str
+    description: str
+    wearer: WearerSpec
+    contact: ContactSpec
+    phases: tuple[PhaseSpec, ...]
+    expect: Expectation
+    controller: Controller = Controller.FORCE_PI
+    file: str | None = None
+
+    @property
+    def duration_s(self) -> float:
+        """Sum of the phase durations [s]."""
+        return sum(p.duration_s for p in self.phases)
+
+    @property
+    def peak_force_N(self) -> float:
+        """Largest normal force any phase asks for [N]."""
+        return max((p.force_N for p in self.phases), default=0.0)
+
+
+# -- validation helpers -----------------------------------------------------------------
+class _Reader:
+    """Reads one table, tracking the key path and the keys used."""
+
+    def __init__(self, table: Any, file: str | None, path: str):
+        self.file = file
+        self.path = path
+        if not isinstance(table, dict):
+            raise self.error(f"expected a table, got {_type_name(table)}")
+        self.table = table
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def error(self, message: str, name: str | None = None) -> TaskError:
+        return TaskError(message, file=self.file, key=self.key(name) if name else (self.path or None))
+
+    def _get(self, name: str, required: bool):
+        self.used.add(name)
+        if name not in self.table:
+            if required:
+                raise self.error("missing key", name)
+            return None
+        return self.table[name]
+
+    def number(self, name: str, lo: float, hi: float, *, lo_open: bool = False, default: float | None = None,
+               required: bool = True) -> float:
+        value = self._get(name, required and default is None)
+        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+        if value is None:
+            return default  # type: ignore[return-value]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(f"expected a number in {allowed}, got {_type_name(value)} {value!r}", name)
+        if not math.isfinite(value):
+            raise self.error(f"value {value!r} is not finite; allowed {allowed}", name)
+        if value < lo or value > hi or (lo_open and value == lo):
+            raise self.error(f"value {value:g} is outside the allowed range {allowed}", name)
+        return float(value)
+
+    def string(self, name: str, *, choices: tuple[str, ...] | None = None, pattern: str | None = None,
+               default: str | None = None) -> str:
+        value = self._get(name, default is None)
+        if value is None:
+            return default  # type: ignore[return-value]
+        if not isinstance(value, str):
+            raise self.error(f"expected a string, got {_type_name(value)} {value!r}", name)
+        if choices is not None and value not in choices:
+            raise self.error(f"{value!r} is not one of {', '.join(map(repr, choices))}", name)
+        if pattern is not None and not re.fullmatch(pattern, value):
+            raise self.error(f"{value!r} does not match {pattern}", name)
+        return value
+
+    def boolean(self, name: str, *, default: bool | None = None) -> bool:
+        value = self._get(name, default is None)
+        if value is None:
+            return default  # type: ignore[return-value]
+        if not isinstance(value, bool):
+            raise self.error(f"expected true or false, got {_type_name(value)} {value!r}", name)
+        return value
+
+    def forbid(self, name: str, reason: str) -> None:
+        if name in self.table:
+            raise self.error(f"not allowed {reason}", name)
+        self.used.add(name)
+
+    def finish(self) -> None:
+        extra = sorted(set(self.table) - self.used)
+        if extra:
+            allowed = ", ".join(sorted(self.used))
+            raise self.error(f"unknown key; allowed here: {allowed}", extra[0])
+
+
+def _type_name(value: Any) -> str:
+    return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}.get(
+        type(value), type(value).__name__
+    )
+
+
+_CONTACT_KINDS = (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.PRESS, PhaseKindName.RELEASE)
+MAX_FORCE_N = 500.0
+MAX_PHASES = 20
+
+
+def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
+    if raw is None:
+        raise TaskError("missing key: at least one [[phase]] table", file=file, key="phase")
+    if not isinstance(raw, list) or not raw:
+        raise TaskError(f"expected an array of [[phase]] tables, got {_type_name(raw)}", file=file, key="phase")
+    if len(raw) > MAX_PHASES:
+        raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed", file=file, key="phase")
+    phases: list[PhaseSpec] = []
+    in_contact = False
+    force = 0.0
+    kinds = tuple(k.value for k in PhaseKindName)
+    for i, table in enumerate(raw):
+        r = _Reader(table, file, f"phase[{i}]")
+        kind = PhaseKindName(r.string("kind", choices=kinds))
+        duration = r.number("duration_s", 0.0, 60.0, lo_open=True)
+        to_height = None
+        if kind in (PhaseKindName.PRESS, PhaseKindName.HOLD, PhaseKindName.STROKE):
+            new_force = r.number("force_N", 0.0, MAX_FORCE_N)
+        else:
+            r.forbid("force_N", f"in a {kind.value} phase (it starts or ends at zero force)")
+            new_force = 0.0
+        if kind is PhaseKindName.STROKE:
+            to_height = r.number("to_height_m", 0.0, 2.5, lo_open=True)
+        else:
+            r.forbid("to_height_m", f"in a {kind.value} phase (only stroke moves along the wall)")
+        r.finish()
+        # Sequence rules: reach -> press -> (hold | stroke | press)* -> release?
+        if i == 0 and kind is not PhaseKindName.REACH:
+            raise r.error(f"the first phase must be 'reach', got {kind.value!r}", "kind")
+        if i > 0 and kind is PhaseKindName.REACH:
+            raise r.error("'reach' is allowed only as the first phase", "kind")
+        if kind is PhaseKindName.PRESS and i != 1 and not in_contact:
+            raise r.error("'press' must follow 'reach' or another contact phase", "kind")
+        if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.RELEASE) and not in_contact:
+            raise r.error(f"{kind.value!r} needs contact: put a 'press' phase before it", "kind")
+        if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE) and abs(new_force - force) > 1e-9:
+            raise r.error(
+                f"{kind.value} keeps the contact force: {new_force:g} N must equal the current {force:g} N"
+                " (use a 'press' phase to change it)",
+                "force_N",
+            )
+        if i > 0 and phases[-1].kind is PhaseKindName.RELEASE:
+            raise r.error("no phase may follow 'release'", "kind")
+        in_contact = kind in _CONTACT_KINDS and kind is not PhaseKindName.RELEASE
+        force = new_force
+        phases.append(PhaseSpec(kind=kind, duration_s=duration, force_N=new_force, to_height_m=to_height))
+    if len(phases) < 2:
+        raise TaskError("a task needs at least 'reach' and 'press' phases", file=file, key="phase")
+    return tuple(phases)
+
+
+def _expectation(raw: Any, file: str | None) -> Expectation:
+    if raw is None:
+        raise TaskError("missing table [expect] (feasible = true|false)", file=file, key="expect")
+    r = _Reader(raw, file, "expect")
+    feasible = r.boolean("feasible")
+    limits_raw = r.table.get("limits", [])
+    r.used.add("limits")
+    names = tuple(m.value for m in Limit)
+    if not isinstance(limits_raw, list) or not all(isinstance(x, str) for x in limits_raw):
+        raise r.error(f"expected an array of limit names from {', '.join(names)}", "limits")
+    for x in limits_raw:
+        if x not in names:
+            raise r.error(f"{x!r} is not a limit name; allowed: {', '.join(names)}", "limits")
+    if feasible and limits_raw:
+        raise r.error("a feasible task reports no violated limits: remove 'limits' or set feasible = false", "limits")
+    r.finish()
+    return Expectation(feasible=feasible, limits=tuple(Limit(x) for x in limits_raw))
+
+
+def parse_task(data: dict, file: str | None = None) -> Task:
+    """Validate a task given as a parsed TOML dict (``file`` names it in errors)."""
+    top = _Reader(data, file, "")
+    name = top.string("name", pattern=r"[a-z0-9_-]{1,64}")
+    description = top.string("description", default="")
+    controller = Controller(top.string("controller", choices=tuple(c.value for c in Controller), default="force_pi"))
+    w = _Reader(top._get("wearer", True), file, "wearer")
+    wall = w.number("wall_distance_m", 0.05, 3.0, lo_open=True)
+    motion = w.string("motion", choices=("still", "sway"))
+    if motion == "sway":
+        amp = w.number("sway_amplitude_m", 0.0, 0.1)
+        vert = w.number("sway_vertical_amplitude_m", 0.0, 0.1, default=0.0)
+        freq = w.number("sway_frequency_Hz", 0.0, 5.0, lo_open=True)
+    else:
+        for key in ("sway_amplitude_m", "sway_vertical_amplitude_m", "sway_frequency_Hz"):
+            w.forbid(key, 'with motion = "still"')
+        amp = vert = freq = 0.0
+    drilling = w.boolean("drilling", default=False)
+    w.finish()
+    c = _Reader(top._get("contact", True), file, "contact")
+    contact = ContactSpec(
+        height_m=c.number("height_m", 0.0, 2.5, lo_open=True),
+        friction=c.number("friction", 0.0, 2.0),
+        panel_mass_kg=c.number("panel_mass_kg", 0.0, 50.0, default=0.0),
+    )
+    c.finish()
+    phases = _phases(top._get("phase", True), file)
+    expect = _expectation(top._get("expect", True), file)
+    top.finish()
+    return Task(
+        name=name,
+        description=description,
+        wearer=WearerSpec(wall, motion, amp, vert, freq, drilling),
+        contact=contact,
+        phases=phases,
+        expect=expect,
+        controller=controller,
+        file=file,
+    )
+
+
+def load_task(path: str | Path) -> Task:
+    """Read and validate a task file.
+
+    Raises:
+        TaskError: one line naming the file, the key path and the allowed values.
+    """
+    path = Path(path)
+    file = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise TaskError("file not found", file=file) from None
+    except IsADirectoryError:
+        raise TaskError("is a folder, not a task file", file=file) from None
+    except OSError as exc:
+        raise TaskError(f"cannot read ({exc.strerror})", file=file) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise TaskError(f"not UTF-8 text (byte {exc.start}); task files are TOML", file=file) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise TaskError(f"not valid TOML: {str(exc).splitlines()[0]}", file=file) from None
+    return parse_task(data, file)
+
+
+def task_files(paths: list[str | Path] | None = None) -> list[Path]:
+    """Task files under ``paths`` (files or folders; default: the packaged ``tasks/``), sorted."""
+    from .resources import tasks_dir
+
+    found: list[Path] = []
+    for p in [Path(x) for x in (paths or [tasks_dir()])]:
+        if p.is_dir():
+            found.extend(sorted(p.glob("*.toml")))
+        else:
+            found.append(p)
+    return found
