@@ -21,6 +21,8 @@ __all__ = ["main", "COMMANDS"]
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("srl_planner.commands.demo", "the panel-holding case end to end"),
+    "plan": ("srl_planner.commands.plan", "plan one task file"),
+    "check": ("srl_planner.commands.check", "plan every task and compare with its expected verdict"),
 }
 
 

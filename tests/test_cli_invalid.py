@@ -1,0 +1,143 @@
+"""Invalid task files: exit 2 and a one-line message, never a traceback (fuzzed with hypothesis)."""
+
+import contextlib
+import copy
+import io
+import json
+import math
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from srl_planner.cli import main
+from srl_planner.resources import tasks_dir
+
+BASE = tomllib.loads((tasks_dir() / "panel_hold_drilling.toml").read_text())
+REQUIRED = [("name",), ("wearer",), ("wearer", "wall_distance_m"), ("wearer", "motion"), ("contact",),
+            ("contact", "height_m"), ("contact", "friction"), ("phase",), ("expect",), ("expect", "feasible"),
+            ("phase", 0, "kind"), ("phase", 1, "duration_s"), ("phase", 2, "force_N"), ("wearer", "sway_frequency_Hz")]
+NUMERIC = [("wearer", "wall_distance_m"), ("wearer", "sway_amplitude_m"), ("wearer", "sway_frequency_Hz"),
+           ("contact", "height_m"), ("contact", "friction"), ("contact", "panel_mass_kg"),
+           ("phase", 0, "duration_s"), ("phase", 1, "duration_s"), ("phase", 1, "force_N"), ("phase", 3, "duration_s")]
+TABLES = [(), ("wearer",), ("contact",), ("expect",), ("phase", 0), ("phase", 2)]
+
+
+def toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else "-inf" if v == -math.inf else repr(v))
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise TypeError(v)
+
+
+def dump(doc: dict) -> str:
+    lines = []
+    for k, v in doc.items():
+        if not isinstance(v, dict) and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v)):
+            lines.append(f"{k} = {toml_value(v)}")
+    for k, v in doc.items():
+        if isinstance(v, dict):
+            lines.append(f"[{k}]")
+            lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            for item in v:
+                lines.append(f"[[{k}]]")
+                lines += [f"{kk} = {toml_value(vv)}" for kk, vv in item.items()]
+    return "\n".join(lines) + "\n"
+
+
+def get_parent(doc, path):
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    return node, path[-1]
+
+
+@st.composite
+def invalid_documents(draw):
+    doc = copy.deepcopy(BASE)
+    kind = draw(st.sampled_from(["missing", "wrong_type", "nan", "negative_duration", "unknown_kind",
+                                 "unknown_key", "out_of_range"]))
+    if kind == "missing":
+        parent, key = get_parent(doc, draw(st.sampled_from(REQUIRED)))
+        del parent[key]
+    elif kind == "wrong_type":
+        parent, key = get_parent(doc, draw(st.sampled_from(NUMERIC)))
+        parent[key] = draw(st.one_of(st.text(max_size=5), st.booleans(), st.lists(st.integers(), max_size=2)))
+    elif kind == "nan":
+        parent, key = get_parent(doc, draw(st.sampled_from(NUMERIC)))
+        parent[key] = draw(st.sampled_from([math.nan, math.inf, -math.inf]))
+    elif kind == "negative_duration":
+        i = draw(st.integers(0, len(doc["phase"]) - 1))
+        doc["phase"][i]["duration_s"] = draw(st.floats(max_value=0.0, allow_nan=False, allow_infinity=False))
+    elif kind == "unknown_kind":
+        i = draw(st.integers(0, len(doc["phase"]) - 1))
+        doc["phase"][i]["kind"] = draw(st.text("abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=10).filter(
+            lambda s: s not in ("reach", "press", "hold", "stroke", "release")))
+    elif kind == "unknown_key":
+        path = draw(st.sampled_from(TABLES))
+        node = doc
+        for p in path:
+            node = node[p]
+        node[draw(st.from_regex(r"zz[a-z_]{0,8}", fullmatch=True))] = 1.0
+    else:
+        parent, key = get_parent(doc, draw(st.sampled_from(NUMERIC)))
+        parent[key] = draw(st.sampled_from([-1.0, 1e6, -1e-3]))
+    return dump(doc).encode()
+
+
+def run_cli(path: Path) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(["plan", str(path)])
+    return rc, err.getvalue()
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(content=st.one_of(invalid_documents(), st.binary(max_size=200)))
+def test_fuzzed_invalid_files_exit_2_with_one_line(tmp_path, content):
+    path = tmp_path / "fuzz.toml"
+    path.write_bytes(content)
+    rc, err = run_cli(path)
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert str(path) in lines[0]
+
+
+@pytest.mark.parametrize("content", [b"\x89PNG\r\n\x1a\n\x00\x00", b"name = 'x'\n", dump({**BASE, "name": 3}).encode()])
+def test_real_process_exit_code_and_stderr(tmp_path, content):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(content)
+    exe = Path(sys.executable).with_name("srl-plan")
+    res = subprocess.run([str(exe), "plan", str(path)], capture_output=True, text=True)
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert res.stdout == ""
+
+
+def test_missing_task_file_exit_2(tmp_path):
+    rc, err = run_cli(tmp_path / "nope.toml")
+    assert rc == 2 and "file not found" in err
+
+
+def test_unmutated_dump_is_a_valid_task():
+    # The fuzz corpus starts from a valid document: each failure comes from its mutation.
+    from srl_planner.tasks import parse_task
+
+    assert parse_task(tomllib.loads(dump(BASE))).name == "panel_hold_drilling"
