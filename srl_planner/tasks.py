@@ -23,10 +23,10 @@ Schema (``?`` marks an optional key, with its default)::
     height_m = 1.20                         # (0, 2.5] above the ground
     friction = 0.5                          # [0, 2] Coulomb coefficient
     panel_mass_kg = 0.0                     # ? 0, [0, 50]
-    [[phase]]                               # 1..20 phases: reach, press, then hold/stroke/press, release
+    [[phase]]                               # 2..20 phases: reach, press, then hold/stroke..., release?
     kind = "reach"                          # reach | press | hold | stroke | release
-    duration_s = 1.0                        # (0, 60]
-    force_N = 23.0                          # press, hold, stroke: [0, 500]
+    duration_s = 1.0                        # [0.01, 60]
+    force_N = 23.0                          # press, hold, stroke: (0, 500]
     to_height_m = 1.4                       # stroke only: (0, 2.5]
     [expect]
     feasible = true
@@ -221,7 +221,8 @@ def _type_name(value: Any) -> str:
 
 
 _CONTACT_KINDS = (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.PRESS, PhaseKindName.RELEASE)
-MAX_FORCE_N = 500.0
+MAX_FORCE_N = 500.0  # [N] input sanity bound, far above the arm's capability
+MIN_DURATION_S = 0.01  # [s] shortest phase
 MAX_PHASES = 20
 
 
@@ -239,10 +240,10 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     for i, table in enumerate(raw):
         r = _Reader(table, file, f"phase[{i}]")
         kind = PhaseKindName(r.string("kind", choices=kinds))
-        duration = r.number("duration_s", 0.0, 60.0, lo_open=True)
+        duration = r.number("duration_s", MIN_DURATION_S, 60.0)
         to_height = None
         if kind in (PhaseKindName.PRESS, PhaseKindName.HOLD, PhaseKindName.STROKE):
-            new_force = r.number("force_N", 0.0, MAX_FORCE_N)
+            new_force = r.number("force_N", 0.0, MAX_FORCE_N, lo_open=True)
         else:
             r.forbid("force_N", f"in a {kind.value} phase (it starts or ends at zero force)")
             new_force = 0.0
@@ -256,8 +257,8 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
             raise r.error(f"the first phase must be 'reach', got {kind.value!r}", "kind")
         if i > 0 and kind is PhaseKindName.REACH:
             raise r.error("'reach' is allowed only as the first phase", "kind")
-        if kind is PhaseKindName.PRESS and i != 1 and not in_contact:
-            raise r.error("'press' must follow 'reach' or another contact phase", "kind")
+        if kind is PhaseKindName.PRESS and i != 1:
+            raise r.error("'press' is allowed only right after 'reach' (it ramps the force up from zero)", "kind")
         if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.RELEASE) and not in_contact:
             raise r.error(f"{kind.value!r} needs contact: put a 'press' phase before it", "kind")
         if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE) and abs(new_force - force) > 1e-9:
@@ -322,6 +323,9 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     )
     c.finish()
     phases = _phases(top._get("phase", True), file)
+    if contact.panel_mass_kg > 0 and any(p.kind is PhaseKindName.STROKE for p in phases):
+        raise TaskError("must be 0 in a task with a stroke (a carried panel is not slid)", file=file,
+                        key="contact.panel_mass_kg")
     expect = _expectation(top._get("expect", True), file)
     top.finish()
     return Task(

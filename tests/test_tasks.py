@@ -43,7 +43,7 @@ def test_panel_task_fields():
     ("mutate", "match"),
     [
         (lambda d: d["phase"][2].update(force_N=30.0), r"phase\[2\]\.force_N: hold keeps the contact force"),
-        (lambda d: d["phase"][1].update(duration_s=-1.0), r"phase\[1\]\.duration_s: value -1 .*\(0, 60\]"),
+        (lambda d: d["phase"][1].update(duration_s=-1.0), r"phase\[1\]\.duration_s: value -1 .*\[0\.01, 60\]"),
         (lambda d: d["phase"][1].update(kind="jump"), r"phase\[1\]\.kind: 'jump' is not one of 'reach', 'press'"),
         (lambda d: d["phase"][0].update(force_N=3.0), r"phase\[0\]\.force_N: not allowed in a reach phase"),
         (lambda d: d["wearer"].update(wall_distance_m=math.nan), r"wearer\.wall_distance_m: value nan is not finite"),
@@ -58,6 +58,12 @@ def test_panel_task_fields():
         (lambda d: d["phase"].insert(0, {"kind": "hold", "duration_s": 1.0, "force_N": 1.0}),
          r"phase\[0\]\.kind: the first phase must be 'reach'"),
         (lambda d: d.update(name="Bad Name!"), r"name: 'Bad Name!' does not match"),
+        (lambda d: d["phase"].insert(3, {"kind": "press", "duration_s": 1.0, "force_N": 5.0}),
+         r"phase\[3\]\.kind: 'press' is allowed only right after 'reach'"),
+        (lambda d: (d["contact"].update(panel_mass_kg=1.0),
+                    d["phase"].insert(3, {"kind": "stroke", "duration_s": 1.0, "force_N": 23.0, "to_height_m": 1.3})),
+         r"contact\.panel_mass_kg: must be 0 in a task with a stroke"),
+        (lambda d: d["phase"][1].update(force_N=0.0), r"phase\[1\]\.force_N: value 0 is outside .*\(0, 500\]"),
     ],
 )
 def test_invalid_task_names_file_key_and_allowed_values(mutate, match):
