@@ -1,0 +1,72 @@
+"""``srl-plan actuator``: JSON keys, table, plots, ``--line`` overrides and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from srl_planner.cli import main
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def json_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("act")
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["actuator", "--out", str(out), "--json"])
+    return code, buf.getvalue(), out
+
+
+def test_json_has_the_issue_keys(json_run):
+    code, text, _ = json_run
+    assert code == 0
+    report = json.loads(text)  # exactly one JSON object: loads fails on trailing text
+    assert set(report["bandwidth_Hz"]) == {"blocked", "compliant"}
+    assert set(report["rise_time_s"]) == {"open_loop", "force_pi", "pressure_pi"}
+    assert set(report["gain_margin_dB"]) == {"force_pi", "pressure_pi"}
+    assert set(report["tracking_rms_N"]) == {"open_loop", "force_pi", "pressure_pi"}
+    assert 0.0 < report["backdrive_force_ratio"] < 1.0
+    assert abs(report["bandwidth_Hz"]["blocked"] / 25.4 - 1.0) < 0.1
+    gm = report["gain_margin_dB"]
+    assert gm["pressure_pi"] > gm["force_pi"]
+
+
+def test_plots_are_png(json_run):
+    _, text, out = json_run
+    plots = json.loads(text)["plots"]
+    assert len(plots) == 2
+    for p in plots:
+        with open(p, "rb") as fh:
+            assert fh.read(8) == PNG_MAGIC
+        assert str(out) in p
+
+
+def test_table_with_stiffer_hose(tmp_path, capsys, json_run):
+    line = tmp_path / "stiff.toml"
+    line.write_text("[line]\nk2_N_m = 1.1e6\n")
+    assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o")]) == 0
+    text = capsys.readouterr().out
+    assert "bandwidth, blocked" in text and "25.4 Hz" in text and "Plots:" in text
+    blocked = float(text.split("bandwidth, blocked")[1].split("Hz")[0])
+    assert blocked > 1.3 * json.loads(json_run[1])["bandwidth_Hz"]["blocked"]
+
+
+def test_missing_load_key_is_exit_2(tmp_path, capsys):
+    line = tmp_path / "load.toml"
+    line.write_text("[test_load]\nm3_kg = 1.0\nb3_Ns_m = 20.0\n")
+    assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "test_load.k3_N_m" in err and err.count("\n") == 1
+
+
+def test_non_positive_mass_is_exit_2(tmp_path, capsys):
+    line = tmp_path / "line.toml"
+    line.write_text("[line]\nm2_kg = 0.0\n")
+    assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o")]) == 2
+    assert "line.m2_kg" in capsys.readouterr().err
