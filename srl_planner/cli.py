@@ -21,8 +21,11 @@ __all__ = ["main", "COMMANDS"]
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("srl_planner.commands.demo", "the panel-holding case end to end"),
+    "actuator": ("srl_planner.commands.actuator", "actuation-line model, bandwidth and the three force controllers"),
     "plan": ("srl_planner.commands.plan", "plan one task file"),
     "check": ("srl_planner.commands.check", "plan every task and compare with its expected verdict"),
+    "optimise": ("srl_planner.commands.optimise", "stance, elbow branch and mount that spare the wearer and the arm"),
+    "explore": ("srl_planner.commands.explore", "sweep design parameters over the task library"),
 }
 
 
@@ -31,13 +34,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
+def _build_parser(selected: str | None) -> argparse.ArgumentParser:
+    """The parser; only the selected command's module is imported (``--help`` stays fast)."""
     parser = _Parser(prog="srl-plan", description="Plan and check wall-force tasks for the wearable MR-hydrostatic arm.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        if only is None or only == name:
+        if name == selected:
             importlib.import_module(module).add_arguments(p)
         else:
             p.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
