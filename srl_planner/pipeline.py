@@ -39,7 +39,6 @@ _PHASE_KIND = {
     PhaseKindName.STROKE: PhaseKind.STROKE,
     PhaseKindName.RELEASE: PhaseKind.RELEASE,
 }
-ALLOCATION_TOLERANCE_NM = 1e-6  # [N·m] achieved-vs-demanded joint torque counted as exact
 
 
 def problem_from_task(task: Task, wearer: Wearer) -> PlanningProblem:
@@ -90,10 +89,10 @@ def trajectory_peaks(arm: Arm, traj: Trajectory, friction: float | None = None) 
         normal = traj.force_on_env[:, 0]
         loaded = stick & (normal > 1e-6)
         if np.any(loaded):
-            ratio = np.zeros_like(normal)
-            ratio[loaded] = np.abs(traj.force_on_env[loaded, 1]) / normal[loaded]
-            k = int(np.argmax(ratio))
-            peaks.append(LimitPeak(Limit.FRICTION, "contact", float(ratio[k]), float(friction), t[k], ""))
+            index = np.flatnonzero(loaded)
+            ratio = np.abs(traj.force_on_env[index, 1]) / normal[index]
+            k = int(index[np.argmax(ratio)])
+            peaks.append(LimitPeak(Limit.FRICTION, "contact", float(ratio.max()), float(friction), t[k], ""))
     return peaks
 
 
@@ -136,17 +135,10 @@ class PlanResult:
     def to_json(self) -> dict:
         """The report: ``{"task", "feasible", "violations", "peaks", "limits", "solve_time_s", ...}``."""
 
-        def peak_values(limit: Limit, names: tuple[str, ...]) -> list[float | None]:
-            out = []
-            for n in names:
-                try:
-                    out.append(float(self.peak(limit, n).peak))
-                except KeyError:
-                    out.append(None)
-            return out
+        def peak_values(limit: Limit) -> list[float]:
+            return [float(p.peak) for p in self.peaks if p.limit is limit]
 
-        tau = dict(zip(JOINT_NAMES, peak_values(Limit.JOINT_TORQUE, JOINT_NAMES)))
-        clutches = tuple(self.allocation.cylinder_names) if self.allocation is not None else ()
+        tau = {p.where: float(p.peak) for p in self.peaks if p.limit is Limit.JOINT_TORQUE}
         stats = getattr(self.planner, "stats", None)
         report = {
             "task": self.task.name,
@@ -154,8 +146,8 @@ class PlanResult:
             "violations": [v.to_json() for v in self.verdict.violations],
             "peaks": {
                 "joint_torque_Nm": tau,
-                "line_pressure_Pa": peak_values(Limit.LINE_PRESSURE, clutches),
-                "clutch_torque_Nm": peak_values(Limit.CLUTCH_TORQUE, clutches),
+                "line_pressure_Pa": peak_values(Limit.LINE_PRESSURE),
+                "clutch_torque_Nm": peak_values(Limit.CLUTCH_TORQUE),
             },
             "limits": [p.to_json() for p in self.peaks],
             "solve_time_s": float(self.solve_time_s),
@@ -198,7 +190,7 @@ class Pipeline:
             allocation = allocate_batch(self.params, traj.tau, traj.t)
             peaks.extend(allocation.peaks())
             if outcome.feasible:
-                violations.extend(allocation.violations(tolerance_Nm=ALLOCATION_TOLERANCE_NM))
+                violations.extend(allocation.violations())
         feasible = bool(outcome.feasible) and not violations
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.

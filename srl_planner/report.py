@@ -25,10 +25,10 @@ def summary(result: PlanResult) -> str:
         lines.append(f"  note: {note}")
     if result.peaks:
         lines.append("")
-        lines.append(f"  {'limit':<15} {'where':<12} {'peak':>11} {'bound':>11} {'margin':>11} {'unit':<6} {'t [s]':>6}")
+        lines.append(f"  {'limit':<15} {'where':<18} {'peak':>11} {'bound':>11} {'margin':>11} {'unit':<6} {'t [s]':>6}")
         for p in result.peaks:
             lines.append(
-                f"  {p.limit.value:<15} {p.where:<12} {p.peak:11.4g} {p.bound:11.4g} {p.margin:11.4g} {p.unit:<6}"
+                f"  {p.limit.value:<15} {p.where:<18} {p.peak:11.4g} {p.bound:11.4g} {p.margin:11.4g} {p.unit:<6}"
                 f" {p.time_s:6.2f}"
             )
     return "\n".join(lines)

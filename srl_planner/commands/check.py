@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..errors import SrlError
 
@@ -45,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("paths", nargs="*", help="task files or folders (default: the packaged tasks/)")
     parser.add_argument("--json", action="store_true", help="print one JSON object with every row")
     parser.add_argument("--params", metavar="FILE", help="parameter file (default: robots/srl_2dof.toml)")
+    parser.add_argument("--write-golden", metavar="FILE", help="store the feasible tasks' peak values in FILE (JSON)")
 
 
 def _verdict_text(feasible: bool, limits) -> str:
@@ -113,6 +115,10 @@ def run(args: argparse.Namespace) -> int:
 
     params = load_params(args.params) if args.params else None
     rows = check_tasks(args.paths, params=params, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+    if args.write_golden:
+        golden = {r.task: r.peaks for r in rows if r.match and r.peaks is not None and r.got == "feasible"}
+        Path(args.write_golden).write_text(json.dumps(golden, indent=2, sort_keys=True) + "\n")
+        print(f"wrote {len(golden)} golden rows to {args.write_golden}", file=sys.stderr)
     if args.json:
         print(json.dumps({"rows": [r.to_json() for r in rows], "all_match": all(r.match for r in rows)}))
     else:
