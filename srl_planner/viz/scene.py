@@ -1,0 +1,531 @@
+"""The meshcat scene: the wearer, the arm, the mount, the wall, the contact and its force.
+
+Scene tree (under the visualizer's root, ``/meshcat``)::
+
+    srl/wearer              rigid motion of the human's base (the pelvis offset)
+    srl/wearer/<geometry>   each human mesh at its standing placement (mesh scale included)
+    srl/wearer/mount        the arm's mount bracket at frame ``srl_mount``
+    srl/arm/shoulder        world placement of the shoulder joint frame (link 1 along its x)
+    srl/arm/elbow           world placement of the elbow joint frame (link 2 along its x)
+    srl/arm/<joint>/link    the link tube, coloured by its joint's torque ratio
+    srl/wall                a thin box whose front face is the wall plane
+    srl/contact             a small sphere at the end-effector while it pushes
+    srl/force               an arrow (cylinder + cone) along the force on the environment,
+                            its tip at the contact, its length proportional to the force
+
+Every placement comes from Pinocchio's forward kinematics of ``wearer.model``
+at ``wearer.configuration(q_arm, pelvis_offset_m)``, so the picture is the
+model. The same :func:`scene_pose` feeds the static scene and every animation
+frame.
+
+Colours: link i goes green -> yellow -> red as |tau_i| / tau_limit_i goes
+0 -> 0.5 -> 1; ratios above 1 are drawn red (the colour saturates; the ratio
+itself is reported unchanged by :func:`scene_pose`). In the animation the
+link colour is a ``material.color`` track on the link mesh (three.js animates
+material properties), and the contact and arrow appear and disappear with
+``visible`` tracks.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError
+from ..model.wearer import PELVIS_FRAME, Wearer
+from ..planning.trajectory import Trajectory
+
+__all__ = [
+    "SceneStyle",
+    "ScenePose",
+    "torque_ratio_rgb",
+    "rgb_to_int",
+    "scene_pose",
+    "build_scene",
+    "set_pose",
+    "animate",
+    "resolve_source",
+    "pelvis_forward_world_m",
+    "ROOT",
+    "ARM_JOINTS",
+]
+
+ROOT = "srl"
+ARM_JOINTS = ("shoulder", "elbow")
+_Y = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class SceneStyle:
+    """Sizes [m], colours (0xRRGGBB) and scales of the drawing.
+
+    Attributes:
+        wearer_color: the human meshes (a blue-grey no torque colour can take).
+        hardware_color: joints, mount and end-effector.
+        wall_color, wall_opacity: the wall box (opacity in [0, 1]).
+        force_color: the force arrow.
+        contact_color: the contact sphere.
+        force_scale_m_per_N: arrow length per newton [m/N].
+        force_shown_above_N: forces at or below this magnitude [N] draw no arrow and no contact.
+        arrow_radius_m: shaft radius [m]; the cone is 2.5 times wider.
+        arrow_head_m: cone length [m] (shorter for arrows under twice this length).
+        contact_radius_m: contact sphere radius [m].
+        wall_thickness_m, wall_width_m, wall_height_m: the wall box [m] (width along y, from the ground up).
+        camera_offset_m: camera position in the world [m]; meshcat's camera looks at the world origin.
+        gradient_background: keep meshcat's blue gradient; ``False`` shows the page's white.
+
+    """
+
+    wearer_color: int = 0x7D93B8
+    hardware_color: int = 0x303030
+    wall_color: int = 0xB4B4B4
+    wall_opacity: float = 0.35
+    force_color: int = 0xC000C0
+    contact_color: int = 0x202020
+    force_scale_m_per_N: float = 0.01
+    force_shown_above_N: float = 0.05
+    arrow_radius_m: float = 0.008
+    arrow_head_m: float = 0.04
+    contact_radius_m: float = 0.02
+    wall_thickness_m: float = 0.02
+    wall_width_m: float = 1.0
+    wall_height_m: float = 2.0
+    camera_offset_m: tuple[float, float, float] = (0.4, -3.1, 1.0)
+    gradient_background: bool = False
+
+    def __post_init__(self) -> None:
+        for name in (
+            "force_scale_m_per_N",
+            "arrow_radius_m",
+            "arrow_head_m",
+            "contact_radius_m",
+            "wall_thickness_m",
+            "wall_width_m",
+            "wall_height_m",
+        ):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise InputError(f"SceneStyle.{name} = {value!r} must be a finite positive length/scale")
+        if not (0.0 <= self.wall_opacity <= 1.0):
+            raise InputError(f"SceneStyle.wall_opacity = {self.wall_opacity!r} must lie in [0, 1]")
+        if not (np.isfinite(self.force_shown_above_N) and self.force_shown_above_N >= 0.0):
+            raise InputError(f"SceneStyle.force_shown_above_N = {self.force_shown_above_N!r} must be >= 0 [N]")
+
+
+def torque_ratio_rgb(ratio: float) -> tuple[float, float, float]:
+    """Colour (r, g, b) in [0, 1] of a torque ratio |tau| / limit: green 0, yellow 0.5, red >= 1."""
+    ratio = float(ratio)
+    if not np.isfinite(ratio) or ratio < 0.0:
+        raise InputError(f"torque ratio = {ratio!r} must be finite and >= 0")
+    s = min(ratio, 1.0)
+    if s <= 0.5:
+        return (1.8 * s, 0.8, 0.0)
+    return (0.9, 0.8 * (2.0 - 2.0 * s), 0.0)
+
+
+def rgb_to_int(rgb) -> int:
+    """0xRRGGBB of an (r, g, b) colour in [0, 1]."""
+    r, g, b = (int(round(255 * min(max(c, 0.0), 1.0))) for c in rgb)
+    return (r << 16) | (g << 8) | b
+
+
+def _vec2(value, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be 2 finite numbers, got {value!r}")
+    return arr
+
+
+def _translation(p) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+@dataclass(frozen=True)
+class ScenePose:
+    """Where everything is at one instant (4x4 homogeneous matrices in the world, [m]).
+
+    Attributes:
+        wearer: rigid motion of the human's base from standing (applied to ``srl/wearer``).
+        joints: world placement of each arm joint frame, by joint name.
+        ee_world_m: end-effector position in the world [m].
+        force_world_N: force on the environment in the world (x, y, z) [N].
+        torque_ratio: |tau| / limit per joint (unsaturated).
+        link_rgb: colour of each link (r, g, b) in [0, 1].
+        force_visible: whether the contact and the arrow are drawn.
+        arrow_base: placement of the arrow's tail (its +y axis along the force).
+        arrow_shaft_m: shaft length [m].
+        arrow_head_m: cone length [m]; shaft + cone = |force| * ``force_scale_m_per_N``.
+
+    """
+
+    wearer: np.ndarray
+    joints: dict[str, np.ndarray]
+    ee_world_m: np.ndarray
+    force_world_N: np.ndarray
+    torque_ratio: np.ndarray
+    link_rgb: tuple[tuple[float, float, float], ...]
+    force_visible: bool
+    arrow_base: np.ndarray
+    arrow_shaft_m: float
+    arrow_head_m: float
+
+
+class _Kinematics:
+    """Forward kinematics of ``wearer.model`` for the scene (one data buffer)."""
+
+    def __init__(self, wearer: Wearer):
+        self.wearer = wearer
+        self.model = wearer.model
+        self.data = wearer.model.createData()
+        self.joint_ids = {n: self.model.getJointId(n) for n in ARM_JOINTS}
+        pin.framesForwardKinematics(self.model, self.data, wearer.q_standing)
+        self.base_standing = pin.SE3(self.data.oMi[1])
+        self.mount_standing = pin.SE3(self.data.oMf[wearer.mount_frame_id])
+
+    def pose(self, q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style: SceneStyle) -> ScenePose:
+        arm = self.wearer.arm
+        q_arm = _vec2(q_arm, "q_arm [rad]")
+        offset = _vec2(pelvis_offset_m, "pelvis_offset_m (forward, up) [m]")
+        force = _vec2(force_on_env_N, "force_on_env_N (forward, up) [N]")
+        tau = arm.static_torques(q_arm, force) if tau_Nm is None else _vec2(tau_Nm, "tau_Nm [N·m]")
+        pin.framesForwardKinematics(self.model, self.data, self.wearer.configuration(q_arm, offset))
+        wearer = (self.data.oMi[1] * self.base_standing.inverse()).homogeneous
+        joints = {n: self.data.oMi[j].homogeneous.copy() for n, j in self.joint_ids.items()}
+        ee = self.data.oMf[self.wearer.ee_frame_id].translation.copy()
+        mount_rotation = self.data.oMf[self.wearer.mount_frame_id].rotation
+        force_world = mount_rotation @ np.array([force[0], 0.0, force[1]])
+        ratio = np.abs(tau) / arm.torque_limit
+        magnitude = float(np.linalg.norm(force_world))
+        visible = magnitude > style.force_shown_above_N
+        # hidden arrows keep a nominal shape (a zero length would make a singular transform)
+        length = magnitude * style.force_scale_m_per_N if visible else 2.0 * style.arrow_head_m
+        head = min(style.arrow_head_m, 0.5 * length)  # short arrows get a shorter cone
+        shaft = length - head
+        if visible:
+            direction = force_world / magnitude
+            rotation = pin.Quaternion.FromTwoVectors(_Y, direction).toRotationMatrix()
+        else:
+            direction, rotation = np.array([1.0, 0.0, 0.0]), np.eye(3)
+        base = _translation(ee - direction * length)
+        base[:3, :3] = rotation
+        return ScenePose(
+            wearer=wearer.copy(),
+            joints=joints,
+            ee_world_m=ee,
+            force_world_N=force_world,
+            torque_ratio=ratio,
+            link_rgb=tuple(torque_ratio_rgb(r) for r in ratio),
+            force_visible=bool(visible),
+            arrow_base=base,
+            arrow_shaft_m=float(shaft),
+            arrow_head_m=float(head),
+        )
+
+
+def scene_pose(
+    wearer: Wearer,
+    q_arm=(0.0, 0.0),
+    pelvis_offset_m=(0.0, 0.0),
+    force_on_env_N=(0.0, 0.0),
+    tau_Nm=None,
+    style: SceneStyle | None = None,
+) -> ScenePose:
+    """Compute the scene's placements for one state.
+
+    Args:
+        wearer: the wearer carrying the arm.
+        q_arm: joint angles (q1, q2) [rad].
+        pelvis_offset_m: pelvis (= mount) displacement (forward, up) [m] from standing.
+        force_on_env_N: force the end-effector exerts on the environment (forward, up) [N].
+        tau_Nm: joint torques [N·m]; ``None`` takes the static torques ``g(q) + J^T f``.
+        style: sizes and scales (the arrow length depends on ``force_scale_m_per_N``).
+
+    """
+    return _Kinematics(wearer).pose(q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style or SceneStyle())
+
+
+def pelvis_forward_world_m(wearer: Wearer) -> float:
+    """Forward (world x) position [m] of the pelvis frame when standing."""
+    data = wearer.model.createData()
+    pin.framesForwardKinematics(wearer.model, data, wearer.q_standing)
+    return float(data.oMf[wearer.model.getFrameId(PELVIS_FRAME)].translation[0])
+
+
+def _meshcat():
+    """Import meshcat quietly (its server module imports a pyzmq module deprecated since pyzmq 17)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.animation
+        import meshcat.geometry
+    return meshcat
+
+
+def _material(color: int, **kwargs):
+    g = _meshcat().geometry
+
+    return g.MeshLambertMaterial(color=color, **kwargs)
+
+
+def _link_objects(vis, wearer: Wearer, style: SceneStyle, link_rgb) -> None:
+    g = _meshcat().geometry
+
+    chain, r = wearer.arm.chain, wearer.arm.params.arm.link_radius_m
+    # meshcat's cylinder runs along its local y; turn it onto the link's x and centre it on the link.
+    to_x = np.array([[0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    for name, length, rgb in zip(ARM_JOINTS, (chain.l1, chain.l2), link_rgb, strict=True):
+        node = vis[f"{ROOT}/arm/{name}"]
+        node["link"].set_object(g.Cylinder(length, r), _material(rgb_to_int(rgb)))
+        place = to_x.copy()
+        place[0, 3] = length / 2.0
+        node["link"].set_transform(place)
+        # joint axis (-y): a short, wider cylinder along y
+        node["axis"].set_object(g.Cylinder(4.0 * r, 1.6 * r), _material(style.hardware_color))
+    vis[f"{ROOT}/arm/elbow/ee"].set_object(g.Sphere(1.3 * r), _material(style.hardware_color))
+    vis[f"{ROOT}/arm/elbow/ee"].set_transform(_translation([chain.l2, 0.0, 0.0]))
+
+
+def build_scene(
+    vis,
+    wearer: Wearer,
+    *,
+    q_arm=(0.0, 0.0),
+    pelvis_offset_m=(0.0, 0.0),
+    force_on_env_N=(0.0, 0.0),
+    tau_Nm=None,
+    wall_forward_world_m: float | None = None,
+    style: SceneStyle | None = None,
+) -> ScenePose:
+    """Draw the wearer, the arm, the mount, the wall and the force in ``vis`` (a ``meshcat.Visualizer``).
+
+    Args:
+        vis: the visualizer (its root path; the scene goes under ``srl/``).
+        wearer: the wearer carrying the arm.
+        q_arm: joint angles (q1, q2) [rad].
+        pelvis_offset_m: pelvis (= mount) displacement (forward, up) [m] from standing.
+        force_on_env_N: force the end-effector exerts on the environment (forward, up) [N].
+        tau_Nm: joint torques [N·m] for the colours; ``None`` takes the static torques.
+        wall_forward_world_m: world x [m] of the wall plane (the face the end-effector touches);
+            ``None`` draws no wall.
+        style: sizes and colours.
+
+    Returns:
+        The :class:`ScenePose` drawn.
+
+    """
+    g = _meshcat().geometry
+
+    style = style or SceneStyle()
+    if wall_forward_world_m is not None and not np.isfinite(wall_forward_world_m):
+        raise InputError(f"wall_forward_world_m = {wall_forward_world_m!r} must be a finite world x [m]")
+    kin = _Kinematics(wearer)
+    pose = kin.pose(q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style)
+    vis[ROOT].delete()
+
+    # Viewer: white background, camera from the wearer's right (the arm's side), behind the wall plane.
+    vis["/Background"].set_property("visible", bool(style.gradient_background))
+    cx, cy, cz = style.camera_offset_m
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    # The camera sits in meshcat's y-up "rotated" frame: world (x, y, z) is (x, z, -y) there.
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [cx, cz, -cy])
+
+    human = wearer.human_model
+    data = wearer.model.createData()
+    pin.forwardKinematics(wearer.model, data, wearer.q_standing)
+    wearer_material = _material(style.wearer_color)
+    for geom in wearer.human_visual_model.geometryObjects:
+        joint = wearer.model.getJointId(human.names[geom.parentJoint])
+        placement = (data.oMi[joint] * geom.placement).homogeneous @ np.diag([*geom.meshScale, 1.0])
+        node = vis[f"{ROOT}/wearer/{geom.name}"]
+        node.set_object(g.StlMeshGeometry.from_file(geom.meshPath), wearer_material)
+        node.set_transform(placement)
+    mount = vis[f"{ROOT}/wearer/mount"]
+    mount.set_object(g.Box([0.06, 0.08, 0.06]), _material(style.hardware_color))
+    mount.set_transform(kin.mount_standing.homogeneous)
+
+    _link_objects(vis, wearer, style, pose.link_rgb)
+    vis[f"{ROOT}/contact"].set_object(g.Sphere(style.contact_radius_m), _material(style.contact_color))
+    vis[f"{ROOT}/force/shaft"].set_object(g.Cylinder(1.0, style.arrow_radius_m), _material(style.force_color))
+    head = g.Cylinder(style.arrow_head_m, radiusTop=0.0, radiusBottom=2.5 * style.arrow_radius_m)
+    vis[f"{ROOT}/force/head"].set_object(head, _material(style.force_color))
+
+    if wall_forward_world_m is not None:
+        wall_y = float(kin.mount_standing.translation[1])
+        box = g.Box([style.wall_thickness_m, style.wall_width_m, style.wall_height_m])
+        vis[f"{ROOT}/wall"].set_object(box, _material(style.wall_color, opacity=style.wall_opacity, transparent=True))
+        centre = [wall_forward_world_m + style.wall_thickness_m / 2.0, wall_y, style.wall_height_m / 2.0]
+        vis[f"{ROOT}/wall"].set_transform(_translation(centre))
+    _apply_pose(vis, pose, style, recolour=None)
+    return pose
+
+
+def _arrow_parts(pose: ScenePose, style: SceneStyle) -> tuple[np.ndarray, np.ndarray]:
+    shaft = np.diag([1.0, pose.arrow_shaft_m, 1.0, 1.0])
+    shaft[1, 3] = pose.arrow_shaft_m / 2.0
+    head = np.diag([1.0, pose.arrow_head_m / style.arrow_head_m, 1.0, 1.0])
+    head[1, 3] = pose.arrow_shaft_m + pose.arrow_head_m / 2.0
+    return shaft, head
+
+
+def _apply_pose(vis, pose: ScenePose, style: SceneStyle, recolour: Wearer | None) -> None:
+    vis[f"{ROOT}/wearer"].set_transform(pose.wearer)
+    for name, T in pose.joints.items():
+        vis[f"{ROOT}/arm/{name}"].set_transform(T)
+    if recolour is not None:
+        _link_objects(vis, recolour, style, pose.link_rgb)
+    vis[f"{ROOT}/contact"].set_transform(_translation(pose.ee_world_m))
+    vis[f"{ROOT}/force"].set_transform(pose.arrow_base)
+    shaft, head = _arrow_parts(pose, style)
+    vis[f"{ROOT}/force/shaft"].set_transform(shaft)
+    vis[f"{ROOT}/force/head"].set_transform(head)
+    vis[f"{ROOT}/contact"].set_property("visible", pose.force_visible)
+    vis[f"{ROOT}/force"].set_property("visible", pose.force_visible)
+
+
+def set_pose(
+    vis,
+    wearer: Wearer,
+    *,
+    q_arm=(0.0, 0.0),
+    pelvis_offset_m=(0.0, 0.0),
+    force_on_env_N=(0.0, 0.0),
+    tau_Nm=None,
+    style: SceneStyle | None = None,
+) -> ScenePose:
+    """Move a scene made by :func:`build_scene` to a new state (same arguments as :func:`scene_pose`)."""
+    style = style or SceneStyle()
+    pose = scene_pose(wearer, q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style)
+    _apply_pose(vis, pose, style, recolour=wearer)
+    return pose
+
+
+@dataclass(frozen=True)
+class _Source:
+    trajectory: Trajectory
+    wearer: Wearer
+    wall_forward_world_m: float | None = field(default=None)
+
+
+def resolve_source(source, wearer: Wearer | None = None, wall_forward_world_m: float | None = None) -> _Source:
+    """Trajectory, wearer and wall x [m] from a ``Trajectory`` or a result with ``.trajectory``.
+
+    A result's ``.wearer`` is used when ``wearer`` is not given, and its task's
+    wall distance from the pelvis frame (``.task.wall_distance_m`` or
+    ``.task.wearer.wall_distance_m``) when ``wall_forward_world_m`` is not.
+    """
+    if isinstance(source, Trajectory):
+        trajectory = source
+    elif isinstance(getattr(source, "trajectory", None), Trajectory):
+        trajectory = source.trajectory
+    elif hasattr(source, "trajectory") and source.trajectory is None:
+        raise InputError(f"the {type(source).__name__} has no trajectory to draw (trajectory is None)")
+    else:
+        raise InputError(
+            f"cannot draw a {type(source).__name__}: give a Trajectory or a result with a .trajectory (a PlanResult)"
+        )
+    if wearer is None:
+        wearer = getattr(source, "wearer", None)
+    if not isinstance(wearer, Wearer):
+        raise InputError("no wearer to draw: pass wearer=Wearer(arm) along with a bare Trajectory")
+    if wall_forward_world_m is None:
+        task = getattr(source, "task", None)
+        distance = getattr(task, "wall_distance_m", None)
+        if distance is None:  # a srl_planner.tasks.Task keeps it in its wearer section
+            distance = getattr(getattr(task, "wearer", None), "wall_distance_m", None)
+        if distance is not None:
+            wall_forward_world_m = pelvis_forward_world_m(wearer) + float(distance)
+    if len(trajectory) < 1:
+        raise InputError("the trajectory has no knots to draw")
+    return _Source(trajectory, wearer, wall_forward_world_m)
+
+
+def _position_quaternion(T: np.ndarray) -> tuple[list[float], list[float]]:
+    q = pin.Quaternion(T[:3, :3])  # (x, y, z, w) as three.js wants it
+    return [float(v) for v in T[:3, 3]], [float(q.x), float(q.y), float(q.z), float(q.w)]
+
+
+def animate(
+    vis,
+    source,
+    wearer: Wearer | None = None,
+    *,
+    wall_forward_world_m: float | None = None,
+    play: bool = True,
+    style: SceneStyle | None = None,
+    fps: int = 30,
+):
+    """Draw the scene and load the whole trajectory into meshcat's animation player.
+
+    The static scene shows the first knot; the animation moves the wearer's
+    body with ``mount_offset``, the arm with ``q``, recolours the links with
+    ``tau``, and moves/scales/hides the force arrow with ``force_on_env``.
+    Knots keep their own times (the player interpolates between them).
+
+    Args:
+        vis: a ``meshcat.Visualizer``.
+        source: a :class:`Trajectory` or a result with ``.trajectory`` (``PlanResult``).
+        wearer: the wearer (taken from ``source.wearer`` when omitted).
+        wall_forward_world_m: world x [m] of the wall plane; from the task's wall distance
+            (measured from the pelvis frame, see :func:`resolve_source`) when omitted; no wall if neither.
+        play: start playing when a browser opens the scene.
+        style: sizes and colours.
+        fps: the player's frame rate [1/s] (key times are ``t * fps`` frames, not rounded).
+
+    Returns:
+        The ``meshcat.animation.Animation`` sent.
+
+    """
+    Animation = _meshcat().animation.Animation
+
+    if not (isinstance(fps, int) and fps > 0):
+        raise InputError(f"fps = {fps!r} must be a positive integer [1/s]")
+    src = resolve_source(source, wearer, wall_forward_world_m)
+    style = style or SceneStyle()
+    traj, wearer = src.trajectory, src.wearer
+    build_scene(
+        vis,
+        wearer,
+        q_arm=traj.q[0],
+        pelvis_offset_m=traj.mount_offset[0],
+        force_on_env_N=traj.force_on_env[0],
+        tau_Nm=traj.tau[0],
+        wall_forward_world_m=src.wall_forward_world_m,
+        style=style,
+    )
+    kin = _Kinematics(wearer)
+    anim = Animation(default_framerate=fps)
+    clips = {}
+
+    def track(path: str, prop: str, jstype: str, frame: float, value) -> None:
+        at = clips.get(path)
+        if at is None:
+            at = clips[path] = anim.at_frame(vis, 0)[path].get_clip()
+        at.set_property(frame, prop, jstype, value)
+
+    for k in range(len(traj)):
+        pose = kin.pose(traj.q[k], traj.mount_offset[k], traj.force_on_env[k], traj.tau[k], style)
+        frame = float((traj.t[k] - traj.t[0]) * fps)
+        for path, T in [(f"{ROOT}/wearer", pose.wearer)] + [(f"{ROOT}/arm/{n}", T) for n, T in pose.joints.items()]:
+            position, quaternion = _position_quaternion(T)
+            track(path, "position", "vector3", frame, position)
+            track(path, "quaternion", "quaternion", frame, quaternion)
+        for name, rgb in zip(ARM_JOINTS, pose.link_rgb, strict=True):
+            track(f"{ROOT}/arm/{name}/link/<object>", "material.color", "color", frame, [float(c) for c in rgb])
+        track(f"{ROOT}/contact", "position", "vector3", frame, [float(v) for v in pose.ee_world_m])
+        track(f"{ROOT}/contact", "visible", "bool", frame, pose.force_visible)
+        position, quaternion = _position_quaternion(pose.arrow_base)
+        track(f"{ROOT}/force", "position", "vector3", frame, position)
+        track(f"{ROOT}/force", "quaternion", "quaternion", frame, quaternion)
+        track(f"{ROOT}/force", "visible", "bool", frame, pose.force_visible)
+        shaft, head = _arrow_parts(pose, style)
+        track(f"{ROOT}/force/shaft", "position", "vector3", frame, [float(v) for v in shaft[:3, 3]])
+        track(f"{ROOT}/force/shaft", "scale", "vector3", frame, [1.0, pose.arrow_shaft_m, 1.0])
+        track(f"{ROOT}/force/head", "position", "vector3", frame, [float(v) for v in head[:3, 3]])
+        track(f"{ROOT}/force/head", "scale", "vector3", frame, [1.0, float(head[1, 1]), 1.0])
+    vis.set_animation(anim, play=play, repetitions=1)
+    return anim
