@@ -1,0 +1,120 @@
+"""Planner speed: build time and median solve time, IPOPT and fatrop, printed as one JSON line.
+
+(a) ``reach``: 100 knots of 10 ms, from rest to a wall point within the torque limits.
+(b) ``panel_hold``: reach 1 s, press 23 N in 0.5 s, hold 3 s carrying a 1 kg panel (10 ms knots, 450).
+(c) ``panel_hold_100_knots``: the same on 100 knots (reach 0.3 s, press 0.2 s, hold 0.5 s), the size
+    of the Crocoddyl reference hold.
+
+``solve_median_s`` is a cold solve from the planner's IK-based initial guess;
+``warm_solve_median_s`` starts from the previous solution of the same structure
+for a contact point 2 cm away. ``solve_median_cpu_s`` is the process CPU time of
+the same solves (steadier than wall time when other jobs share the cores). The
+top-level ``solver``/``build_s``/... of each task are those of the robust solver
+(every run feasible and verified) with the smaller median CPU time.
+
+Run: ``.venv/bin/python benchmarks/bench_planner.py``
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import time
+
+from srl_planner import Arm
+from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
+
+REPEATS = 11
+# box-FDDP, pin 3.9 / crocoddyl 3.2, quoted in issue 5; its hold reference is a 100-knot 23 N hold
+CROCODDYL_REFERENCE_S = {"reach": 3.8e-3, "panel_hold": 3.2e-3, "panel_hold_100_knots": 3.2e-3}
+
+
+def _problems():
+    reach = [
+        PlanningProblem((Phase(PhaseKind.REACH, 1.0),), wall_forward_m=0.6, contact_up_m=up, friction=0.5)
+        for up in (0.10, 0.12)
+    ]
+    hold = [
+        PlanningProblem(
+            (
+                Phase(PhaseKind.REACH, 1.0),
+                Phase(PhaseKind.PRESS, 0.5, force_N=23.0),
+                Phase(PhaseKind.HOLD, 3.0, force_N=23.0),
+            ),
+            wall_forward_m=0.6,
+            contact_up_m=up,
+            friction=0.5,
+            panel_mass_kg=1.0,
+        )
+        for up in (0.10, 0.12)
+    ]
+    hold_100 = [
+        PlanningProblem(
+            (
+                Phase(PhaseKind.REACH, 0.3),
+                Phase(PhaseKind.PRESS, 0.2, force_N=23.0),
+                Phase(PhaseKind.HOLD, 0.5, force_N=23.0),
+            ),
+            wall_forward_m=0.6,
+            contact_up_m=up,
+            friction=0.5,
+            panel_mass_kg=1.0,
+        )
+        for up in (0.10, 0.12)
+    ]
+    return {"reach": reach, "panel_hold": hold, "panel_hold_100_knots": hold_100}
+
+
+def _run(arm: Arm, solver: str, problems) -> dict:
+    cold = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=False)
+    t0 = time.perf_counter()
+    first = cold.solve(problems[0])
+    first_wall = time.perf_counter() - t0
+    times, cpu, iters, ok = [], [], [], first.feasible
+    for _ in range(REPEATS):
+        out = cold.solve(problems[0])
+        ok = ok and out.feasible and out.verification.passed
+        times.append(out.stats.solve_time_s)
+        cpu.append(out.stats.solve_cpu_s)
+        iters.append(out.stats.iterations)
+    warm = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=True)
+    warm.solve(problems[0])
+    warm_times, warm_iters = [], []
+    for i in range(REPEATS):
+        out = warm.solve(problems[(i + 1) % 2])
+        ok = ok and out.feasible
+        warm_times.append(out.stats.solve_time_s)
+        warm_iters.append(out.stats.iterations)
+    return {
+        "build_s": round(first.stats.build_time_s, 4),
+        "first_call_s": round(first_wall, 4),
+        "solve_median_s": round(statistics.median(times), 5),
+        "solve_median_cpu_s": round(statistics.median(cpu), 5),
+        "iterations": int(statistics.median(iters)),
+        "warm_solve_median_s": round(statistics.median(warm_times), 5),
+        "warm_iterations": int(statistics.median(warm_iters)),
+        "knots": len(first.trajectory) if first.trajectory is not None else None,
+        "robust": bool(ok),
+        "solver": solver,
+    }
+
+
+def main() -> int:
+    arm = Arm.default()
+    result = {}
+    for task, problems in _problems().items():
+        runs = {name: _run(arm, name, problems) for name in ("ipopt", "fatrop")}
+        robust = [r for r in runs.values() if r["robust"]]
+        best = min(robust or runs.values(), key=lambda r: r["solve_median_cpu_s"])
+        result[task] = {
+            **{k: best[k] for k in ("build_s", "solve_median_s", "iterations", "solver")},
+            "crocoddyl_reference_s": CROCODDYL_REFERENCE_S[task],
+            **runs,
+        }
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,282 @@
+"""The optimal-control planner: plans that do the task, verified, and precise reasons when none exists."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from srl_planner.errors import InputError
+from srl_planner.feasibility import Limit
+from srl_planner.params import SrlParams
+from srl_planner.planning import (
+    MountMotion,
+    Phase,
+    PhaseKind,
+    Planner,
+    PlanningProblem,
+    rnea_with_base_acceleration,
+)
+from srl_planner.statics import static_torques_batch
+
+R, P, H, S, RE = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE
+KPS = 20.0  # [1/s] coarse grid: 50 ms steps keep the file fast; the limits are checked on every knot
+
+
+@pytest.fixture(scope="module")
+def planner(arm):
+    return Planner(arm, knots_per_second=KPS)
+
+
+def _limits_hold(arm, traj, bound):
+    tol = 1e-6
+    assert np.all(np.abs(traj.tau) <= np.asarray(bound) * (1 + tol))
+    assert np.all(traj.q >= np.asarray(arm.lower) - tol) and np.all(traj.q <= np.asarray(arm.upper) + tol)
+    assert np.all(np.abs(traj.v) <= np.asarray(arm.velocity_limit) * (1 + tol))
+
+
+def test_reach_ends_on_target_at_rest(arm, planner):
+    problem = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
+    out = planner.solve(problem)
+    assert out.feasible and not out.relaxed and out.stats.success
+    traj = out.trajectory
+    np.testing.assert_allclose(arm.forward_kinematics(traj.q[-1]), [0.6, 0.1], atol=1e-6)
+    np.testing.assert_allclose(traj.v[-1], 0.0, atol=1e-6)
+    np.testing.assert_allclose(traj.q[0], (-1.0, 1.7), atol=1e-9)
+    np.testing.assert_allclose(traj.v[0], 0.0, atol=1e-9)
+    assert out.verification.passed and out.verification.torque_error_Nm <= 1e-8
+    _limits_hold(arm, traj, planner.torque_bound)
+    # Velocities agree with the positions: trapezoidal rule, exact to O(h³) per step on the cubic motion.
+    h = np.diff(traj.t)[:, None]
+    np.testing.assert_allclose(np.diff(traj.q, axis=0), h * 0.5 * (traj.v[1:] + traj.v[:-1]), atol=5e-3)
+
+
+def test_hold_delivers_force_profile_with_sway(arm, planner):
+    sway = MountMotion(forward_amplitude_m=0.01, up_amplitude_m=0.01, frequency_Hz=1.0)
+    problem = PlanningProblem(
+        (Phase(R, 1.0), Phase(P, 0.5, force_N=23.0), Phase(H, 1.0, force_N=23.0)),
+        wall_forward_m=0.6,
+        contact_up_m=0.1,
+        friction=0.5,
+        panel_mass_kg=1.0,
+        mount_motion=sway,
+    )
+    out = planner.solve(problem)
+    assert out.feasible, [v.message() for v in out.violations]
+    traj = out.trajectory
+    hold = traj.phase == "hold"
+    np.testing.assert_allclose(traj.force_on_env[hold, 0], 23.0, atol=1e-3)
+    np.testing.assert_allclose(traj.force_on_env[hold, 1], 1.0 * 9.81, atol=1e-3)  # panel weight carried
+    press = traj.phase == "press"
+    assert np.all(np.diff(traj.force_on_env[press, 0]) > 0) and traj.force_on_env[press, 0][-1] == pytest.approx(23.0)
+    # The end-effector stays on its wall point in the world while the mount sways.
+    np.testing.assert_allclose(traj.mount_offset, sway.position(traj.t), atol=1e-12)
+    contact = traj.phase != "reach"
+    ee_world = np.array([arm.forward_kinematics(q) for q in traj.q[contact]]) + traj.mount_offset[contact]
+    np.testing.assert_allclose(ee_world, np.tile([0.6, 0.1], (contact.sum(), 1)), atol=1e-6)
+    # Independent torque check with the mount acceleration and contact force.
+    for k in np.flatnonzero(hold)[::5]:
+        tau = rnea_with_base_acceleration(
+            arm, traj.q[k], traj.v[k], traj.a[k], traj.force_on_env[k], traj.mount_acceleration[k]
+        )
+        np.testing.assert_allclose(traj.tau[k], tau, atol=1e-8)
+    assert np.max(np.abs(traj.mount_acceleration)) > 0.3  # the sway does load the dynamics
+    # On the wall the joint motion is the contact's: J v = -mount velocity exactly, and J a + dJ v = -mount
+    # acceleration up to the cubic interpolation error (here checked against finite differences of J v).
+    on_wall = np.flatnonzero(contact)
+    for k in on_wall:
+        np.testing.assert_allclose(arm.jacobian(traj.q[k]) @ traj.v[k], -sway.velocity(traj.t[k]), atol=1e-7)
+    d = 1e-6
+    for k in on_wall[1:-1:4]:
+        q, v, a = traj.q[k], traj.v[k], traj.a[k]
+        dJ = (arm.jacobian(q + d * v) - arm.jacobian(q - d * v)) / (2 * d)
+        np.testing.assert_allclose(arm.jacobian(q) @ a + dJ @ v, -sway.acceleration(traj.t[k]), atol=1e-2)
+    _limits_hold(arm, traj, planner.torque_bound)
+
+
+def test_stroke_and_release(arm, planner):
+    problem = PlanningProblem(
+        (Phase(R, 1.0), Phase(P, 0.5, 15.0), Phase(S, 1.0, 15.0, to_up_m=0.35), Phase(RE, 1.0)),
+        wall_forward_m=0.6,
+        contact_up_m=0.05,
+        friction=0.3,
+    )
+    out = planner.solve(problem)
+    assert out.feasible
+    traj = out.trajectory
+    stroke = traj.phase == "stroke"
+    np.testing.assert_allclose(traj.force_on_env[stroke], np.tile([15.0, 0.3 * 15.0], (stroke.sum(), 1)), atol=1e-9)
+    ee = np.array([arm.forward_kinematics(q) for q in traj.q])
+    np.testing.assert_allclose(ee[stroke, 0], 0.6, atol=1e-6)
+    assert np.all(np.diff(ee[stroke, 1]) >= -1e-9)
+    assert ee[np.flatnonzero(stroke)[-1], 1] == pytest.approx(0.35, abs=1e-6)
+    np.testing.assert_allclose(traj.q[-1], (-1.0, 1.7), atol=1e-6)
+    np.testing.assert_allclose(traj.v[-1], 0.0, atol=1e-6)
+    np.testing.assert_allclose(traj.force_on_env[-1], 0.0, atol=1e-12)
+    _limits_hold(arm, traj, planner.torque_bound)
+    if any("fatrop did not converge" in n for n in out.notes):  # the structure now goes straight to IPOPT
+        again = planner.solve(problem)
+        assert again.feasible and again.stats.solver == "ipopt" and not again.notes
+
+
+def test_impossible_push_names_shoulder_torque_close_to_statics(arm, planner):
+    """120 N into the wall 0.5 m above the shoulder axis: the moment arm alone needs 60 N·m."""
+    wall, up, force = 0.5, 0.5, 120.0
+    problem = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, force), Phase(H, 0.5, force)), wall, up, 0.5)
+    out = planner.solve(problem)
+    assert not out.feasible and out.relaxed and not out.stats.success
+    shoulder = [v for v in out.violations if v.limit is Limit.JOINT_TORQUE and v.where == "shoulder"]
+    assert len(shoulder) == 1
+    # Static estimate: the in-range IK branch holding the point with the force (v = a = 0 in the hold).
+    branches = [s for s in arm.inverse_kinematics([wall, up]) if s.within_range]
+    tau_static = static_torques_batch(arm, np.array([s.q for s in branches]), [force, 0.0])
+    estimate = float(np.min(np.abs(tau_static[:, 0])))
+    assert shoulder[0].value == pytest.approx(estimate, abs=1e-5)
+    assert shoulder[0].bound == pytest.approx(39.0)
+    assert shoulder[0].time_s >= 1.5  # at full force, after the press ramp
+    assert "shoulder joint_torque would need" in shoulder[0].message()
+
+
+def test_reach_out_of_annulus(planner):
+    out = planner.solve(PlanningProblem((Phase(R, 1.0),), wall_forward_m=1.0, contact_up_m=0.2, friction=0.5))
+    assert not out.feasible
+    reach = [v for v in out.violations if v.limit is Limit.REACH]
+    assert reach and reach[0].value == pytest.approx(np.hypot(1.0, 0.2)) and reach[0].bound == pytest.approx(0.9)
+
+
+def test_reach_too_fast_needs_torque(planner):
+    out = planner.solve(PlanningProblem((Phase(R, 0.1),), wall_forward_m=0.6, contact_up_m=0.3, friction=0.5))
+    assert not out.feasible
+    assert Limit.JOINT_TORQUE in {v.limit for v in out.violations}
+
+
+def test_contact_too_high_for_range(arm, planner):
+    out = planner.solve(PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.15, contact_up_m=0.85, friction=0.5))
+    assert not out.feasible
+    rng = [v for v in out.violations if v.limit is Limit.JOINT_RANGE]
+    assert rng and rng[0].where == "shoulder" and rng[0].bound == pytest.approx(arm.upper[0])
+    assert rng[0].value > arm.upper[0]
+    assert Limit.REACH not in {v.limit for v in out.violations}
+
+
+def test_panel_too_heavy_for_friction(planner):
+    problem = PlanningProblem(
+        (Phase(R, 1.0), Phase(P, 0.5, 20.0), Phase(H, 0.5, 20.0)), 0.6, 0.1, 0.3, panel_mass_kg=3.0
+    )
+    out = planner.solve(problem)
+    assert not out.feasible
+    (fr,) = [v for v in out.violations if v.limit is Limit.FRICTION]
+    assert fr.value == pytest.approx(3.0 * 9.81) and fr.bound == pytest.approx(0.3 * 20.0)
+
+
+def test_solver_failure_is_never_feasible(arm):
+    planner = Planner(arm, knots_per_second=KPS, max_iterations=2, solver="ipopt")
+    out = planner.solve(PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5))
+    assert not out.stats.success and not out.feasible
+    assert out.trajectory is None or out.relaxed
+    assert out.stats.status == "Maximum_Iterations_Exceeded"
+
+
+def test_fatrop_failure_handed_to_ipopt_only_when_verified(arm):
+    """fatrop capped at 2 iterations fails; feasible only if IPOPT then succeeds and the plan verifies."""
+    planner = Planner(arm, knots_per_second=KPS, max_iterations=2, solver="fatrop")
+    out = planner.solve(PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5))
+    if out.feasible:
+        assert out.stats.success and out.stats.solver == "ipopt" and out.verification.passed
+        assert "fatrop did not converge" in " ".join(out.notes)
+    else:
+        assert not out.stats.success
+
+
+def test_solver_cached_per_structure_and_fatrop_agrees(arm, planner):
+    a = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
+    b = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.55, contact_up_m=0.2, friction=0.5)
+    planner.solve(a)
+    out = planner.solve(b)
+    assert out.feasible and out.stats.cached
+    np.testing.assert_allclose(arm.forward_kinematics(out.trajectory.q[-1]), [0.55, 0.2], atol=1e-6)
+    assert out.stats.solver == "fatrop"
+    ipopt = Planner(arm, knots_per_second=KPS, solver="ipopt").solve(b)
+    assert ipopt.feasible and ipopt.stats.solver == "ipopt"
+    np.testing.assert_allclose(ipopt.trajectory.tau, out.trajectory.tau, atol=1e-4)
+
+
+def test_actuator_limit_named_when_tighter(arm):
+    from srl_planner import Arm
+    from srl_planner.actuation.hydraulics import joint_torque_capacity
+
+    params = SrlParams.default().with_overrides({"hydraulics.clutch_torque_max_Nm": 10.0})
+    weak = Arm.from_params(params)
+    cap = joint_torque_capacity(params)
+    assert cap[0] < 39.0
+    planner = Planner(weak, knots_per_second=KPS)
+    np.testing.assert_allclose(planner.torque_bound, np.minimum(cap, [39.0, 25.0]))
+    problem = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 120.0), Phase(H, 0.5, 120.0)), 0.5, 0.5, 0.5)
+    out = planner.solve(problem)
+    names = {(v.limit, v.where) for v in out.violations}
+    assert (Limit.CLUTCH_TORQUE, "shoulder") in names
+    nominal = Planner(weak, knots_per_second=KPS, use_actuator_limits=False)
+    np.testing.assert_allclose(nominal.torque_bound, [39.0, 25.0])
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(phases=(Phase(H, 1.0, 5.0),)), "phases\\[0\\] must be a reach"),
+        (dict(phases=(Phase(R, 1.0), Phase(H, 1.0, 5.0))), "must follow one of"),
+        (dict(phases=(Phase(R, 1.0), Phase(P, 1.0, 5.0), Phase(H, 1.0, 6.0))), "force_N = 6"),
+        (dict(wall_forward_m=-0.1), "wall_forward_m"),
+        (dict(friction=-1.0), "friction"),
+        (dict(panel_mass_kg=float("nan")), "panel_mass_kg"),
+    ],
+)
+def test_problem_validation(kwargs, match):
+    base = dict(phases=(Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
+    base.update(kwargs)
+    with pytest.raises(InputError, match=match):
+        PlanningProblem(**base)
+
+
+def test_phase_validation():
+    with pytest.raises(InputError, match="stroke.to_up_m"):
+        Phase(S, 1.0, 10.0)
+    with pytest.raises(InputError, match="press.force_N"):
+        Phase(P, 1.0, 0.0)
+    with pytest.raises(InputError, match="reach.duration_s"):
+        Phase(R, -1.0)
+    with pytest.raises(InputError, match="mount_motion.frequency_Hz"):
+        MountMotion(frequency_Hz=100.0)
+
+
+def test_mount_motion_derivatives():
+    m = MountMotion(0.02, 0.01, 1.3)
+    t = np.linspace(0.0, 2.0, 11)
+    d = 1e-6
+    np.testing.assert_allclose(m.velocity(t), (m.position(t + d) - m.position(t - d)) / (2 * d), atol=1e-7)
+    np.testing.assert_allclose(m.acceleration(t), (m.velocity(t + d) - m.velocity(t - d)) / (2 * d), atol=1e-6)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    wall=st.floats(min_value=0.2, max_value=0.95),
+    up=st.floats(min_value=-0.6, max_value=0.8),
+    force=st.floats(min_value=1.0, max_value=80.0),
+)
+def test_feasible_plans_never_break_a_limit(arm, planner, wall, up, force):
+    """Whatever the wall point and force: either a verified plan inside every limit, or named violations."""
+    problem = PlanningProblem((Phase(R, 0.6), Phase(P, 0.3, force), Phase(H, 0.3, force)), wall, up, 0.5)
+    out = planner.solve(problem)
+    if out.feasible:
+        assert out.stats.success and out.verification.passed and not out.relaxed
+        _limits_hold(arm, out.trajectory, planner.torque_bound)
+        np.testing.assert_allclose(out.trajectory.force_on_env[-1], [force, 0.0], atol=1e-9)
+    else:
+        assert out.violations or out.notes
+        inner, outer = arm.reach_m
+        for v in out.violations:
+            if v.limit is Limit.JOINT_RANGE:
+                j = ("shoulder", "elbow").index(v.where)
+                assert v.value > arm.upper[j] or v.value < arm.lower[j]
+            elif v.limit is Limit.REACH:
+                assert v.value > outer or v.value < inner
+            else:
+                assert v.value > v.bound
