@@ -47,6 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object with every row")
     parser.add_argument("--params", metavar="FILE", help="parameter file (default: robots/srl_2dof.toml)")
     parser.add_argument("--write-golden", metavar="FILE", help="store the feasible tasks' peak values in FILE (JSON)")
+    parser.add_argument("--golden", metavar="FILE", help="compare the feasible tasks' peaks with FILE; moved values fail")
 
 
 def _verdict_text(feasible: bool, limits) -> str:
@@ -96,6 +97,37 @@ def check_tasks(paths, *, params=None, progress=None) -> list[CheckRow]:
     return rows
 
 
+GOLDEN_REL_TOL = 1e-3  # relative tolerance on golden peak values
+GOLDEN_ABS_TOL = {"joint_torque_Nm": 1e-3, "line_pressure_Pa": 100.0, "clutch_torque_Nm": 1e-4}  # [N·m], [Pa], [N·m]
+
+
+def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
+    """Messages for every feasible task whose peaks moved from the stored golden values.
+
+    A value matches when ``|new - old| <= GOLDEN_ABS_TOL[key] + GOLDEN_REL_TOL * |old|``: the
+    solver converges to 1e-8, so a move beyond 0.1 % is a change of the model, not noise.
+    """
+    problems: list[str] = []
+    for r in rows:
+        if r.got != "feasible" or r.peaks is None:
+            continue
+        if r.task not in golden:
+            problems.append(f"{r.task}: no golden values stored (srl-plan check --write-golden FILE)")
+            continue
+        old = golden[r.task]
+        for key, abs_tol in GOLDEN_ABS_TOL.items():
+            new_values = r.peaks[key]
+            old_values = old[key]
+            if isinstance(new_values, dict):
+                pairs = [(f"{key}.{k}", new_values[k], old_values.get(k)) for k in new_values]
+            else:
+                pairs = [(f"{key}[{i}]", n, o) for i, (n, o) in enumerate(zip(new_values, old_values))]
+            for name, n, o in pairs:
+                if o is None or abs(n - o) > abs_tol + GOLDEN_REL_TOL * abs(o):
+                    problems.append(f"{r.task}: {name} = {n:.6g}, golden {o if o is None else f'{o:.6g}'}")
+    return problems
+
+
 def table(rows: list[CheckRow]) -> str:
     """The check table as printed."""
     width = max([len(r.task) for r in rows] + [4])
@@ -119,10 +151,20 @@ def run(args: argparse.Namespace) -> int:
         golden = {r.task: r.peaks for r in rows if r.match and r.peaks is not None and r.got == "feasible"}
         Path(args.write_golden).write_text(json.dumps(golden, indent=2, sort_keys=True) + "\n")
         print(f"wrote {len(golden)} golden rows to {args.write_golden}", file=sys.stderr)
+    moved: list[str] = []
+    if args.golden:
+        try:
+            golden = json.loads(Path(args.golden).read_text())
+        except (OSError, ValueError) as exc:
+            raise SrlError(f"{args.golden}: cannot read golden values ({exc})") from None
+        moved = compare_with_golden(rows, golden)
     if args.json:
-        print(json.dumps({"rows": [r.to_json() for r in rows], "all_match": all(r.match for r in rows)}))
+        print(json.dumps({"rows": [r.to_json() for r in rows], "all_match": all(r.match for r in rows),
+                          "golden_moved": moved}))
     else:
         print(table(rows))
+        for line in moved:
+            print(f"golden moved: {line}")
     if any(r.error for r in rows):
         return 2
-    return 0 if all(r.match for r in rows) else 1
+    return 0 if all(r.match for r in rows) and not moved else 1
