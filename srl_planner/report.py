@@ -44,13 +44,13 @@ def _pyplot():
 
 
 def _phase_bands(ax, traj) -> None:
+    """Shade the phases alternately and label each at its start (labels staggered)."""
     labels = traj.phase.astype(str)
-    start = 0
-    for i in range(1, len(labels) + 1):
-        if i == len(labels) or labels[i] != labels[start]:
-            ax.axvspan(traj.t[start], traj.t[i - 1], alpha=0.06 if len(set(labels[:i])) % 2 else 0.12, color="grey")
-            ax.text(traj.t[start], 1.0, labels[start], transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
-            start = i
+    bounds = [0] + [i for i in range(1, len(labels)) if labels[i] != labels[i - 1]] + [len(labels)]
+    for n, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+        t0, t1 = traj.t[a], traj.t[min(b, len(labels) - 1)]
+        ax.axvspan(t0, t1, alpha=0.05 if n % 2 else 0.12, color="grey", lw=0)
+        ax.text(t0, 1.01 + 0.07 * (n % 2), labels[a], transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
 
 
 def plot_joint_torques(result: PlanResult, path: str | Path) -> Path:

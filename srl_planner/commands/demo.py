@@ -1,4 +1,10 @@
-"""``srl-plan demo``: the paper's panel-holding case (23 N into a wall at chest height)."""
+"""``srl-plan demo``: the paper's panel-holding case, end to end.
+
+First the statics of 23 N pushed into a wall at chest height (joint torques and
+force capability on both elbow branches), then the whole pipeline on
+``tasks/panel_hold_drilling.toml``: plan, allocation to the four clutches,
+verdict, and the report (JSON, plots, meshcat scene) written to ``--out``.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force-N", type=float, default=PANEL_FORCE_N, help="force pushed into the wall [N]")
     parser.add_argument("--height-m", type=float, default=CONTACT_HEIGHT_M, help="contact height above ground [m]")
     parser.add_argument("--wall-distance-m", type=float, default=WALL_DISTANCE_M, help="wall distance from pelvis [m]")
+    parser.add_argument("--out", default="demo_out", metavar="DIR", help="report folder (default: demo_out)")
+    parser.add_argument("--statics-only", action="store_true", help="print the statics table only")
 
 
 def statics_table(arm: Arm, wearer: Wearer, force_N: float, height_m: float, wall_distance_m: float) -> tuple[str, bool]:
@@ -60,8 +68,33 @@ def statics_table(arm: Arm, wearer: Wearer, force_N: float, height_m: float, wal
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import InputError
+
+    for name in ("force_N", "height_m", "wall_distance_m"):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value <= 0:
+            raise InputError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
     arm = Arm.default()
     wearer = Wearer(arm)
+    print("== Statics: the paper's panel-holding case ==")
     text, ok = statics_table(arm, wearer, args.force_N, args.height_m, args.wall_distance_m)
     print(text)
-    return 0 if ok else 1
+    if args.statics_only:
+        return 0 if ok else 1
+
+    from ..pipeline import Pipeline
+    from ..report import summary, write_report
+    from ..resources import tasks_dir
+    from ..tasks import load_task
+
+    print()
+    print("== Pipeline: tasks/panel_hold_drilling.toml (plan -> allocation -> verdict) ==")
+    task = load_task(tasks_dir() / "panel_hold_drilling.toml")
+    pipeline = Pipeline(arm.params)
+    result = pipeline.plan(task)
+    print(summary(result))
+    written = write_report(result, args.out)
+    print()
+    for name, path in written.items():
+        print(f"wrote {name}: {path}")
+    return 0 if (ok and result.feasible) else 1
