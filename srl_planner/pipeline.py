@@ -166,14 +166,26 @@ class PlanResult:
         return report
 
 
+# IPOPT by default in the pipeline: on the task library fatrop stalls on 2 of the 6 feasible
+# tasks (contacts that pin the state), and its IPOPT fallback then costs two more solver builds;
+# with IPOPT `srl-plan check` takes about 31 s instead of 70 s. fatrop stays a planner option.
+DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
+
+
 class Pipeline:
-    """Arm, wearer, planner and allocator for one design, reused across tasks."""
+    """Arm, wearer, planner and allocator for one design, reused across tasks.
+
+    Args:
+        params: the design (default: ``robots/srl_2dof.toml``).
+        planner_options: keyword arguments of :class:`~srl_planner.planning.Planner`,
+            default ``DEFAULT_PLANNER_OPTIONS``.
+    """
 
     def __init__(self, params: SrlParams | None = None, *, planner_options: dict | None = None):
         self.params = params or SrlParams.default()
         self.arm = Arm.default() if params is None else Arm.from_params(self.params)
         self.wearer = Wearer(self.arm)
-        self.planner = Planner(self.arm, **(planner_options or {}))
+        self.planner = Planner(self.arm, **(DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options))
 
     def plan(self, task: Task) -> PlanResult:
         """Plan one task; never raises for an infeasible task (the verdict says why)."""
