@@ -1,0 +1,100 @@
+"""``srl-plan optimise TASK.toml``: the stance and mount that spare the wearer and the arm."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from ..errors import InputError
+
+__all__ = ["add_arguments", "run", "format_recommendation"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Declare the command's arguments."""
+    from ..optimise import MOUNT_CANDIDATES
+
+    parser.add_argument("task", help="task file (TOML)")
+    parser.add_argument(
+        "--mount",
+        action="append",
+        choices=[m.name for m in MOUNT_CANDIDATES],
+        help="restrict the mount places searched (repeatable; default: all)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument(
+        "--plan",
+        action="store_true",
+        help="also plan the task with the full pipeline at the default and recommended stance",
+    )
+
+
+def _row(label: str, ev) -> str:
+    if ev is None:
+        return f"{label:<12} (no in-range inverse kinematics at the task's wall distance)"
+    q = " ".join(f"{math.degrees(x):7.1f}" for x in ev.q)
+    tau = " ".join(f"{x:6.1f}" for x in ev.arm_torque_Nm)
+    return (
+        f"{label:<12} {ev.mount.name:<15} {ev.branch:<10} {ev.wall_distance_m:6.3f} {q}   {tau}"
+        f" {100 * ev.arm_torque_ratio:6.1f} {ev.worst_wearer_joint:>15} {100 * max(ev.wearer_fraction):5.1f}"
+        f" {ev.objective:9.5f}  {'ok' if ev.feasible else '; '.join(ev.problems)}"
+    )
+
+
+def format_recommendation(recommendation, goal) -> str:
+    """Format the default and recommended stances as a readable table."""
+    head = (
+        f"{'':<12} {'mount':<15} {'branch':<10} {'d [m]':>6} {'q1, q2 [deg]':>15}   {'tau [N.m]':>13}"
+        f" {'arm %':>6} {'wearer worst':>15} {'%':>5} {'objective':>9}"
+    )
+    lines = [
+        f"Contact {goal.height_m:g} m above the ground, force on the wall (forward, up) ="
+        f" ({goal.force_on_env[0]:g}, {goal.force_on_env[1]:g}) N;"
+        f" the task stands {goal.wall_distance_m:g} m from the wall",
+        "",
+        head,
+        _row("default", recommendation.default),
+        _row("recommended", recommendation.best),
+    ]
+    if recommendation.default is not None:
+        before, after = recommendation.default.objective, recommendation.best.objective
+        lines.append(f"\nobjective {before:.5f} -> {after:.5f} ({100 * (after - before) / before:+.1f} %)")
+    lines.append("\nAll candidates (best of each mount and branch):")
+    lines += [_row("", ev) for ev in recommendation.candidates]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Optimise the task's stance and print the comparison; returns the exit code."""
+    from ..optimise import MOUNT_CANDIDATES, goal_from_task, optimise_stance, plan_stance
+
+    try:
+        from ..tasks import load_task
+    except ImportError as exc:  # the task module is part of the package; a broken install says so
+        raise InputError(f"task files cannot be read: {exc}") from None
+    task = load_task(args.task)
+    goal = goal_from_task(task)
+    mounts = tuple(m for m in MOUNT_CANDIDATES if not args.mount or m.name in args.mount)
+    recommendation = optimise_stance(goal, mounts=mounts)
+    planned = {}
+    if args.plan:
+        for label, stance in (("default", recommendation.default), ("recommended", recommendation.best)):
+            if stance is not None:
+                result = plan_stance(task, stance)
+                planned[label] = {
+                    "feasible": bool(result.feasible),
+                    "violations": [v.to_json() for v in result.verdict.violations],
+                }
+    if args.json:
+        doc = {"task": task.name, **recommendation.to_json()}
+        if args.plan:
+            doc["planned"] = planned
+        print(json.dumps(doc))
+    else:
+        print(f"Task {task.name}: {task.description}")
+        print(format_recommendation(recommendation, goal))
+        for label, verdict in planned.items():
+            bad = "; ".join(f"{v['where']} {v['limit']}" for v in verdict["violations"])
+            print(f"planned at the {label} stance: {'feasible' if verdict['feasible'] else 'infeasible: ' + bad}")
+    return 0

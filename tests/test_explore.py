@@ -1,0 +1,145 @@
+"""Design exploration: evaluation, local pool, Dask distributed, agreement with `check`."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from srl_planner.errors import InputError, ParameterError
+from srl_planner.explore import (
+    Evaluator,
+    default_sweep,
+    evaluate_design,
+    format_table,
+    grid_sweep,
+    plot_coverage,
+    run_sweep,
+)
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
+STATIC_FAILURES = ("too_much_force", "wall_out_of_reach", "contact_above_range", "heavy_panel_friction")
+DESIGNS = [{}, {"arm.link1_length_m": 0.35}, {"hydraulics.pressure_rating_Pa": 2.5e6}]
+
+
+@pytest.fixture(scope="module")
+def paths():
+    return sorted(TASKS.glob("*.toml"))
+
+
+@pytest.fixture(scope="module")
+def in_process(paths):
+    return run_sweep(DESIGNS, paths, evaluator=Evaluator.STATICS, workers=1, progress=False)
+
+
+def test_statics_evaluator_is_a_necessary_condition(paths):
+    row = evaluate_design({}, paths, Evaluator.STATICS)
+    verdict = dict(zip(row.tasks, row.feasible, strict=True))
+    expected = dict(zip(row.tasks, row.expected, strict=True))
+    for name, ok in expected.items():
+        if ok:
+            assert verdict[name], f"{name} is expected feasible but fails the static check"
+    for name in STATIC_FAILURES:
+        if name in verdict:
+            assert not verdict[name], name
+    assert row.worst_margin["joint_torque"] > 0.0  # the feasible tasks keep torque margin
+    assert not row.errors
+
+
+def test_design_changes_move_the_margins(in_process):
+    default, short, weak = in_process
+    assert short.n_feasible < default.n_feasible  # a 0.35 m upper link loses reach
+    assert short.worst_margin["reach"] < default.worst_margin["reach"]
+    # A 2.5 MPa diaphragm makes the line pressure, not the rated torque, the binding joint limit.
+    assert "line_pressure" in weak.worst_margin and "line_pressure" not in default.worst_margin
+
+
+def test_local_pool_matches_in_process(paths, in_process):
+    stream = io.StringIO()
+    rows = run_sweep(DESIGNS, paths, evaluator=Evaluator.STATICS, workers=2, stream=stream)
+    assert [r.feasible for r in rows] == [r.feasible for r in in_process]
+    assert [r.worst_margin for r in rows] == [r.worst_margin for r in in_process]
+    assert "3/3 designs" in stream.getvalue()
+
+
+def test_distributed_local_cluster_matches_in_process(paths, in_process):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        rows = run_sweep(
+            DESIGNS, paths, evaluator=Evaluator.STATICS, scheduler=cluster.scheduler_address, progress=False
+        )
+        with distributed.Client(cluster) as client:
+            again = run_sweep(DESIGNS[:1], paths, evaluator=Evaluator.STATICS, client=client, progress=False)
+    assert [r.to_json()["feasible"] for r in rows] == [r.to_json()["feasible"] for r in in_process]
+    assert [r.overrides for r in rows] == DESIGNS
+    assert again[0].feasible == in_process[0].feasible
+
+
+def test_table_plot_and_sweeps(in_process, tmp_path):
+    text = format_table(in_process)
+    assert text.splitlines()[2].startswith("default")
+    assert plot_coverage(in_process, tmp_path / "coverage.png").stat().st_size > 1000
+    sweep = default_sweep()
+    assert sweep[0] == {} and all(len(d) == 1 for d in sweep[1:])
+    assert grid_sweep({"a.b": [1, 2], "c.d": [3]}) == [{"a.b": 1, "c.d": 3}, {"a.b": 2, "c.d": 3}]
+    json.dumps([r.to_json() for r in in_process])
+
+
+def test_bad_designs(paths):
+    with pytest.raises(ParameterError, match="arm.bogus_m"):
+        evaluate_design({"arm.bogus_m": 1.0}, paths[:1], Evaluator.STATICS)
+    with pytest.raises(InputError, match="at least one design"):
+        run_sweep([], paths)
+    from srl_planner.cli import main
+
+    assert main(["explore", str(paths[0]), "--evaluator", "statics", "--vary", "arm.link1_length_m=0.4,x"]) == 2
+
+
+def test_cli_explore_json(paths, capsys):
+    from srl_planner.cli import main
+
+    code = main(
+        [
+            "explore",
+            *map(str, paths[:3]),
+            "--evaluator",
+            "statics",
+            "--workers",
+            "1",
+            "--json",
+            "--vary",
+            "arm.link2_length_m=0.4,0.5",
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert [r["overrides"] for r in doc["rows"]] == [{}, {"arm.link2_length_m": 0.4}, {"arm.link2_length_m": 0.5}]
+
+
+def test_default_row_agrees_with_check():
+    """The pipeline evaluator's default row is `srl-plan check`'s verdict, task by task."""
+    from srl_planner.commands.check import check_tasks
+
+    subset = [TASKS / "contact_above_range.toml", TASKS / "light_panel_hold.toml"]
+    row = evaluate_design({}, subset, Evaluator.PIPELINE)
+    checked = check_tasks(subset)
+    assert [r.task for r in checked] == list(row.tasks)
+    assert [r.got == "feasible" for r in checked] == list(row.feasible)
+
+
+def test_a_solver_failure_is_recorded_not_fatal(monkeypatch):
+    from srl_planner.pipeline import Pipeline
+
+    def broken(self, task):
+        raise RuntimeError("Error calling FatropInterface::init for 'plan'\nmore detail")
+
+    monkeypatch.setattr(Pipeline, "plan", broken)
+    row = evaluate_design({}, [TASKS / "light_panel_hold.toml"], Evaluator.PIPELINE)
+    assert row.feasible == (False,) and row.expected == (True,)
+    assert row.errors == {"light_panel_hold": "RuntimeError: Error calling FatropInterface::init for 'plan'"}
+    assert "error: default: light_panel_hold: RuntimeError" in format_table([row])
