@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "check": ("srl_planner.commands.check", "plan every task and compare with its expected verdict"),
     "optimise": ("srl_planner.commands.optimise", "stance, elbow branch and mount that spare the wearer and the arm"),
     "explore": ("srl_planner.commands.explore", "sweep design parameters over the task library"),
+    "view": ("srl_planner.commands.view", "plan a task and play it in meshcat (served on 127.0.0.1)"),
 }
 
 
