@@ -349,6 +349,8 @@ def test_export_html_needs_an_existing_folder(wearer, short_trajectory, tmp_path
 @pytest.fixture
 def planned(monkeypatch, wearer, short_trajectory):
     """``plan_task`` / ``load_task`` replaced by the hand-made trajectory (the view command's wiring only)."""
+    import srl_planner.pipeline  # noqa: F401  (imported first, so it keeps the real load_task)
+
     task = SimpleNamespace(name="hand_made", wearer=SimpleNamespace(wall_distance_m=0.55))
     result = SimpleNamespace(trajectory=short_trajectory, wearer=wearer, task=task, feasible=True)
     monkeypatch.setattr("srl_planner.tasks.load_task", lambda path: task)
@@ -407,3 +409,12 @@ def test_browser_tests_skip_without_chromium_but_fail_in_ci(monkeypatch):
     monkeypatch.setenv("CI", "true")
     with pytest.raises(pytest.fail.Exception, match="CI=true"):
         browser_util.chromium_or_skip()
+
+
+def test_view_plans_a_real_task(capsys):
+    from srl_planner.resources import tasks_dir
+
+    code = cli.main(["view", str(tasks_dir() / "light_panel_hold.toml"), "--no-browser", "--duration-s", "0.2"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "http://127.0.0.1:" in out
