@@ -29,6 +29,8 @@ from .params import SrlParams
 from .planning import MountMotion, Phase, PhaseKind, Planner, PlanningProblem
 from .planning.trajectory import Trajectory
 from .tasks import PhaseKindName, Task, load_task
+from .tracking import DrillingVibration, tracking_report
+from .wearer_load import SupportModel, trajectory_wearer_load
 
 __all__ = ["Pipeline", "PlanResult", "plan_task", "problem_from_task", "trajectory_peaks"]
 
@@ -185,6 +187,7 @@ class Pipeline:
         self.params = params or SrlParams.default()
         self.arm = Arm.default() if params is None else Arm.from_params(self.params)
         self.wearer = Wearer(self.arm)
+        self.support = SupportModel(self.wearer)
         self.planner = Planner(self.arm, **(DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options))
 
     def plan(self, task: Task) -> PlanResult:
@@ -204,6 +207,15 @@ class Pipeline:
             if outcome.feasible:
                 violations.extend(allocation.violations())
         feasible = bool(outcome.feasible) and not violations
+        extras: dict[str, Any] = {}
+        if feasible:
+            # The wearer's load and the force tracking are reported for plans that hold every limit.
+            extras["wearer_load"] = trajectory_wearer_load(self.wearer, traj, support=self.support)
+            if any(p.kind is not PhaseKindName.REACH for p in task.phases):
+                drilling = DrillingVibration() if task.wearer.drilling else None
+                extras["tracking"] = tracking_report(
+                    self.arm, traj, params=self.params, drilling=drilling, selected=task.controller
+                )
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.
             status = getattr(outcome.stats, "status", "unknown")
@@ -219,6 +231,7 @@ class Pipeline:
             planner=outcome,
             solve_time_s=elapsed,
             wearer=self.wearer,
+            extras=extras,
         )
 
 

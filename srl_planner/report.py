@@ -31,6 +31,28 @@ def summary(result: PlanResult) -> str:
                 f"  {p.limit.value:<15} {p.where:<18} {p.peak:11.4g} {p.bound:11.4g} {p.margin:11.4g} {p.unit:<6}"
                 f" {p.time_s:6.2f}"
             )
+    load = result.extras.get("wearer_load")
+    if load is not None:
+        j = load.to_json()
+        worst = j["joints"][j["worst_joint"]]
+        force = j["mount_wrench_at_peak_force"]["force_N"]
+        lines += [
+            "",
+            f"  wearer load: worst {j['worst_joint']} {worst['added_torque_Nm']:+.2f} N·m"
+            f" ({100 * j['worst_fraction_of_limit']:.1f} % of its effort limit) at t = {worst['time_s']:.2f} s;"
+            f" mount force ({force[0]:.1f}, {force[1]:.1f}, {force[2]:.1f}) N",
+        ]
+    tracking = result.extras.get("tracking")
+    if tracking is not None:
+        j = tracking.to_json()
+        drill = "with drilling" if j["drilling"] else "no drilling"
+        lines.append(f"  force tracking in contact ({drill}; task controller {j['selected']}):")
+        for name, c in j["controllers"].items():
+            lo, hi = c["band_N"]
+            lines.append(
+                f"    {name:<12} band {lo:+.2f} / {hi:+.2f} N, RMS {c['rms_error_N']:.2f} N"
+                f"{'' if c['stable'] else ', UNSTABLE'}"
+            )
     return "\n".join(lines)
 
 

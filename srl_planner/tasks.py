@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .actuation.force_control import Controller
 from .errors import TaskError
 from .feasibility import Limit
 
@@ -68,14 +69,6 @@ class PhaseKindName(enum.StrEnum):
     HOLD = "hold"
     STROKE = "stroke"
     RELEASE = "release"
-
-
-class Controller(enum.StrEnum):
-    """Force controller used while in contact (paper Fig. 8)."""
-
-    OPEN_LOOP = "open_loop"
-    FORCE_PI = "force_pi"
-    PRESSURE_PI = "pressure_pi"
 
 
 @dataclass(frozen=True)

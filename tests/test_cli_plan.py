@@ -25,7 +25,13 @@ def test_plan_json_and_report_files(tmp_path):
     assert set(report["peaks"]["joint_torque_Nm"]) == {"shoulder", "elbow"}
     assert len(report["peaks"]["line_pressure_Pa"]) == 4 and len(report["peaks"]["clutch_torque_Nm"]) == 4
     assert all(p >= 50e3 - 1e-6 for p in report["peaks"]["line_pressure_Pa"])  # never below preload
-    for name in ("plan.json", "joint_torques.png", "contact_force.png", "allocation.png", "scene.html"):
+    load = report["wearer_load"]
+    assert {"right_hip_Z", "left_knee_Z", "right_ankle_Z", "middle_lumbar_Z"} <= set(load["joints"])
+    weight_N = 2.7 * 9.81
+    assert load["mount_wrench_at_peak_force"]["force_N"][2] < -weight_N * 0.9  # the wearer carries the arm
+    assert set(report["tracking"]["controllers"]) == {"open_loop", "force_pi", "pressure_pi"}
+    for name in ("plan.json", "joint_torques.png", "contact_force.png", "allocation.png", "scene.html",
+                 "wearer_load.png", "tracking.png"):
         assert (tmp_path / name).stat().st_size > 1000, name
     assert json.loads((tmp_path / "plan.json").read_text())["task"] == "light_panel_hold"
 
