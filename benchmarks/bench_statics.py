@@ -28,10 +28,14 @@ def main() -> None:
     grid_s = median_time(lambda: capability_map(arm, fwd, up, (1.0, 0.0)), 30)
     q = np.array([-0.7, 2.0])
     point_s = median_time(lambda: arm.max_force(q, (1.0, 0.0)), 2000)
-    print(json.dumps({
-        "capability_map_100x100": {"median_s": grid_s, "points_per_s": 1e4 / grid_s},
-        "max_force_point": {"median_s": point_s},
-    }))
+    print(
+        json.dumps(
+            {
+                "capability_map_100x100": {"median_s": grid_s, "points_per_s": 1e4 / grid_s},
+                "max_force_point": {"median_s": point_s},
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

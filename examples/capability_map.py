@@ -22,11 +22,13 @@ cmap = capability_map(arm, [forward_m], up_m, direction=(1.0, 0.0))  # push alon
 force_N = cmap.force_N[:, 0]
 reachable = np.isfinite(force_N)
 edges = np.flatnonzero(np.diff(np.concatenate([[0], reachable.astype(int), [0]])))
-bands = ", ".join(f"{heights_m[a]:.2f}-{heights_m[b - 1]:.2f} m" for a, b in zip(edges[::2], edges[1::2]))
+bands = ", ".join(f"{heights_m[a]:.2f}-{heights_m[b - 1]:.2f} m" for a, b in zip(edges[::2], edges[1::2], strict=False))
 print(f"wall {wall_distance_m} m ahead of the pelvis: reachable within the joint ranges at heights {bands}")
 for h in (1.0, 1.2, 1.4, 1.6, 1.8):
     i = int(np.argmin(np.abs(heights_m - h)))
-    print(f"  at {h:.1f} m: up to {force_N[i]:.1f} N into the wall" if reachable[i] else f"  at {h:.1f} m: out of range")
+    print(
+        f"  at {h:.1f} m: up to {force_N[i]:.1f} N into the wall" if reachable[i] else f"  at {h:.1f} m: out of range"
+    )
 
 if len(sys.argv) > 1:
     import matplotlib

@@ -37,7 +37,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _build_parser(selected: str | None) -> argparse.ArgumentParser:
     """The parser; only the selected command's module is imported (``--help`` stays fast)."""
-    parser = _Parser(prog="srl-plan", description="Plan and check wall-force tasks for the wearable MR-hydrostatic arm.")
+    parser = _Parser(
+        prog="srl-plan", description="Plan and check wall-force tasks for the wearable MR-hydrostatic arm."
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module, help_text) in COMMANDS.items():

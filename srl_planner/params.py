@@ -172,7 +172,7 @@ class LimitParams(_Section):
     @property
     def range_rad(self) -> tuple[float, float]:
         """(shoulder, elbow) range of motion [rad]: 115° and 180° by default (paper)."""
-        return tuple(hi - lo for lo, hi in zip(self.lower_rad, self.upper_rad))  # type: ignore[return-value]
+        return tuple(hi - lo for lo, hi in zip(self.lower_rad, self.upper_rad, strict=False))  # type: ignore[return-value]
 
     @property
     def velocity_rad_s(self) -> tuple[float, float]:
@@ -316,9 +316,7 @@ class SrlParams:
     def working_pressure_Pa(self) -> tuple[float, float]:
         """(shoulder, elbow) line pressure [Pa] at the rated joint torque, preload ignored (derived)."""
         area = self.hydraulics.slave_area_m2
-        return tuple(
-            tau / r / area for tau, r in zip(self.limits.torque_Nm, self.joint_pulley_radius_m)
-        )  # type: ignore[return-value]
+        return tuple(tau / r / area for tau, r in zip(self.limits.torque_Nm, self.joint_pulley_radius_m, strict=False))  # type: ignore[return-value]
 
     def with_overrides(self, overrides: dict[str, float]) -> SrlParams:
         """A copy with values replaced, e.g. ``{"arm.link1_length_m": 0.5}``; re-validated.
@@ -395,7 +393,7 @@ def load_params(path: str | Path) -> SrlParams:
                 values[key] = entry["value"]
             else:
                 raise ParameterError(
-                    "expected a table {value = ..., source = \"paper|derived|assumption\"}", file=file, key=dotted
+                    'expected a table {value = ..., source = "paper|derived|assumption"}', file=file, key=dotted
                 )
         try:
             sections[name] = cls(**values)

@@ -58,7 +58,9 @@ def problem_from_task(task: Task, wearer: Wearer) -> PlanningProblem:
     )
     w = task.wearer
     motion = MountMotion(
-        forward_amplitude_m=w.sway_amplitude_m, up_amplitude_m=w.sway_vertical_amplitude_m, frequency_Hz=w.sway_frequency_Hz
+        forward_amplitude_m=w.sway_amplitude_m,
+        up_amplitude_m=w.sway_vertical_amplitude_m,
+        frequency_Hz=w.sway_frequency_Hz,
     )
     return PlanningProblem(
         phases=phases,
@@ -82,7 +84,9 @@ def trajectory_peaks(arm: Arm, traj: Trajectory, friction: float | None = None) 
         k = int(np.argmax(np.abs(traj.tau[:, j])))
         peaks.append(LimitPeak(Limit.JOINT_TORQUE, name, abs(traj.tau[k, j]), float(arm.torque_limit[j]), t[k], "N·m"))
         k = int(np.argmax(np.abs(traj.v[:, j])))
-        peaks.append(LimitPeak(Limit.JOINT_VELOCITY, name, abs(traj.v[k, j]), float(arm.velocity_limit[j]), t[k], "rad/s"))
+        peaks.append(
+            LimitPeak(Limit.JOINT_VELOCITY, name, abs(traj.v[k, j]), float(arm.velocity_limit[j]), t[k], "rad/s")
+        )
         centre, half = (arm.upper[j] + arm.lower[j]) / 2, (arm.upper[j] - arm.lower[j]) / 2
         k = int(np.argmax(np.abs(traj.q[:, j] - centre)))
         peaks.append(LimitPeak(Limit.JOINT_RANGE, name, abs(traj.q[k, j] - centre), float(half), t[k], "rad"))
@@ -235,7 +239,9 @@ class Pipeline:
         )
 
 
-def plan_task(task: Task | str | Path, *, params: SrlParams | None = None, pipeline: Pipeline | None = None) -> PlanResult:
+def plan_task(
+    task: Task | str | Path, *, params: SrlParams | None = None, pipeline: Pipeline | None = None
+) -> PlanResult:
     """Plan a task (a :class:`~srl_planner.tasks.Task` or a task file path).
 
     Args:

@@ -15,8 +15,10 @@ __all__ = ["summary", "write_report", "plot_joint_torques", "plot_contact_force"
 
 def summary(result: PlanResult) -> str:
     """Readable multi-line summary: verdict, violations, and every limit's peak and margin."""
-    lines = [f"Task {result.task.name}: {'FEASIBLE' if result.feasible else 'INFEASIBLE'}"
-             f"  (planned in {result.solve_time_s:.2f} s)"]
+    lines = [
+        f"Task {result.task.name}: {'FEASIBLE' if result.feasible else 'INFEASIBLE'}"
+        f"  (planned in {result.solve_time_s:.2f} s)"
+    ]
     if result.task.description:
         lines.append(f"  {result.task.description}")
     for v in result.verdict.violations:
@@ -25,7 +27,9 @@ def summary(result: PlanResult) -> str:
         lines.append(f"  note: {note}")
     if result.peaks:
         lines.append("")
-        lines.append(f"  {'limit':<15} {'where':<18} {'peak':>11} {'bound':>11} {'margin':>11} {'unit':<6} {'t [s]':>6}")
+        lines.append(
+            f"  {'limit':<15} {'where':<18} {'peak':>11} {'bound':>11} {'margin':>11} {'unit':<6} {'t [s]':>6}"
+        )
         for p in result.peaks:
             lines.append(
                 f"  {p.limit.value:<15} {p.where:<18} {p.peak:11.4g} {p.bound:11.4g} {p.margin:11.4g} {p.unit:<6}"
@@ -69,7 +73,7 @@ def _phase_bands(ax, traj) -> None:
     """Shade the phases alternately and label each at its start (labels staggered)."""
     labels = traj.phase.astype(str)
     bounds = [0] + [i for i in range(1, len(labels)) if labels[i] != labels[i - 1]] + [len(labels)]
-    for n, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+    for n, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=False)):
         t0, t1 = traj.t[a], traj.t[min(b, len(labels) - 1)]
         ax.axvspan(t0, t1, alpha=0.05 if n % 2 else 0.12, color="grey", lw=0)
         ax.text(t0, 1.01 + 0.07 * (n % 2), labels[a], transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
@@ -81,7 +85,7 @@ def plot_joint_torques(result: PlanResult, path: str | Path) -> Path:
     traj = result.trajectory
     arm = result.wearer.arm
     fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for j, (ax, name) in enumerate(zip(axes, JOINT_NAMES)):
+    for j, (ax, name) in enumerate(zip(axes, JOINT_NAMES, strict=False)):
         ax.plot(traj.t, traj.tau[:, j], label=f"{name} torque")
         for sign in (1, -1):
             ax.axhline(sign * arm.torque_limit[j], color="r", ls="--", lw=1)
@@ -132,7 +136,9 @@ def write_report(result: PlanResult, out_dir: str | Path, *, scene: bool = True)
         if result.allocation is not None:
             from .actuation.allocation import plot_allocation
 
-            written["allocation"] = Path(plot_allocation(result.allocation, result.trajectory.t, out / "allocation.png"))
+            written["allocation"] = Path(
+                plot_allocation(result.allocation, result.trajectory.t, out / "allocation.png")
+            )
         if scene:
             from .viz import export_html
 
@@ -147,4 +153,3 @@ def write_report(result: PlanResult, out_dir: str | Path, *, scene: bool = True)
 def limit_names(result: PlanResult) -> list[str]:
     """Names of the violated limits, sorted."""
     return sorted({v.limit.value for v in result.verdict.violations})
-

@@ -44,9 +44,7 @@ def forward_kinematics_batch(arm: Arm, q) -> np.ndarray:
     q = _configurations(q)
     c = arm.chain
     q12 = q[:, 0] + q[:, 1]
-    return np.stack(
-        [c.l1 * np.cos(q[:, 0]) + c.l2 * np.cos(q12), c.l1 * np.sin(q[:, 0]) + c.l2 * np.sin(q12)], axis=1
-    )
+    return np.stack([c.l1 * np.cos(q[:, 0]) + c.l2 * np.cos(q12), c.l1 * np.sin(q[:, 0]) + c.l2 * np.sin(q12)], axis=1)
 
 
 def jacobian_batch(arm: Arm, q) -> np.ndarray:
@@ -157,6 +155,7 @@ def capability_map(arm: Arm, forward_m, up_m, direction=(1.0, 0.0)) -> Capabilit
     """Largest push along ``direction`` at every grid point, best of the in-range branches.
 
     Args:
+        arm: the arm.
         forward_m: 1-D grid of forward coordinates [m] (from the shoulder axis).
         up_m: 1-D grid of up coordinates [m].
         direction: push direction (forward, up); default the wall normal (1, 0).

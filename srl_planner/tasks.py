@@ -160,8 +160,16 @@ class _Reader:
             return None
         return self.table[name]
 
-    def number(self, name: str, lo: float, hi: float, *, lo_open: bool = False, default: float | None = None,
-               required: bool = True) -> float:
+    def number(
+        self,
+        name: str,
+        lo: float,
+        hi: float,
+        *,
+        lo_open: bool = False,
+        default: float | None = None,
+        required: bool = True,
+    ) -> float:
         value = self._get(name, required and default is None)
         allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
         if value is None:
@@ -174,8 +182,14 @@ class _Reader:
             raise self.error(f"value {value:g} is outside the allowed range {allowed}", name)
         return float(value)
 
-    def string(self, name: str, *, choices: tuple[str, ...] | None = None, pattern: str | None = None,
-               default: str | None = None) -> str:
+    def string(
+        self,
+        name: str,
+        *,
+        choices: tuple[str, ...] | None = None,
+        pattern: str | None = None,
+        default: str | None = None,
+    ) -> str:
         value = self._get(name, default is None)
         if value is None:
             return default  # type: ignore[return-value]
@@ -317,8 +331,9 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     c.finish()
     phases = _phases(top._get("phase", True), file)
     if contact.panel_mass_kg > 0 and any(p.kind is PhaseKindName.STROKE for p in phases):
-        raise TaskError("must be 0 in a task with a stroke (a carried panel is not slid)", file=file,
-                        key="contact.panel_mass_kg")
+        raise TaskError(
+            "must be 0 in a task with a stroke (a carried panel is not slid)", file=file, key="contact.panel_mass_kg"
+        )
     expect = _expectation(top._get("expect", True), file)
     top.finish()
     return Task(

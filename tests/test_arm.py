@@ -37,7 +37,9 @@ def test_model_matches_parameters(arm):
 
 def test_packaged_urdf_is_generated_from_parameters(arm):
     text = (robots_dir() / "srl_2dof.urdf").read_text()
-    assert text == build_urdf(SrlParams.default()), "regenerate: python -m srl_planner.model.urdf > robots/srl_2dof.urdf"
+    assert text == build_urdf(SrlParams.default()), (
+        "regenerate: python -m srl_planner.model.urdf > robots/srl_2dof.urdf"
+    )
 
 
 def test_angle_convention(arm):
@@ -100,8 +102,9 @@ def test_inverse_kinematics_round_trips_on_both_branches(arm, rng, branch_index)
         if branch_index == 1:
             q[1] = -q[1]
         c = arm.chain
-        point = np.array([c.l1 * math.cos(q[0]) + c.l2 * math.cos(q[0] + q[1]),
-                          c.l1 * math.sin(q[0]) + c.l2 * math.sin(q[0] + q[1])])
+        point = np.array(
+            [c.l1 * math.cos(q[0]) + c.l2 * math.cos(q[0] + q[1]), c.l1 * math.sin(q[0]) + c.l2 * math.sin(q[0] + q[1])]
+        )
         sol = arm.inverse_kinematics(point)[branch_index]
         np.testing.assert_allclose(sol.q, q, atol=1e-9)
         assert sol.branch == ("elbow_down" if branch_index == 0 else "elbow_up")

@@ -18,12 +18,34 @@ from srl_planner.cli import main
 from srl_planner.resources import tasks_dir
 
 BASE = tomllib.loads((tasks_dir() / "panel_hold_drilling.toml").read_text())
-REQUIRED = [("name",), ("wearer",), ("wearer", "wall_distance_m"), ("wearer", "motion"), ("contact",),
-            ("contact", "height_m"), ("contact", "friction"), ("phase",), ("expect",), ("expect", "feasible"),
-            ("phase", 0, "kind"), ("phase", 1, "duration_s"), ("phase", 2, "force_N"), ("wearer", "sway_frequency_Hz")]
-NUMERIC = [("wearer", "wall_distance_m"), ("wearer", "sway_amplitude_m"), ("wearer", "sway_frequency_Hz"),
-           ("contact", "height_m"), ("contact", "friction"), ("contact", "panel_mass_kg"),
-           ("phase", 0, "duration_s"), ("phase", 1, "duration_s"), ("phase", 1, "force_N"), ("phase", 3, "duration_s")]
+REQUIRED = [
+    ("name",),
+    ("wearer",),
+    ("wearer", "wall_distance_m"),
+    ("wearer", "motion"),
+    ("contact",),
+    ("contact", "height_m"),
+    ("contact", "friction"),
+    ("phase",),
+    ("expect",),
+    ("expect", "feasible"),
+    ("phase", 0, "kind"),
+    ("phase", 1, "duration_s"),
+    ("phase", 2, "force_N"),
+    ("wearer", "sway_frequency_Hz"),
+]
+NUMERIC = [
+    ("wearer", "wall_distance_m"),
+    ("wearer", "sway_amplitude_m"),
+    ("wearer", "sway_frequency_Hz"),
+    ("contact", "height_m"),
+    ("contact", "friction"),
+    ("contact", "panel_mass_kg"),
+    ("phase", 0, "duration_s"),
+    ("phase", 1, "duration_s"),
+    ("phase", 1, "force_N"),
+    ("phase", 3, "duration_s"),
+]
 TABLES = [(), ("wearer",), ("contact",), ("expect",), ("phase", 0), ("phase", 2)]
 
 
@@ -69,8 +91,11 @@ def get_parent(doc, path):
 @st.composite
 def invalid_documents(draw):
     doc = copy.deepcopy(BASE)
-    kind = draw(st.sampled_from(["missing", "wrong_type", "nan", "negative_duration", "unknown_kind",
-                                 "unknown_key", "out_of_range"]))
+    kind = draw(
+        st.sampled_from(
+            ["missing", "wrong_type", "nan", "negative_duration", "unknown_kind", "unknown_key", "out_of_range"]
+        )
+    )
     if kind == "missing":
         parent, key = get_parent(doc, draw(st.sampled_from(REQUIRED)))
         del parent[key]
@@ -85,8 +110,11 @@ def invalid_documents(draw):
         doc["phase"][i]["duration_s"] = draw(st.floats(max_value=0.0, allow_nan=False, allow_infinity=False))
     elif kind == "unknown_kind":
         i = draw(st.integers(0, len(doc["phase"]) - 1))
-        doc["phase"][i]["kind"] = draw(st.text("abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=10).filter(
-            lambda s: s not in ("reach", "press", "hold", "stroke", "release")))
+        doc["phase"][i]["kind"] = draw(
+            st.text("abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=10).filter(
+                lambda s: s not in ("reach", "press", "hold", "stroke", "release")
+            )
+        )
     elif kind == "unknown_key":
         path = draw(st.sampled_from(TABLES))
         node = doc

@@ -30,8 +30,15 @@ def test_plan_json_and_report_files(tmp_path):
     weight_N = 2.7 * 9.81
     assert load["mount_wrench_at_peak_force"]["force_N"][2] < -weight_N * 0.9  # the wearer carries the arm
     assert set(report["tracking"]["controllers"]) == {"open_loop", "force_pi", "pressure_pi"}
-    for name in ("plan.json", "joint_torques.png", "contact_force.png", "allocation.png", "scene.html",
-                 "wearer_load.png", "tracking.png"):
+    for name in (
+        "plan.json",
+        "joint_torques.png",
+        "contact_force.png",
+        "allocation.png",
+        "scene.html",
+        "wearer_load.png",
+        "tracking.png",
+    ):
         assert (tmp_path / name).stat().st_size > 1000, name
     assert json.loads((tmp_path / "plan.json").read_text())["task"] == "light_panel_hold"
 

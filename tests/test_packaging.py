@@ -41,7 +41,9 @@ def test_installed_package_finds_its_files_outside_the_checkout(installed_wheel,
         "print(pathlib.Path(srl_planner.__file__).parent, robots_dir(), tasks_dir(), a.mass_kg)"
     )
     env = {**os.environ, "PYTHONPATH": str(installed_wheel)}
-    res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, check=True
+    )
     pkg, robots, tasks, mass = res.stdout.split()
     assert Path(pkg) == installed_wheel / "srl_planner"
     assert Path(robots) == installed_wheel / "srl_planner" / "robots"

@@ -47,12 +47,12 @@ def write_variant(tmp_path, old, new):
         ("link1_mass_kg = { value = 1.1", "link1_mass_kg = { value = -1.1", r"arm\.link1_mass_kg.*-1\.1.*\(0, inf\]"),
         ("k2_N_m = { value = 2.76e5", "k2_N_m = { value = 0.0", r"line\.k2_N_m.*0.*\(0, inf\]"),
         ("link1_length_m = { value = 0.45", "link1_length_m = { value = nan", r"arm\.link1_length_m.*not finite"),
-        ("m1_kg = { value = 1.0", "m1_kg = { value = \"heavy\"", r"line\.m1_kg.*expected a number"),
+        ("m1_kg = { value = 1.0", 'm1_kg = { value = "heavy"', r"line\.m1_kg.*expected a number"),
         ("min_pressure_Pa = { value = 50e3", "min_pressure_Pa = { value = 5e6", r"min_pressure_Pa.*pressure_rating"),
         ("total_mass_kg = { value = 2.7", "total_mass_kg = { value = 3.0", r"arm\.total_mass_kg"),
         ("shoulder_lower_deg = { value = -70.0", "shoulder_lower_deg = { value = 50.0", r"shoulder_lower_deg"),
-        ("source = \"paper\" }", "source = \"folklore\" }", r"source 'folklore'"),
-        ("[test_load]", "[test_load]\nextra_kg = { value = 1.0, source = \"paper\" }", r"test_load\.extra_kg.*unknown"),
+        ('source = "paper" }', 'source = "folklore" }', r"source 'folklore'"),
+        ("[test_load]", '[test_load]\nextra_kg = { value = 1.0, source = "paper" }', r"test_load\.extra_kg.*unknown"),
     ],
 )
 def test_non_physical_parameter_is_a_clear_error(tmp_path, old, new, match):
@@ -64,7 +64,7 @@ def test_non_physical_parameter_is_a_clear_error(tmp_path, old, new, match):
 
 
 def test_missing_key_and_bad_toml(tmp_path):
-    path = write_variant(tmp_path, "b3_Ns_m = { value = 20.0, source = \"paper\" }", "")
+    path = write_variant(tmp_path, 'b3_Ns_m = { value = 20.0, source = "paper" }', "")
     with pytest.raises(ParameterError, match=r"test_load\.b3_Ns_m: missing key"):
         load_params(path)
     bad = tmp_path / "bad.toml"

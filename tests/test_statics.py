@@ -27,8 +27,13 @@ def lp_max_force(arm, q, d):
     g = arm.gravity_torques(q)
     a = arm.jacobian(q).T @ (np.asarray(d) / np.linalg.norm(d))
     tmax = arm.torque_limit
-    res = linprog(c=[-1.0], A_ub=np.vstack([a, -a]).reshape(4, 1), b_ub=np.concatenate([tmax - g, tmax + g]),
-                  bounds=[(0, None)], method="highs")
+    res = linprog(
+        c=[-1.0],
+        A_ub=np.vstack([a, -a]).reshape(4, 1),
+        b_ub=np.concatenate([tmax - g, tmax + g]),
+        bounds=[(0, None)],
+        method="highs",
+    )
     return -res.fun if res.status == 0 else np.nan
 
 
@@ -55,9 +60,7 @@ def test_max_force_saturates_a_joint_exactly(arm, rng):
 def test_posture_that_cannot_be_held_is_nan():
     from srl_planner import Arm, SrlParams
 
-    heavy = SrlParams.default().with_overrides(
-        {"arm.link2_mass_kg": 20.0, "arm.total_mass_kg": 22.2}
-    )
+    heavy = SrlParams.default().with_overrides({"arm.link2_mass_kg": 20.0, "arm.total_mass_kg": 22.2})
     arm = Arm.from_params(heavy)
     # Horizontal arm: gravity needs 44.1 N.m at the elbow (limit 25) and 135.3 N.m at the shoulder
     # (limit 39). Pushing forward adds no joint torque there, so nothing helps: nan.

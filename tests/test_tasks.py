@@ -32,8 +32,12 @@ def test_library_loads_and_has_expectations():
 def test_panel_task_fields():
     t = load_task(PANEL)
     assert t.wearer.wall_distance_m == 0.55 and t.wearer.motion == "sway"
-    assert [p.kind for p in t.phases] == [PhaseKindName.REACH, PhaseKindName.PRESS, PhaseKindName.HOLD,
-                                          PhaseKindName.RELEASE]
+    assert [p.kind for p in t.phases] == [
+        PhaseKindName.REACH,
+        PhaseKindName.PRESS,
+        PhaseKindName.HOLD,
+        PhaseKindName.RELEASE,
+    ]
     assert t.phases[2].force_N == 23.0
     assert t.controller is Controller.FORCE_PI
     assert t.duration_s == pytest.approx(7.3)
@@ -49,20 +53,31 @@ def test_panel_task_fields():
         (lambda d: d["wearer"].update(wall_distance_m=math.nan), r"wearer\.wall_distance_m: value nan is not finite"),
         (lambda d: d["wearer"].update(wall_distance_m="far"), r"wearer\.wall_distance_m: expected a number"),
         (lambda d: d["contact"].pop("height_m"), r"contact\.height_m: missing key"),
-        (lambda d: d["contact"].update(colour="red"), r"contact\.colour: unknown key; allowed here: friction, height_m"),
+        (
+            lambda d: d["contact"].update(colour="red"),
+            r"contact\.colour: unknown key; allowed here: friction, height_m",
+        ),
         (lambda d: d.update(controller="bang_bang"), r"controller: 'bang_bang' is not one of"),
         (lambda d: d["expect"].update(feasible="yes"), r"expect\.feasible: expected true or false"),
         (lambda d: d["expect"].update(limits=["torque"]), r"expect\.limits: 'torque' is not a limit name"),
         (lambda d: d["wearer"].update(motion="still"), r"wearer\.sway_amplitude_m: not allowed with motion"),
         (lambda d: d.pop("phase"), r"phase: missing key"),
-        (lambda d: d["phase"].insert(0, {"kind": "hold", "duration_s": 1.0, "force_N": 1.0}),
-         r"phase\[0\]\.kind: the first phase must be 'reach'"),
+        (
+            lambda d: d["phase"].insert(0, {"kind": "hold", "duration_s": 1.0, "force_N": 1.0}),
+            r"phase\[0\]\.kind: the first phase must be 'reach'",
+        ),
         (lambda d: d.update(name="Bad Name!"), r"name: 'Bad Name!' does not match"),
-        (lambda d: d["phase"].insert(3, {"kind": "press", "duration_s": 1.0, "force_N": 5.0}),
-         r"phase\[3\]\.kind: 'press' is allowed only right after 'reach'"),
-        (lambda d: (d["contact"].update(panel_mass_kg=1.0),
-                    d["phase"].insert(3, {"kind": "stroke", "duration_s": 1.0, "force_N": 23.0, "to_height_m": 1.3})),
-         r"contact\.panel_mass_kg: must be 0 in a task with a stroke"),
+        (
+            lambda d: d["phase"].insert(3, {"kind": "press", "duration_s": 1.0, "force_N": 5.0}),
+            r"phase\[3\]\.kind: 'press' is allowed only right after 'reach'",
+        ),
+        (
+            lambda d: (
+                d["contact"].update(panel_mass_kg=1.0),
+                d["phase"].insert(3, {"kind": "stroke", "duration_s": 1.0, "force_N": 23.0, "to_height_m": 1.3}),
+            ),
+            r"contact\.panel_mass_kg: must be 0 in a task with a stroke",
+        ),
         (lambda d: d["phase"][1].update(force_N=0.0), r"phase\[1\]\.force_N: value 0 is outside .*\(0, 500\]"),
     ],
 )

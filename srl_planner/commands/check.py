@@ -30,6 +30,7 @@ class CheckRow:
     peaks: dict | None = None
 
     def to_json(self) -> dict:
+        """JSON-ready dict of the row."""
         return {
             "file": self.file,
             "task": self.task,
@@ -43,11 +44,14 @@ class CheckRow:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line options of ``check``."""
     parser.add_argument("paths", nargs="*", help="task files or folders (default: the packaged tasks/)")
     parser.add_argument("--json", action="store_true", help="print one JSON object with every row")
     parser.add_argument("--params", metavar="FILE", help="parameter file (default: robots/srl_2dof.toml)")
     parser.add_argument("--write-golden", metavar="FILE", help="store the feasible tasks' peak values in FILE (JSON)")
-    parser.add_argument("--golden", metavar="FILE", help="compare the feasible tasks' peaks with FILE; moved values fail")
+    parser.add_argument(
+        "--golden", metavar="FILE", help="compare the feasible tasks' peaks with FILE; moved values fail"
+    )
 
 
 def _verdict_text(feasible: bool, limits) -> str:
@@ -121,7 +125,10 @@ def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
             if isinstance(new_values, dict):
                 pairs = [(f"{key}.{k}", new_values[k], old_values.get(k)) for k in new_values]
             else:
-                pairs = [(f"{key}[{i}]", n, o) for i, (n, o) in enumerate(zip(new_values, old_values))]
+                if len(new_values) != len(old_values):
+                    problems.append(f"{r.task}: {key} has {len(new_values)} values, golden {len(old_values)}")
+                    continue
+                pairs = [(f"{key}[{i}]", n, o) for i, (n, o) in enumerate(zip(new_values, old_values, strict=True))]
             for name, n, o in pairs:
                 if o is None or abs(n - o) > abs_tol + GOLDEN_REL_TOL * abs(o):
                     problems.append(f"{r.task}: {name} = {n:.6g}, golden {o if o is None else f'{o:.6g}'}")
@@ -143,6 +150,7 @@ def table(rows: list[CheckRow]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``check``; returns the exit code."""
     from ..params import load_params
 
     params = load_params(args.params) if args.params else None
@@ -159,8 +167,11 @@ def run(args: argparse.Namespace) -> int:
             raise SrlError(f"{args.golden}: cannot read golden values ({exc})") from None
         moved = compare_with_golden(rows, golden)
     if args.json:
-        print(json.dumps({"rows": [r.to_json() for r in rows], "all_match": all(r.match for r in rows),
-                          "golden_moved": moved}))
+        print(
+            json.dumps(
+                {"rows": [r.to_json() for r in rows], "all_match": all(r.match for r in rows), "golden_moved": moved}
+            )
+        )
     else:
         print(table(rows))
         for line in moved:

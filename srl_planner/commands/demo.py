@@ -22,6 +22,7 @@ CONTACT_HEIGHT_M = 1.20  # [m] above the ground: chest height of the human model
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line options of ``demo``."""
     parser.add_argument("--force-N", type=float, default=PANEL_FORCE_N, help="force pushed into the wall [N]")
     parser.add_argument("--height-m", type=float, default=CONTACT_HEIGHT_M, help="contact height above ground [m]")
     parser.add_argument("--wall-distance-m", type=float, default=WALL_DISTANCE_M, help="wall distance from pelvis [m]")
@@ -29,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--statics-only", action="store_true", help="print the statics table only")
 
 
-def statics_table(arm: Arm, wearer: Wearer, force_N: float, height_m: float, wall_distance_m: float) -> tuple[str, bool]:
+def statics_table(
+    arm: Arm, wearer: Wearer, force_N: float, height_m: float, wall_distance_m: float
+) -> tuple[str, bool]:
     """The statics report for one wall point: text and whether it is within limits."""
     mount = wearer.transform_mount_to_world().translation
     point = np.array([wall_distance_m - arm.params.mount.forward_m, height_m - mount[2]])
@@ -61,13 +64,14 @@ def statics_table(arm: Arm, wearer: Wearer, force_N: float, height_m: float, wal
         )
     limits = ", ".join(
         f"{n} {t:g} N.m, [{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
-        for n, t, lo, hi in zip(JOINT_NAMES, arm.torque_limit, arm.lower, arm.upper)
+        for n, t, lo, hi in zip(JOINT_NAMES, arm.torque_limit, arm.lower, arm.upper, strict=False)
     )
     lines += ["", f"Limits: {limits}", f"Verdict: {'WITHIN LIMITS' if ok_any else 'NOT FEASIBLE'}"]
     return "\n".join(lines), ok_any
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the demo; returns the exit code."""
     from ..errors import InputError
 
     for name in ("force_N", "height_m", "wall_distance_m"):

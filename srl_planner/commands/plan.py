@@ -10,6 +10,7 @@ import json
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Command-line options of ``plan``."""
     parser.add_argument("task", help="task file (TOML)")
     parser.add_argument("--out", metavar="DIR", help="write plan.json, plots and scene.html into DIR")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
@@ -18,6 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``plan``; returns the exit code."""
     from ..params import load_params
     from ..tasks import load_task
 

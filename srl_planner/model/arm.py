@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, JointRangeError, ReachError
-from ..params import DEFAULT_PARAMS_FILE, SrlParams
+from ..params import SrlParams
 from ..resources import robots_dir
 from .urdf import build_urdf
 
@@ -176,9 +176,7 @@ class Arm:
     def in_range(self, q) -> bool:
         """Whether ``q`` [rad] is inside both joint ranges."""
         q = np.asarray(q, dtype=float)
-        return bool(
-            np.all(q >= self.lower - RANGE_TOLERANCE_RAD) and np.all(q <= self.upper + RANGE_TOLERANCE_RAD)
-        )
+        return bool(np.all(q >= self.lower - RANGE_TOLERANCE_RAD) and np.all(q <= self.upper + RANGE_TOLERANCE_RAD))
 
     # -- kinematics --------------------------------------------------------
     def _frame(self, q: np.ndarray) -> pin.SE3:
@@ -245,7 +243,9 @@ class Arm:
         """Joint torques [N·m] by Pinocchio RNEA with the contact force as an external force.
 
         Args:
-            q: angles [rad]; v: velocities [rad/s]; a: accelerations [rad/s²].
+            q: angles [rad].
+            v: velocities [rad/s].
+            a: accelerations [rad/s²].
             force_on_env: force the end-effector exerts on the environment (forward, up) [N].
         """
         q = self.check_configuration(q)

@@ -89,12 +89,8 @@ class Wearer:
         self.q_standing.setflags(write=False)
         self.mount_frame_id = self.model.getFrameId("srl_mount")
         self.ee_frame_id = self.model.getFrameId("srl_ee")
-        self.arm_q_index = np.array(
-            [self.model.joints[self.model.getJointId(n)].idx_q for n in ("shoulder", "elbow")]
-        )
-        self.arm_v_index = np.array(
-            [self.model.joints[self.model.getJointId(n)].idx_v for n in ("shoulder", "elbow")]
-        )
+        self.arm_q_index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in ("shoulder", "elbow")])
+        self.arm_v_index = np.array([self.model.joints[self.model.getJointId(n)].idx_v for n in ("shoulder", "elbow")])
 
     def _add_mount_inertia(self, pelvis_frame: int) -> None:
         """Put the arm's fixed mount mass on the pelvis body if appendModel left it out."""
