@@ -16,6 +16,7 @@ __all__ = [
     "ReachError",
     "JointRangeError",
     "SolverError",
+    "as_finite_vector",
 ]
 
 
@@ -62,3 +63,18 @@ class JointRangeError(SrlError, ValueError):
 
 class SolverError(SrlError, RuntimeError):
     """A numerical solver failed in a way that leaves no usable answer."""
+
+
+def as_finite_vector(value, name: str, size: int):
+    """``value`` as a float array of shape ``(size,)``, or :class:`InputError` naming ``name``."""
+    import numpy as np
+
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be {size} numbers, got {value!r}") from None
+    if arr.shape != (size,):
+        raise InputError(f"{name} must have shape ({size},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {arr.tolist()}")
+    return arr

@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError
+from .errors import InputError, as_finite_vector
 from .model.arm import Arm
 from .model.wearer import PELVIS_FRAME, Wearer
 
@@ -82,16 +82,7 @@ REPORTED_JOINTS = (
 )
 
 
-def _vector(value, name: str, size: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be {size} numbers, got {value!r}") from None
-    if arr.shape != (size,):
-        raise InputError(f"{name} must have shape ({size},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+_vector = as_finite_vector
 
 
 @dataclass(frozen=True)

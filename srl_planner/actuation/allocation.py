@@ -275,8 +275,35 @@ def _readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
+class _ChainQuantities:
+    """What the static chain derives from the cylinder forces ``force_N`` (shape (4,) or (N, 4))."""
+
+    force_N: np.ndarray
+    chain: HydraulicChain
+
+    @property
+    def pressure_Pa(self) -> np.ndarray:
+        """Line pressures [Pa], shaped like ``force_N``."""
+        return self.chain.pressure_Pa(self.force_N)
+
+    @property
+    def master_force_N(self) -> np.ndarray:
+        """Master cylinder forces [N], shaped like ``force_N``."""
+        return self.chain.master_force_N(self.force_N)
+
+    @property
+    def clutch_torque_Nm(self) -> np.ndarray:
+        """Clutch torques [N·m], shaped like ``force_N``."""
+        return self.chain.clutch_torque_Nm(self.force_N)
+
+    @property
+    def current_A(self) -> np.ndarray:
+        """Steady-state clutch currents [A] (linear map, see hydraulics), shaped like ``force_N``."""
+        return self.chain.current_A(self.clutch_torque_Nm)
+
+
 @dataclass(frozen=True)
-class Allocation:
+class Allocation(_ChainQuantities):
     """One tick's allocation.
 
     Attributes:
@@ -319,26 +346,6 @@ class Allocation:
         """Per joint, whether the demand is met within :data:`REACH_TOLERANCE_NM`."""
         err = np.abs(self.error_Nm)
         return (bool(err[0] <= REACH_TOLERANCE_NM), bool(err[1] <= REACH_TOLERANCE_NM))
-
-    @property
-    def pressure_Pa(self) -> np.ndarray:
-        """(4,) line pressures [Pa]."""
-        return self.chain.pressure_Pa(self.force_N)
-
-    @property
-    def master_force_N(self) -> np.ndarray:
-        """(4,) master cylinder forces [N]."""
-        return self.chain.master_force_N(self.force_N)
-
-    @property
-    def clutch_torque_Nm(self) -> np.ndarray:
-        """(4,) clutch torques [N·m]."""
-        return self.chain.clutch_torque_Nm(self.force_N)
-
-    @property
-    def current_A(self) -> np.ndarray:
-        """(4,) steady-state clutch currents [A] (linear map, see hydraulics)."""
-        return self.chain.current_A(self.clutch_torque_Nm)
 
     @property
     def motor_torque_Nm(self) -> float:
@@ -658,7 +665,7 @@ class Allocator:
 
 
 @dataclass(frozen=True)
-class BatchAllocation:
+class BatchAllocation(_ChainQuantities):
     """Allocation of a whole trajectory.
 
     Attributes:
@@ -689,26 +696,6 @@ class BatchAllocation:
     def error_Nm(self) -> np.ndarray:
         """(N, 2) achieved minus demanded joint torque [N·m]."""
         return self.tau_Nm - self.tau_demand_Nm
-
-    @property
-    def pressure_Pa(self) -> np.ndarray:
-        """(N, 4) line pressures [Pa]."""
-        return self.chain.pressure_Pa(self.force_N)
-
-    @property
-    def master_force_N(self) -> np.ndarray:
-        """(N, 4) master cylinder forces [N]."""
-        return self.chain.master_force_N(self.force_N)
-
-    @property
-    def clutch_torque_Nm(self) -> np.ndarray:
-        """(N, 4) clutch torques [N·m]."""
-        return self.chain.clutch_torque_Nm(self.force_N)
-
-    @property
-    def current_A(self) -> np.ndarray:
-        """(N, 4) steady-state clutch currents [A]."""
-        return self.chain.current_A(self.clutch_torque_Nm)
 
     @property
     def motor_torque_Nm(self) -> np.ndarray:

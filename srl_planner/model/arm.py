@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, JointRangeError, ReachError
+from ..errors import InputError, JointRangeError, ReachError, as_finite_vector
 from ..params import SrlParams
 from ..resources import robots_dir
 from .urdf import build_urdf
@@ -68,15 +68,7 @@ class IKSolution:
 
 
 def _vector(value, name: str, size: int = 2) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be {size} numbers, got {value!r}") from None
-    if arr.shape != (size,):
-        raise InputError(f"{name} must have shape ({size},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    return as_finite_vector(value, name, size)
 
 
 class Arm:
