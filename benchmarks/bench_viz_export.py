@@ -1,11 +1,10 @@
 """Time of :func:`srl_planner.viz.export_html` for a panel-holding motion; prints one JSON line.
 
-The trajectory is the hand-made panel-holding motion of the visualisation tests
-(reach 1 s, press 0.3 s, hold 5 s with ±1 cm sway, release 1 s: 7.3 s at
-50 Hz, 366 knots). ``export_s`` is the median wall time over the repeats of the
-whole export (server start, scene and animation, static page, server stop);
-``animate_s`` the median of building the scene and the animation into a server
-already running.
+The plan is ``tasks/panel_hold_drilling.toml`` planned by the pipeline (planned
+once, outside the timing). ``export_s`` is the median wall time over the repeats
+of the whole export (server start, scene and animation, static page, server
+stop); ``animate_s`` the median of building the scene and the animation into a
+server already running.
 
 Run: ``python benchmarks/bench_viz_export.py``
 """
@@ -14,38 +13,33 @@ from __future__ import annotations
 
 import json
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from viz_trajectory import panel_trajectory  # noqa: E402
-
-from srl_planner import viz  # noqa: E402
-from srl_planner.model.wearer import Wearer  # noqa: E402
+from srl_planner import viz
+from srl_planner.pipeline import plan_task
+from srl_planner.resources import tasks_dir
 
 REPEATS = 5
 
 
 def main() -> None:
-    wearer = Wearer.default()
-    traj = panel_trajectory(wearer, rate_Hz=50.0)
-    wall = viz.pelvis_forward_world_m(wearer) + 0.55  # [m] tasks/panel_hold_drilling.toml
+    result = plan_task(tasks_dir() / "panel_hold_drilling.toml")
+    traj = result.trajectory
     export, build = [], []
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "scene.html"
         for _ in range(REPEATS):
             start = time.perf_counter()
-            viz.export_html(traj, path, wearer=wearer, wall_forward_world_m=wall)
+            viz.export_html(result, path)
             export.append(time.perf_counter() - start)
         size = path.stat().st_size
         with viz.MeshcatServer() as server:
             vis = viz.connect(server)
             for _ in range(REPEATS):
                 start = time.perf_counter()
-                viz.animate(vis, traj, wearer, wall_forward_world_m=wall)
+                viz.animate(vis, result)
                 build.append(time.perf_counter() - start)
             vis.close()
     print(
