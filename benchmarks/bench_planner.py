@@ -35,34 +35,20 @@ def _problems():
         PlanningProblem((Phase(PhaseKind.REACH, 1.0),), wall_forward_m=0.6, contact_up_m=up, friction=0.5)
         for up in (0.10, 0.12)
     ]
-    hold = [
-        PlanningProblem(
-            (
-                Phase(PhaseKind.REACH, 1.0),
-                Phase(PhaseKind.PRESS, 0.5, force_N=23.0),
-                Phase(PhaseKind.HOLD, 3.0, force_N=23.0),
-            ),
-            wall_forward_m=0.6,
-            contact_up_m=up,
-            friction=0.5,
-            panel_mass_kg=1.0,
+
+    def holds(reach_s: float, press_s: float, hold_s: float) -> list[PlanningProblem]:
+        phases = (
+            Phase(PhaseKind.REACH, reach_s),
+            Phase(PhaseKind.PRESS, press_s, force_N=23.0),
+            Phase(PhaseKind.HOLD, hold_s, force_N=23.0),
         )
-        for up in (0.10, 0.12)
-    ]
-    hold_100 = [
-        PlanningProblem(
-            (
-                Phase(PhaseKind.REACH, 0.3),
-                Phase(PhaseKind.PRESS, 0.2, force_N=23.0),
-                Phase(PhaseKind.HOLD, 0.5, force_N=23.0),
-            ),
-            wall_forward_m=0.6,
-            contact_up_m=up,
-            friction=0.5,
-            panel_mass_kg=1.0,
-        )
-        for up in (0.10, 0.12)
-    ]
+        return [
+            PlanningProblem(phases, wall_forward_m=0.6, contact_up_m=up, friction=0.5, panel_mass_kg=1.0)
+            for up in (0.10, 0.12)
+        ]
+
+    hold = holds(1.0, 0.5, 3.0)
+    hold_100 = holds(0.3, 0.2, 0.5)
     return {"reach": reach, "panel_hold": hold, "panel_hold_100_knots": hold_100}
 
 

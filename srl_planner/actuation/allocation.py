@@ -723,30 +723,13 @@ class BatchAllocation(_ChainQuantities):
         chain = self.chain
         pressure, torque, motor = self._needed()
         peaks: list[LimitPeak] = []
-        for i, name in enumerate(CYLINDERS):
-            k = int(np.argmax(pressure[:, i]))
-            peaks.append(
-                LimitPeak(
-                    Limit.LINE_PRESSURE,
-                    f"{name} cylinder",
-                    float(pressure[k, i]),
-                    chain.pressure_rating_Pa,
-                    float(self.t_s[k]),
-                    "Pa",
-                )
-            )
-        for i, name in enumerate(CYLINDERS):
-            k = int(np.argmax(torque[:, i]))
-            peaks.append(
-                LimitPeak(
-                    Limit.CLUTCH_TORQUE,
-                    f"{name} clutch",
-                    float(torque[k, i]),
-                    chain.clutch_torque_max_Nm,
-                    float(self.t_s[k]),
-                    "N·m",
-                )
-            )
+        for limit, needed, bound, suffix, unit in (
+            (Limit.LINE_PRESSURE, pressure, chain.pressure_rating_Pa, "cylinder", "Pa"),
+            (Limit.CLUTCH_TORQUE, torque, chain.clutch_torque_max_Nm, "clutch", "N·m"),
+        ):
+            for i, name in enumerate(CYLINDERS):
+                k = int(np.argmax(needed[:, i]))
+                peaks.append(LimitPeak(limit, f"{name} {suffix}", float(needed[k, i]), bound, float(self.t_s[k]), unit))
         k = int(np.argmax(motor))
         peaks.append(
             LimitPeak(
