@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from srl_planner import Arm
-from srl_planner.statics import capability_map
+from srl_planner.model.statics import capability_map
 
 
 def median_time(fn, repeats: int) -> float:

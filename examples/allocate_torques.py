@@ -7,7 +7,7 @@ import numpy as np
 
 from srl_planner.actuation.allocation import Allocator, allocate_batch
 from srl_planner.actuation.hydraulics import joint_torque_capacity
-from srl_planner.params import SrlParams
+from srl_planner.core.params import SrlParams
 
 params = SrlParams.default()
 print("joint torque capacity of the actuation chain [N·m]:", np.round(joint_torque_capacity(params), 2))

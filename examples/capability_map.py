@@ -8,8 +8,8 @@ import sys
 import numpy as np
 
 from srl_planner import Arm
+from srl_planner.model.statics import capability_map
 from srl_planner.model.wearer import Wearer
-from srl_planner.statics import capability_map
 
 arm = Arm.default()
 wearer = Wearer(arm)

@@ -3,9 +3,9 @@
 Run: python examples/custom_design.py
 """
 
-from srl_planner.params import SrlParams
+from srl_planner.core.params import SrlParams
+from srl_planner.core.resources import tasks_dir
 from srl_planner.pipeline import Pipeline
-from srl_planner.resources import tasks_dir
 from srl_planner.tasks import load_task
 
 task = load_task(tasks_dir() / "wall_out_of_reach.toml")  # wall 1.20 m ahead of the pelvis

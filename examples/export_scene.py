@@ -5,8 +5,8 @@ Run: python examples/export_scene.py [scene.html]
 
 import sys
 
+from srl_planner.core.resources import tasks_dir
 from srl_planner.pipeline import plan_task
-from srl_planner.resources import tasks_dir
 from srl_planner.viz import export_html
 
 result = plan_task(tasks_dir() / "paint_wall_stroke.toml")

@@ -5,10 +5,10 @@ Run: python examples/plan_panel_hold.py [OUT_DIR]
 
 import sys
 
-from srl_planner.feasibility import Limit
+from srl_planner.core.limits import Limit
+from srl_planner.core.resources import tasks_dir
 from srl_planner.pipeline import plan_task
 from srl_planner.report import summary, write_report
-from srl_planner.resources import tasks_dir
 
 result = plan_task(tasks_dir() / "panel_hold_drilling.toml")
 print(summary(result))

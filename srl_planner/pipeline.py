@@ -4,102 +4,71 @@
 what is expensive to build (the arm, the wearer, the planner with its cached
 solvers) so that planning many tasks of one design reuses it.
 
-Geometry: the task gives the wall's horizontal distance from the pelvis frame
-and the contact height above the ground; the planner works in the arm plane
-from the shoulder axis, so ``wall_forward_m = wall_distance_m - mount.forward_m``
-and ``contact_up_m = height_m - mount_height_m`` (the mount height comes from
-the wearer model standing on the ground).
+Geometry (task -> arm plane, the sway): :mod:`srl_planner.model.geometry`. Limits:
+the plan's limit table (:func:`srl_planner.core.limits.trajectory_limit_table` for
+the arm, the allocation's rows for the actuation chain) gives both the report's
+peaks and, for a verified plan, the verdict's violations.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 from .actuation.allocation import BatchAllocation, allocate_batch
-from .errors import SrlError
-from .feasibility import Limit, LimitPeak, Verdict, Violation
-from .model import JOINT_NAMES, Arm
+from .core.errors import SrlError
+from .core.limits import Limit, LimitPeak, Verdict, Violation, trajectory_limit_table, violations_of
+from .core.params import SrlParams
+from .core.phases import PhaseKind
+from .model import JOINT_NAMES
+from .model.arm import Arm
+from .model.geometry import MountMotion, arm_plane
 from .model.wearer import Wearer
-from .params import SrlParams
-from .planning import MountMotion, Phase, PhaseKind, Planner, PlanningProblem
+from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
-from .tasks import PhaseKindName, Task, load_task
-from .tracking import DrillingVibration, tracking_report
-from .wearer_load import SupportModel, trajectory_wearer_load
+from .tasks import Task, load_task
+from .tracking import DrillingVibration, TrackingReport, tracking_report
+from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
 
 __all__ = ["Pipeline", "PlanResult", "plan_task", "problem_from_task", "trajectory_peaks"]
-
-_PHASE_KIND = {
-    PhaseKindName.REACH: PhaseKind.REACH,
-    PhaseKindName.PRESS: PhaseKind.PRESS,
-    PhaseKindName.HOLD: PhaseKind.HOLD,
-    PhaseKindName.STROKE: PhaseKind.STROKE,
-    PhaseKindName.RELEASE: PhaseKind.RELEASE,
-}
 
 
 def problem_from_task(task: Task, wearer: Wearer) -> PlanningProblem:
     """The planner's view of a task, in arm-plane coordinates from the shoulder axis."""
-    mount = wearer.arm.params.mount
-    mount_height = wearer.mount_height_m
+    plane = arm_plane(wearer)
     phases = tuple(
         Phase(
-            kind=_PHASE_KIND[p.kind],
+            kind=p.kind,
             duration_s=p.duration_s,
             force_N=p.force_N,
-            to_up_m=None if p.to_height_m is None else p.to_height_m - mount_height,
+            to_up_m=None if p.to_height_m is None else plane.up_m(p.to_height_m),
         )
         for p in task.phases
     )
-    w = task.wearer
-    motion = MountMotion(
-        forward_amplitude_m=w.sway_amplitude_m,
-        up_amplitude_m=w.sway_vertical_amplitude_m,
-        frequency_Hz=w.sway_frequency_Hz,
-    )
     return PlanningProblem(
         phases=phases,
-        wall_forward_m=w.wall_distance_m - mount.forward_m,
-        contact_up_m=task.contact.height_m - mount_height,
+        wall_forward_m=plane.wall_forward_m(task.wearer.wall_distance_m),
+        contact_up_m=plane.up_m(task.contact.height_m),
         friction=task.contact.friction,
         panel_mass_kg=task.contact.panel_mass_kg,
-        mount_motion=motion,
+        mount_motion=MountMotion.from_task(task),
     )
 
 
-def trajectory_peaks(arm: Arm, traj: Trajectory, friction: float | None = None) -> list[LimitPeak]:
-    """Worst use of the joint limits along a trajectory (torque, velocity, range, friction).
+def trajectory_peaks(
+    arm: Arm, traj: Trajectory, friction: float | None = None, planner: Planner | None = None
+) -> list[LimitPeak]:
+    """The arm's rows of the limit table along a trajectory (torque, velocity, range, friction).
 
-    Joint range is reported symmetrically: ``peak = |q - centre|``, ``bound`` = half the
-    range, so the margin is the distance to the nearest stop [rad].
+    The torque bound is the planner's (``min(nominal, actuator capacity)``), or the nominal
+    rating without a planner. Rows as in :func:`~srl_planner.core.limits.trajectory_limit_table`.
     """
-    peaks: list[LimitPeak] = []
-    t = traj.t
-    for j, name in enumerate(JOINT_NAMES):
-        k = int(np.argmax(np.abs(traj.tau[:, j])))
-        peaks.append(LimitPeak(Limit.JOINT_TORQUE, name, abs(traj.tau[k, j]), float(arm.torque_limit[j]), t[k], "N·m"))
-        k = int(np.argmax(np.abs(traj.v[:, j])))
-        peaks.append(
-            LimitPeak(Limit.JOINT_VELOCITY, name, abs(traj.v[k, j]), float(arm.velocity_limit[j]), t[k], "rad/s")
-        )
-        centre, half = (arm.upper[j] + arm.lower[j]) / 2, (arm.upper[j] - arm.lower[j]) / 2
-        k = int(np.argmax(np.abs(traj.q[:, j] - centre)))
-        peaks.append(LimitPeak(Limit.JOINT_RANGE, name, abs(traj.q[k, j] - centre), float(half), t[k], "rad"))
-    if friction is not None:
-        stick = np.isin(traj.phase.astype(str), ("press", "hold"))
-        normal = traj.force_on_env[:, 0]
-        loaded = stick & (normal > 1e-6)
-        if np.any(loaded):
-            index = np.flatnonzero(loaded)
-            ratio = np.abs(traj.force_on_env[index, 1]) / normal[index]
-            k = int(index[np.argmax(ratio)])
-            peaks.append(LimitPeak(Limit.FRICTION, "contact", float(ratio.max()), float(friction), t[k], ""))
-    return peaks
+    if planner is None:
+        bound, limits = arm.torque_limit, (Limit.JOINT_TORQUE, Limit.JOINT_TORQUE)
+    else:
+        bound, limits = planner.torque_bound, planner.torque_limit_names
+    return list(trajectory_limit_table(arm, traj, bound, limits, friction))
 
 
 @dataclass(frozen=True)
@@ -112,12 +81,12 @@ class PlanResult:
         verdict: violations with the limit, where, the value needed, the bound and the time.
         trajectory: the planned (or, when infeasible, the relaxed) trajectory; ``None`` if none.
         allocation: clutch forces, pressures, torques and currents along the trajectory.
-        peaks: worst use of every limit with its margin and time.
+        peaks: the limit table: worst use of every limit with its bound, unit, capacity and time.
         planner: the planner's outcome (solver statistics, verification).
         solve_time_s: wall time of planning + allocation [s].
         wearer: the wearer model used.
-        extras: further reports by name (``"wearer_load"``, ``"tracking"``): objects with
-            ``to_json()`` and optionally ``plot(path)``.
+        wearer_load: the wearer's added load (feasible plans only).
+        tracking: the force-tracking report (feasible plans with a contact only).
     """
 
     task: Task
@@ -126,10 +95,17 @@ class PlanResult:
     trajectory: Trajectory | None
     allocation: BatchAllocation | None
     peaks: tuple[LimitPeak, ...]
-    planner: Any
+    planner: PlanOutcome
     solve_time_s: float
     wearer: Wearer
-    extras: dict[str, Any] = field(default_factory=dict)
+    wearer_load: WearerLoad | None = None
+    tracking: TrackingReport | None = None
+
+    @property
+    def extras(self) -> dict[str, WearerLoad | TrackingReport]:
+        """The further reports present, by name (``"wearer_load"``, ``"tracking"``)."""
+        found = {"wearer_load": self.wearer_load, "tracking": self.tracking}
+        return {name: report for name, report in found.items() if report is not None}
 
     def peak(self, limit: Limit, where: str | None = None) -> LimitPeak:
         """The worst case of ``limit`` (optionally at ``where``)."""
@@ -144,8 +120,9 @@ class PlanResult:
         def peak_values(limit: Limit) -> list[float]:
             return [float(p.peak) for p in self.peaks if p.limit is limit]
 
-        tau = {p.where: float(p.peak) for p in self.peaks if p.limit is Limit.JOINT_TORQUE}
-        stats = getattr(self.planner, "stats", None)
+        # The joint-torque rows (their limit is the chain's when the actuator capacity binds).
+        tau = {p.where: float(p.peak) for p in self.peaks if p.where in JOINT_NAMES and p.unit == "N·m"}
+        stats = self.planner.stats
         report = {
             "task": self.task.name,
             "feasible": self.feasible,
@@ -157,13 +134,11 @@ class PlanResult:
             },
             "limits": [p.to_json() for p in self.peaks],
             "solve_time_s": float(self.solve_time_s),
-            "solver": None
-            if stats is None
-            else {
-                "name": getattr(stats, "solver", None),
-                "status": getattr(stats, "status", None),
-                "iterations": getattr(stats, "iterations", None),
-                "solve_s": getattr(stats, "solve_time_s", None),
+            "solver": {
+                "name": stats.solver,
+                "status": stats.status,
+                "iterations": stats.iterations,
+                "solve_s": stats.solve_time_s,
             },
             "notes": list(self.verdict.notes),
         }
@@ -172,9 +147,9 @@ class PlanResult:
         return report
 
 
-# IPOPT by default in the pipeline: on the task library fatrop stalls on 2 of the 6 feasible
-# tasks (contacts that pin the state), and its IPOPT fallback then costs two more solver builds;
-# with IPOPT `srl-plan check` takes about 31 s instead of 70 s. fatrop stays a planner option.
+# IPOPT by default in the pipeline: on the task library fatrop stalls on contacts that pin the
+# state, and its IPOPT fallback then costs two more solver builds (benchmarks/bench_cli.py measures
+# both). fatrop stays a planner option.
 DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
 
 
@@ -205,24 +180,25 @@ class Pipeline:
         allocation = None
         peaks: list[LimitPeak] = []
         if traj is not None:
-            peaks = trajectory_peaks(self.arm, traj, task.contact.friction)
+            peaks = trajectory_peaks(self.arm, traj, task.contact.friction, self.planner)
             allocation = allocate_batch(self.params, traj.tau, traj.t)
             peaks.extend(allocation.peaks())
             if outcome.feasible:
-                violations.extend(allocation.violations())
+                # A verified plan's violations are the limit table's exceeded rows.
+                violations.extend(violations_of(peaks))
         feasible = bool(outcome.feasible) and not violations
-        extras: dict[str, Any] = {}
+        load = report = None
         if feasible:
             # The wearer's load and the force tracking are reported for plans that hold every limit.
-            extras["wearer_load"] = trajectory_wearer_load(self.wearer, traj, support=self.support)
-            if any(p.kind is not PhaseKindName.REACH for p in task.phases):
+            load = trajectory_wearer_load(self.wearer, traj, support=self.support)
+            if any(p.kind is not PhaseKind.REACH for p in task.phases):
                 drilling = DrillingVibration() if task.wearer.drilling else None
-                extras["tracking"] = tracking_report(
+                report = tracking_report(
                     self.arm, traj, params=self.params, drilling=drilling, selected=task.controller
                 )
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.
-            status = getattr(outcome.stats, "status", "unknown")
+            status = outcome.stats.status
             notes.append(f"the planner found no solution (solver status {status}) and no relaxation explains it")
         elapsed = time.perf_counter() - start
         return PlanResult(
@@ -235,7 +211,8 @@ class Pipeline:
             planner=outcome,
             solve_time_s=elapsed,
             wearer=self.wearer,
-            extras=extras,
+            wearer_load=load,
+            tracking=report,
         )
 
 

@@ -1,57 +1,10 @@
-"""Where the packaged data lives: ``robots/``, ``tasks/`` and the human model.
+"""Re-export of :mod:`srl_planner.core.resources` (its home); kept so existing imports work."""
 
-In a checkout (or an editable install) the folders are the repository's
-top-level ``robots/`` and ``tasks/``; in an installed wheel they are shipped
-inside the package as ``srl_planner/robots`` and ``srl_planner/tasks``. The
-human model is found through the installed ``example-robot-data``
-distribution's own file list, never through a machine path.
-"""
-
-from __future__ import annotations
-
-import functools
-from importlib import metadata
-from pathlib import Path
-
-from .errors import SrlError
+from .core.resources import (  # noqa: F401
+    example_robot_data_dir,
+    human_urdf_path,
+    robots_dir,
+    tasks_dir,
+)
 
 __all__ = ["robots_dir", "tasks_dir", "example_robot_data_dir", "human_urdf_path"]
-
-_PACKAGE_DIR = Path(__file__).resolve().parent
-
-
-def _data_dir(name: str) -> Path:
-    for candidate in (_PACKAGE_DIR / name, _PACKAGE_DIR.parent / name):
-        if candidate.is_dir():
-            return candidate
-    raise SrlError(f"srl_planner data folder {name!r} not found next to {_PACKAGE_DIR}; reinstall the package")
-
-
-def robots_dir() -> Path:
-    """Folder holding ``srl_2dof.urdf`` and ``srl_2dof.toml``."""
-    return _data_dir("robots")
-
-
-def tasks_dir() -> Path:
-    """Folder holding the task library ``*.toml``."""
-    return _data_dir("tasks")
-
-
-@functools.cache
-def example_robot_data_dir() -> Path:
-    """The ``robots/`` folder of the installed example-robot-data distribution."""
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        raise SrlError("example-robot-data is not installed: pip install example-robot-data") from None
-    marker = "example-robot-data/robots/human_description/robots/human.urdf"
-    for entry in dist.files or ():
-        if str(entry).replace("\\", "/").endswith(marker):
-            urdf = Path(dist.locate_file(entry)).resolve()
-            return urdf.parents[2]
-    raise SrlError("the installed example-robot-data has no human_description/robots/human.urdf")
-
-
-def human_urdf_path() -> Path:
-    """Path of example-robot-data's ``human_description/robots/human.urdf``."""
-    return example_robot_data_dir() / "human_description" / "robots" / "human.urdf"

@@ -35,7 +35,6 @@ Schema (``?`` marks an optional key, with its default)::
 
 from __future__ import annotations
 
-import enum
 import math
 import re
 import tomllib
@@ -43,14 +42,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .actuation.force_control import Controller
-from .errors import TaskError
-from .feasibility import Limit
+from .core.controllers import Controller
+from .core.errors import TaskError
+from .core.limits import Limit
+from .core.phases import (
+    FORCE_PHASES,
+    MAX_DURATION_S,
+    MAX_FORCE_N,
+    MAX_PHASES,
+    MIN_DURATION_S,
+    PhaseKind,
+    phase_sequence_problem,
+)
 
 __all__ = [
     "Task",
     "PhaseSpec",
-    "PhaseKindName",
+    "PhaseKind",
     "WearerSpec",
     "ContactSpec",
     "Expectation",
@@ -59,16 +67,6 @@ __all__ = [
     "parse_task",
     "task_files",
 ]
-
-
-class PhaseKindName(enum.StrEnum):
-    """Phase kinds of a task file."""
-
-    REACH = "reach"
-    PRESS = "press"
-    HOLD = "hold"
-    STROKE = "stroke"
-    RELEASE = "release"
 
 
 @dataclass(frozen=True)
@@ -96,7 +94,7 @@ class ContactSpec:
 class PhaseSpec:
     """One phase: kind, duration [s], normal force [N], stroke target height [m]."""
 
-    kind: PhaseKindName
+    kind: PhaseKind
     duration_s: float
     force_N: float = 0.0
     to_height_m: float | None = None
@@ -227,12 +225,6 @@ def _type_name(value: Any) -> str:
     )
 
 
-_CONTACT_KINDS = (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.PRESS, PhaseKindName.RELEASE)
-MAX_FORCE_N = 500.0  # [N] input sanity bound, far above the arm's capability
-MIN_DURATION_S = 0.01  # [s] shortest phase
-MAX_PHASES = 20
-
-
 def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     if raw is None:
         raise TaskError("missing key: at least one [[phase]] table", file=file, key="phase")
@@ -241,46 +233,30 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     if len(raw) > MAX_PHASES:
         raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed", file=file, key="phase")
     phases: list[PhaseSpec] = []
-    in_contact = False
-    force = 0.0
-    kinds = tuple(k.value for k in PhaseKindName)
+    kinds = tuple(k.value for k in PhaseKind)
     for i, table in enumerate(raw):
         r = _Reader(table, file, f"phase[{i}]")
-        kind = PhaseKindName(r.string("kind", choices=kinds))
-        duration = r.number("duration_s", MIN_DURATION_S, 60.0)
+        kind = PhaseKind(r.string("kind", choices=kinds))
+        duration = r.number("duration_s", MIN_DURATION_S, MAX_DURATION_S)
         to_height = None
-        if kind in (PhaseKindName.PRESS, PhaseKindName.HOLD, PhaseKindName.STROKE):
+        if kind in FORCE_PHASES:
             new_force = r.number("force_N", 0.0, MAX_FORCE_N, lo_open=True)
         else:
             r.forbid("force_N", f"in a {kind.value} phase (it starts or ends at zero force)")
             new_force = 0.0
-        if kind is PhaseKindName.STROKE:
+        if kind is PhaseKind.STROKE:
             to_height = r.number("to_height_m", 0.0, 2.5, lo_open=True)
         else:
             r.forbid("to_height_m", f"in a {kind.value} phase (only stroke moves along the wall)")
         r.finish()
-        # Sequence rules: reach -> press -> (hold | stroke | press)* -> release?
-        if i == 0 and kind is not PhaseKindName.REACH:
-            raise r.error(f"the first phase must be 'reach', got {kind.value!r}", "kind")
-        if i > 0 and kind is PhaseKindName.REACH:
-            raise r.error("'reach' is allowed only as the first phase", "kind")
-        if kind is PhaseKindName.PRESS and i != 1:
-            raise r.error("'press' is allowed only right after 'reach' (it ramps the force up from zero)", "kind")
-        if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.RELEASE) and not in_contact:
-            raise r.error(f"{kind.value!r} needs contact: put a 'press' phase before it", "kind")
-        if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE) and abs(new_force - force) > 1e-9:
-            raise r.error(
-                f"{kind.value} keeps the contact force: {new_force:g} N must equal the current {force:g} N"
-                " (use a 'press' phase to change it)",
-                "force_N",
-            )
-        if i > 0 and phases[-1].kind is PhaseKindName.RELEASE:
-            raise r.error("no phase may follow 'release'", "kind")
-        in_contact = kind in _CONTACT_KINDS and kind is not PhaseKindName.RELEASE
-        force = new_force
         phases.append(PhaseSpec(kind=kind, duration_s=duration, force_N=new_force, to_height_m=to_height))
-    if len(phases) < 2:
-        raise TaskError("a task needs at least 'reach' and 'press' phases", file=file, key="phase")
+        # The ordering rules (srl_planner.core.phases), checked as each phase is read.
+        problem = phase_sequence_problem([p.kind for p in phases], [p.force_N for p in phases])
+        if problem is not None:
+            raise r.error(problem[2], problem[1])
+    problem = phase_sequence_problem([p.kind for p in phases], [p.force_N for p in phases], require_contact=True)
+    if problem is not None:
+        raise TaskError(problem[2], file=file, key="phase")
     return tuple(phases)
 
 
@@ -330,7 +306,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     )
     c.finish()
     phases = _phases(top._get("phase", True), file)
-    if contact.panel_mass_kg > 0 and any(p.kind is PhaseKindName.STROKE for p in phases):
+    if contact.panel_mass_kg > 0 and any(p.kind is PhaseKind.STROKE for p in phases):
         raise TaskError(
             "must be 0 in a task with a stroke (a carried panel is not slid)", file=file, key="contact.panel_mass_kg"
         )

@@ -8,16 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from srl_planner.design.pool import run_sweep
+from srl_planner.design.sweep import Evaluator, default_sweep, evaluate_design, format_table, grid_sweep
 from srl_planner.errors import InputError, ParameterError
-from srl_planner.explore import (
-    Evaluator,
-    default_sweep,
-    evaluate_design,
-    format_table,
-    grid_sweep,
-    plot_coverage,
-    run_sweep,
-)
+from srl_planner.report.plots import plot_coverage
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 STATIC_FAILURES = ("too_much_force", "wall_out_of_reach", "contact_above_range", "heavy_panel_friction")

@@ -6,10 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from srl_planner.errors import InputError, ReachError, SolverError
-from srl_planner.model.arm import Arm
-from srl_planner.model.wearer import Wearer
-from srl_planner.optimise import (
+from srl_planner.design.stance import (
     DEFAULT_MOUNT,
     MOUNT_CANDIDATES,
     ContactGoal,
@@ -19,8 +16,11 @@ from srl_planner.optimise import (
     optimise_stance,
     stance_bounds,
 )
+from srl_planner.errors import InputError, ReachError, SolverError
+from srl_planner.model.arm import Arm
+from srl_planner.model.wearer import Wearer
 from srl_planner.params import SrlParams
-from srl_planner.wearer_load import mount_wrench
+from srl_planner.wearer.load import mount_wrench
 
 PANEL = ContactGoal(height_m=1.20, force_on_env=(23.0, 0.0), wall_distance_m=0.55)
 

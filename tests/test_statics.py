@@ -5,7 +5,7 @@ import pytest
 from conftest import random_in_range
 from scipy.optimize import linprog
 
-from srl_planner import statics
+from srl_planner.model import statics
 
 
 def test_batch_functions_match_pinocchio(arm, rng):

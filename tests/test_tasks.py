@@ -9,7 +9,7 @@ import pytest
 from srl_planner import TaskError
 from srl_planner.feasibility import Limit
 from srl_planner.resources import tasks_dir
-from srl_planner.tasks import Controller, PhaseKindName, load_task, parse_task, task_files
+from srl_planner.tasks import Controller, PhaseKind, load_task, parse_task, task_files
 
 PANEL = tasks_dir() / "panel_hold_drilling.toml"
 
@@ -33,10 +33,10 @@ def test_panel_task_fields():
     t = load_task(PANEL)
     assert t.wearer.wall_distance_m == 0.55 and t.wearer.motion == "sway"
     assert [p.kind for p in t.phases] == [
-        PhaseKindName.REACH,
-        PhaseKindName.PRESS,
-        PhaseKindName.HOLD,
-        PhaseKindName.RELEASE,
+        PhaseKind.REACH,
+        PhaseKind.PRESS,
+        PhaseKind.HOLD,
+        PhaseKind.RELEASE,
     ]
     assert t.phases[2].force_N == 23.0
     assert t.controller is Controller.FORCE_PI

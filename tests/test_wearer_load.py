@@ -11,7 +11,8 @@ import pytest
 from srl_planner.errors import InputError, JointRangeError
 from srl_planner.model.wearer import Wearer
 from srl_planner.planning.trajectory import Trajectory
-from srl_planner.wearer_load import (
+from srl_planner.report.plots import plot_wearer_load
+from srl_planner.wearer.load import (
     REPORTED_JOINTS,
     SupportModel,
     mount_wrench,
@@ -189,7 +190,7 @@ def test_trajectory_load_peaks_and_json(wearer, support, tmp_path):
     assert doc["joints"]["right_ankle_Z"]["time_s"] == pytest.approx(t[k])
     assert doc["joints"]["right_ankle_Z"]["fraction_of_limit"] == pytest.approx(abs(load.added_torque_Nm[k, j]) / 126.0)
     assert set(doc["joints"]) == set(REPORTED_JOINTS)
-    assert load.plot(tmp_path / "load.png").stat().st_size > 1000
+    assert plot_wearer_load(load, tmp_path / "load.png").stat().st_size > 1000
 
 
 def test_bad_input(wearer):

@@ -24,7 +24,6 @@ keeps a phase margin of at least 45° at every gain crossover and a gain margin 
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
@@ -32,6 +31,7 @@ import numpy as np
 from scipy import optimize
 from scipy import signal as sps
 
+from ..core.controllers import Controller  # noqa: F401  (re-exported: the task vocabulary's home)
 from ..errors import InputError, SolverError
 from .line_model import Input, LineModel, Signal, StateSpace
 
@@ -60,14 +60,6 @@ __all__ = [
 
 TUNING_PHASE_MARGIN_DEG = 45.0  # [deg] tuning rule
 TUNING_GAIN_MARGIN_DB = 6.0  # [dB] tuning rule
-
-
-class Controller(enum.StrEnum):
-    """The three force controllers of the paper's Fig. 8."""
-
-    OPEN_LOOP = "open_loop"
-    FORCE_PI = "force_pi"
-    PRESSURE_PI = "pressure_pi"
 
 
 _MEASURED = {Controller.FORCE_PI: Signal.LOAD_CELL_FORCE, Controller.PRESSURE_PI: Signal.MASTER_FORCE}

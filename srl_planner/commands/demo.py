@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from ..model import JOINT_NAMES, Arm
+from ..model.geometry import arm_plane_point
 from ..model.wearer import Wearer
 
 PANEL_FORCE_N = 23.0  # [N] paper, Section IV-D
@@ -34,8 +35,7 @@ def statics_table(
     arm: Arm, wearer: Wearer, force_N: float, height_m: float, wall_distance_m: float
 ) -> tuple[str, bool]:
     """The statics report for one wall point: text and whether it is within limits."""
-    mount = wearer.transform_mount_to_world().translation
-    point = np.array([wall_distance_m - arm.params.mount.forward_m, height_m - mount[2]])
+    point = arm_plane_point(wearer, wall_distance_m, height_m)
     force = np.array([force_N, 0.0])  # pushed along the wall normal (+forward)
     lines = [
         f"Wearer: human {wearer.human_mass_kg:.1f} kg + arm {arm.mass_kg:.1f} kg = {wearer.mass_kg:.1f} kg;"

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, JointRangeError, ReachError, as_finite_vector
-from ..params import SrlParams
-from ..resources import robots_dir
+from ..core.errors import InputError, JointRangeError, ReachError, as_finite_vector
+from ..core.params import SrlParams
+from ..core.resources import robots_dir
+from .dynamics import ArmDynamics
+from .statics import PlanarChain, max_force_batch
 from .urdf import build_urdf
 
 __all__ = ["Arm", "IKSolution", "PlanarChain", "JOINT_NAMES", "RANGE_TOLERANCE_RAD"]
@@ -26,30 +27,6 @@ __all__ = ["Arm", "IKSolution", "PlanarChain", "JOINT_NAMES", "RANGE_TOLERANCE_R
 JOINT_NAMES = ("shoulder", "elbow")
 RANGE_TOLERANCE_RAD = 1e-9  # [rad] slack on range checks for round-off
 DEFAULT_URDF_FILE = "srl_2dof.urdf"
-
-
-@dataclass(frozen=True)
-class PlanarChain:
-    """Closed-form description of the planar chain, read from the Pinocchio model.
-
-    Used by the vectorised statics; every number comes from the loaded model
-    (joint placements, frame placement, body inertias, gravity), none is typed twice.
-
-    Attributes:
-        l1: shoulder-to-elbow distance [m].
-        l2: elbow-to-end-effector distance [m].
-        m1, m2: link masses [kg].
-        c1, c2: centre-of-mass distance from the link's own joint, along the link [m].
-        g: gravity magnitude [m/s²] (acting along -up).
-    """
-
-    l1: float
-    l2: float
-    m1: float
-    m2: float
-    c1: float
-    c2: float
-    g: float
 
 
 @dataclass(frozen=True)
@@ -93,6 +70,7 @@ class Arm:
         for a in (self.torque_limit, self.lower, self.upper, self.velocity_limit):
             a.setflags(write=False)
         self.chain = self._planar_chain()
+        self.dynamics = ArmDynamics(self.model)
 
     @classmethod
     def default(cls) -> Arm:
@@ -105,13 +83,6 @@ class Arm:
     def from_params(cls, params: SrlParams) -> Arm:
         """An arm for any parameter set (URDF generated from ``params``)."""
         return cls(params, build_urdf(params))
-
-    @classmethod
-    def from_files(cls, params_file: str | Path) -> Arm:
-        """An arm from a parameter TOML file (URDF generated from it)."""
-        from ..params import load_params
-
-        return cls.from_params(load_params(params_file))
 
     def __repr__(self) -> str:
         c = self.chain
@@ -135,6 +106,8 @@ class Arm:
             c1=float(m.inertias[j_sh].lever[0]),
             c2=float(m.inertias[j_el].lever[0]),
             g=float(-m.gravity.linear[2]),
+            m0=float(m.inertias[0].mass),
+            c0=float(m.inertias[0].lever[0]),
         )
 
     @property
@@ -231,30 +204,23 @@ class Arm:
         f = _vector(force_on_env, "force_on_env (forward, up) [N]")
         return self.gravity_torques(q) + self.jacobian(q).T @ f
 
-    def inverse_dynamics(self, q, v, a, force_on_env=(0.0, 0.0)) -> np.ndarray:
-        """Joint torques [N·m] by Pinocchio RNEA with the contact force as an external force.
+    def inverse_dynamics(self, q, v, a, force_on_env=(0.0, 0.0), mount_acceleration=(0.0, 0.0)) -> np.ndarray:
+        """Joint torques [N·m] by Pinocchio RNEA with the contact force and a translating mount.
 
         Args:
             q: angles [rad].
             v: velocities [rad/s].
             a: accelerations [rad/s²].
             force_on_env: force the end-effector exerts on the environment (forward, up) [N].
+            mount_acceleration: the mount's linear acceleration (forward, up) [m/s²].
+
+        The formula lives in :class:`~srl_planner.model.dynamics.ArmDynamics`.
         """
         q = self.check_configuration(q)
         v, a = _vector(v, "v [rad/s]"), _vector(a, "a [rad/s²]")
         f = _vector(force_on_env, "force_on_env (forward, up) [N]")
-        pin.framesForwardKinematics(self.model, self.data, q)
-        fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
-        frame = self.model.frames[self.ee_frame_id]
-        joint = frame.parentJoint
-        # The environment pushes back on the arm with -f, applied at srl_ee.
-        force_on_arm_world = pin.Force(np.array([-f[0], 0.0, -f[1]]), np.zeros(3))
-        # Express at the parent joint frame: the force acts at the ee point.
-        oMee = self.data.oMf[self.ee_frame_id]
-        oMjoint = self.data.oMi[joint]
-        ee_point_world = pin.SE3(np.eye(3), oMee.translation)
-        fext[joint] = oMjoint.actInv(ee_point_world.act(force_on_arm_world))
-        return pin.rnea(self.model, self.data, q, v, a, fext).copy()
+        a0 = _vector(mount_acceleration, "mount_acceleration (forward, up) [m/s²]")
+        return self.dynamics.inverse_dynamics(q, v, a, f, a0)
 
     def max_force(self, q, direction) -> float:
         """Largest force [N] the end-effector can push along ``direction`` (forward, up) at ``q``.
@@ -263,8 +229,6 @@ class Arm:
         ``d`` the unit direction. ``nan`` when gravity alone already breaks a torque limit
         and no non-negative force brings it back (the posture cannot be held).
         """
-        from ..statics import max_force_batch
-
         q = self.check_configuration(q)
         d = _vector(direction, "direction (forward, up)")
         if np.linalg.norm(d) == 0.0:

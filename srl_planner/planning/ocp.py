@@ -58,9 +58,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..core.limits import Limit, LimitPeak, Violation, trajectory_limit_table
 from ..errors import InputError
-from ..feasibility import Limit, LimitPeak, Violation
-from ..model.arm import JOINT_NAMES, Arm
+from ..model.arm import Arm
 from .diagnostics import SLACK_SIZE, friction_violation, relaxation_violations, slack_scales
 from .dynamics import SymbolicArm, rnea_with_base_acceleration
 from .problem import Phase, PhaseKind, PlanningProblem
@@ -895,62 +895,16 @@ class Planner:
         cerr = float(np.max(np.abs(ee - targets)[mask])) if mask.any() else 0.0
         if not cerr <= CONTACT_TOLERANCE_M:
             failures.append(f"end-effector leaves its wall point by {cerr:.3g} m (tolerance {CONTACT_TOLERANCE_M:g})")
-        peaks = []
-        L = self.torque_bound
-        for j, name in enumerate(JOINT_NAMES):
-            k = int(np.argmax(np.abs(traj.tau[:, j])))
-            peaks.append(
-                LimitPeak(
-                    self.torque_limit_names[j], name, float(abs(traj.tau[k, j])), float(L[j]), float(traj.t[k]), "N·m"
-                )
-            )
-            # range: angle from the range's centre against the half-range
-            centre = 0.5 * (arm.upper[j] + arm.lower[j])
-            half = 0.5 * (arm.upper[j] - arm.lower[j])
-            k = int(np.argmax(np.abs(traj.q[:, j] - centre)))
-            peaks.append(
-                LimitPeak(
-                    Limit.JOINT_RANGE, name, float(abs(traj.q[k, j] - centre)), float(half), float(traj.t[k]), "rad"
-                )
-            )
-            k = int(np.argmax(np.abs(traj.v[:, j])))
-            peaks.append(
-                LimitPeak(
-                    Limit.JOINT_VELOCITY,
-                    name,
-                    float(abs(traj.v[k, j])),
-                    float(arm.velocity_limit[j]),
-                    float(traj.t[k]),
-                    "rad/s",
-                )
-            )
+        friction = problem.friction if problem.panel_mass_kg > 0.0 else None
+        peaks = trajectory_limit_table(
+            arm, traj, self.torque_bound, self.torque_limit_names, friction, self._sticking(tr)
+        )
         for pk in peaks:
-            if pk.peak > pk.bound * (1 + LIMIT_RELATIVE_TOLERANCE) + 1e-9:
-                failures.append(
-                    f"{pk.where} {pk.limit.value} {pk.peak:.6g} {pk.unit} exceeds {pk.bound:.6g} at "
-                    f"t = {pk.time_s:.3f} s"
+            if pk.exceeded:
+                what = (
+                    f"{_FRICTION_FAILURE}: tangential" if pk.limit is Limit.FRICTION else f"{pk.where} {pk.limit.value}"
                 )
-        if problem.panel_mass_kg > 0.0:
-            stick = self._sticking(tr)
-            ratio = np.where(
-                stick, np.abs(traj.force_on_env[:, 1]) - problem.friction * traj.force_on_env[:, 0], -np.inf
-            )
-            k = int(np.argmax(ratio))
-            peaks.append(
-                LimitPeak(
-                    Limit.FRICTION,
-                    "contact",
-                    float(traj.force_on_env[k, 1]),
-                    float(problem.friction * traj.force_on_env[k, 0]),
-                    float(traj.t[k]),
-                    "N",
-                )
-            )
-            if ratio[k] > 1e-9:
-                failures.append(
-                    f"{_FRICTION_FAILURE}: tangential {traj.force_on_env[k, 1]:.4g} N exceeds "
-                    f"{problem.friction * traj.force_on_env[k, 0]:.4g} N at t = {traj.t[k]:.3f} s"
-                )
+                failures.append(f"{what} {pk.peak:.6g} {pk.unit} exceeds {pk.bound:.6g} at t = {pk.time_s:.3f} s")
         return Verification(err, TORQUE_TOLERANCE_NM, cerr, tuple(peaks), tuple(failures))
 
     def _violations(self, tr, traj: Trajectory, slack: np.ndarray, p) -> list[Violation]:

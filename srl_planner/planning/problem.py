@@ -23,39 +23,16 @@ proportion to the normal force during ``PRESS`` (and out during ``RELEASE``).
 
 from __future__ import annotations
 
-import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..core.errors import InputError
+from ..core.errors import finite_in_range as _finite
+from ..core.phases import FORCE_PHASES, MAX_DURATION_S, MAX_FORCE_N, MIN_DURATION_S, PhaseKind, phase_sequence_problem
+from ..model.geometry import MountMotion
 
 __all__ = ["PhaseKind", "Phase", "MountMotion", "PlanningProblem", "MAX_FORCE_N", "MAX_DURATION_S"]
-
-MAX_FORCE_N = 1000.0  # [N] input sanity bound on normal forces (far above the arm's capability)
-MAX_DURATION_S = 60.0  # [s] longest phase accepted
-MIN_DURATION_S = 0.01  # [s] shortest phase accepted
-
-
-class PhaseKind(enum.Enum):
-    """What the arm does during a phase."""
-
-    REACH = "reach"
-    PRESS = "press"
-    HOLD = "hold"
-    STROKE = "stroke"
-    RELEASE = "release"
-
-
-def _finite(name: str, value, lo: float = -math.inf, hi: float = math.inf) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or not (lo <= x <= hi):
-        raise InputError(f"{name} = {value!r} is outside the allowed range [{lo:g}, {hi:g}]")
-    return x
 
 
 @dataclass(frozen=True)
@@ -85,7 +62,7 @@ class Phase:
             self, "duration_s", _finite(f"{name}.duration_s", self.duration_s, MIN_DURATION_S, MAX_DURATION_S)
         )
         object.__setattr__(self, "force_N", _finite(f"{name}.force_N", self.force_N, 0.0, MAX_FORCE_N))
-        if self.kind in (PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE) and self.force_N <= 0.0:
+        if self.kind in FORCE_PHASES and self.force_N <= 0.0:
             raise InputError(f"{name}.force_N = {self.force_N:g} N must be positive (0, {MAX_FORCE_N:g}] N")
         if self.kind is PhaseKind.STROKE:
             if self.to_up_m is None:
@@ -93,61 +70,6 @@ class Phase:
             object.__setattr__(self, "to_up_m", _finite("stroke.to_up_m", self.to_up_m, -5.0, 5.0))
         elif self.to_up_m is not None:
             raise InputError(f"{name}.to_up_m is only allowed for a stroke phase, got {self.to_up_m!r}")
-
-
-@dataclass(frozen=True)
-class MountMotion:
-    """Prescribed sinusoidal sway of the mount (pelvis) over the whole task.
-
-    ``offset(t) = (A_f, A_u) sin(2 pi f t)`` [m], starting at the standing place.
-
-    Attributes:
-        forward_amplitude_m: forward amplitude A_f [m], in [0, 0.2].
-        up_amplitude_m: up amplitude A_u [m], in [0, 0.2].
-        frequency_Hz: sway frequency f [Hz], in [0, 5].
-
-    """
-
-    forward_amplitude_m: float = 0.0
-    up_amplitude_m: float = 0.0
-    frequency_Hz: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name, hi in (("forward_amplitude_m", 0.2), ("up_amplitude_m", 0.2), ("frequency_Hz", 5.0)):
-            object.__setattr__(self, name, _finite(f"mount_motion.{name}", getattr(self, name), 0.0, hi))
-
-    @property
-    def amplitude_m(self) -> np.ndarray:
-        """(forward, up) amplitudes [m]."""
-        return np.array([self.forward_amplitude_m, self.up_amplitude_m])
-
-    @property
-    def omega_rad_s(self) -> float:
-        """Angular frequency [rad/s]."""
-        return 2.0 * math.pi * self.frequency_Hz
-
-    def position(self, t) -> np.ndarray:
-        """Mount offset (forward, up) [m] at times ``t`` [s] -> shape (..., 2)."""
-        t = np.asarray(t, dtype=float)[..., None]
-        return self.amplitude_m * np.sin(self.omega_rad_s * t)
-
-    def velocity(self, t) -> np.ndarray:
-        """Mount velocity (forward, up) [m/s] at ``t`` [s]."""
-        t = np.asarray(t, dtype=float)[..., None]
-        return self.amplitude_m * self.omega_rad_s * np.cos(self.omega_rad_s * t)
-
-    def acceleration(self, t) -> np.ndarray:
-        """Mount acceleration (forward, up) [m/s²] at ``t`` [s]."""
-        t = np.asarray(t, dtype=float)[..., None]
-        return -self.amplitude_m * self.omega_rad_s**2 * np.sin(self.omega_rad_s * t)
-
-
-_CONTACT_AFTER = {
-    PhaseKind.PRESS: (PhaseKind.REACH,),
-    PhaseKind.HOLD: (PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE),
-    PhaseKind.STROKE: (PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE),
-    PhaseKind.RELEASE: (PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE),
-}
 
 
 @dataclass(frozen=True)
@@ -182,24 +104,10 @@ class PlanningProblem:
         for i, phase in enumerate(phases):
             if not isinstance(phase, Phase):
                 raise InputError(f"phases[{i}] must be a Phase, got {phase!r}")
-        if phases[0].kind is not PhaseKind.REACH:
-            raise InputError(f"phases[0] must be a reach (free motion from rest), got {phases[0].kind.value}")
-        force = 0.0
-        for i, phase in enumerate(phases[1:], start=1):
-            before = phases[i - 1].kind
-            if phase.kind is PhaseKind.REACH:
-                raise InputError(f"phases[{i}]: a reach is only allowed as the first phase")
-            if before is PhaseKind.RELEASE:
-                raise InputError(f"phases[{i}]: nothing may follow a release (it ends at rest off the wall)")
-            if before not in _CONTACT_AFTER[phase.kind]:
-                allowed = ", ".join(k.value for k in _CONTACT_AFTER[phase.kind])
-                raise InputError(f"phases[{i}]: a {phase.kind.value} must follow one of: {allowed}; got {before.value}")
-            if phase.kind is PhaseKind.PRESS:
-                force = phase.force_N
-            elif phase.kind in (PhaseKind.HOLD, PhaseKind.STROKE) and abs(phase.force_N - force) > 1e-9:
-                raise InputError(
-                    f"phases[{i}].force_N = {phase.force_N:g} N must equal the force reached before it ({force:g} N)"
-                )
+        problem = phase_sequence_problem([p.kind for p in phases], [p.force_N for p in phases])
+        if problem is not None:
+            i, key, message = problem
+            raise InputError(f"phases[{i}]{'.force_N' if key == 'force_N' else ''}: {message}")
         object.__setattr__(self, "wall_forward_m", _finite("wall_forward_m", self.wall_forward_m, 1e-3, 5.0))
         object.__setattr__(self, "contact_up_m", _finite("contact_up_m", self.contact_up_m, -5.0, 5.0))
         object.__setattr__(self, "friction", _finite("friction", self.friction, 0.0, 5.0))

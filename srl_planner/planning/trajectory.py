@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..core.errors import InputError
+from ..core.phases import PhaseKind
 
 __all__ = ["Trajectory"]
 
@@ -22,7 +23,8 @@ class Trajectory:
         a: (N, 2) joint accelerations [rad/s²].
         tau: (N, 2) joint torques [N·m].
         force_on_env: (N, 2) force the end-effector exerts on the environment, (forward, up) [N].
-        phase: (N,) phase label of each knot (``"reach"``, ``"press"``, ...).
+        phase: (N,) object array of each knot's :class:`~srl_planner.core.phases.PhaseKind`
+            (a ``StrEnum``: ``traj.phase == "hold"`` compares with the task files' spelling).
         mount_offset: (N, 2) mount displacement from its standing place, (forward, up) [m].
         mount_acceleration: (N, 2) mount acceleration, (forward, up) [m/s²].
     """
@@ -40,7 +42,14 @@ class Trajectory:
     def __post_init__(self) -> None:
         n = np.asarray(self.t).shape[0]
         for name in ("t", "q", "v", "a", "tau", "force_on_env", "phase", "mount_offset", "mount_acceleration"):
-            arr = np.array(getattr(self, name), dtype=object if name == "phase" else float, copy=True)
+            if name == "phase":
+                labels = np.asarray(self.phase, dtype=object).ravel()
+                known = {k.value for k in PhaseKind}
+                if not all(str(p) in known for p in labels):
+                    raise InputError(f"Trajectory.phase holds labels outside {sorted(known)}")
+                arr = np.array([PhaseKind(str(p)) for p in labels], dtype=object)
+            else:
+                arr = np.array(getattr(self, name), dtype=float, copy=True)
             expected = (n,) if name in ("t", "phase") else (n, 2)
             if arr.shape != expected:
                 raise InputError(f"Trajectory.{name} must have shape {expected}, got {arr.shape}")

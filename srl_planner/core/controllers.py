@@ -1,0 +1,18 @@
+"""The force controllers a task may select (the paper's Fig. 8).
+
+Implemented in :mod:`srl_planner.actuation.force_control`.
+"""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = ["Controller"]
+
+
+class Controller(enum.StrEnum):
+    """The three force controllers of the paper's Fig. 8."""
+
+    OPEN_LOOP = "open_loop"
+    FORCE_PI = "force_pi"
+    PRESSURE_PI = "pressure_pi"

@@ -1,0 +1,107 @@
+"""The phase vocabulary of a wall-force task: kinds, ordering rules and bounds.
+
+One definition shared by the task files (:mod:`srl_planner.tasks`), the planner
+(:mod:`srl_planner.planning.problem`) and every reader of a planned
+:class:`~srl_planner.planning.trajectory.Trajectory` (its ``phase`` array holds
+:class:`PhaseKind` values). Pure Python: importing it loads no numerical library.
+
+Order: ``reach`` first (free motion from rest onto the wall), then ``press`` (the
+normal force ramps from zero), any number of ``hold`` and ``stroke`` (the force is
+kept), and optionally a final ``release``. Nothing follows a release.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+
+__all__ = [
+    "PhaseKind",
+    "FORCE_PHASES",
+    "CONTACT_PHASES",
+    "STICKING_PHASES",
+    "MAX_FORCE_N",
+    "MIN_DURATION_S",
+    "MAX_DURATION_S",
+    "MAX_PHASES",
+    "phase_sequence_problem",
+]
+
+MAX_FORCE_N = 500.0  # [N] input sanity bound on a phase's normal force (assumption; far above the arm's capability)
+MIN_DURATION_S = 0.01  # [s] shortest phase accepted
+MAX_DURATION_S = 60.0  # [s] longest phase accepted
+MAX_PHASES = 20  # longest phase sequence accepted
+
+
+class PhaseKind(enum.StrEnum):
+    """What the arm does during a phase (the value is the task files' spelling)."""
+
+    REACH = "reach"
+    PRESS = "press"
+    HOLD = "hold"
+    STROKE = "stroke"
+    RELEASE = "release"
+
+
+# Phases that carry a positive normal force (``force_N`` required, in (0, MAX_FORCE_N]).
+FORCE_PHASES = frozenset({PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE})
+# Phases whose knots are on the wall (the release leaves it in its second half).
+CONTACT_PHASES = frozenset({PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE})
+# Phases in which the pad does not slide along the wall.
+STICKING_PHASES = frozenset({PhaseKind.PRESS, PhaseKind.HOLD})
+
+_MAY_FOLLOW = {
+    PhaseKind.PRESS: frozenset({PhaseKind.REACH}),
+    PhaseKind.HOLD: FORCE_PHASES,
+    PhaseKind.STROKE: FORCE_PHASES,
+    PhaseKind.RELEASE: FORCE_PHASES,
+}
+
+
+def phase_sequence_problem(
+    kinds: Sequence[PhaseKind], forces_N: Sequence[float], *, require_contact: bool = False
+) -> tuple[int, str, str] | None:
+    """The first broken ordering rule of a phase sequence, or ``None``.
+
+    Args:
+        kinds: the phase kinds in order.
+        forces_N: each phase's normal force [N] (ignored for reach and release).
+        require_contact: the sequence must reach the wall (a ``press`` after the reach),
+            as a task file must.
+
+    Returns:
+        ``(index, key, message)``: the offending phase, the key that is wrong
+        (``"kind"`` or ``"force_N"``) and a sentence saying the rule.
+    """
+    if not kinds:
+        return (0, "kind", "at least one phase (a reach) is needed")
+    if kinds[0] is not PhaseKind.REACH:
+        return (0, "kind", f"the first phase must be 'reach' (free motion from rest), got {kinds[0].value!r}")
+    force = 0.0
+    for i in range(1, len(kinds)):
+        kind, before = kinds[i], kinds[i - 1]
+        if kind is PhaseKind.REACH:
+            return (i, "kind", "'reach' is allowed only as the first phase")
+        if before is PhaseKind.RELEASE:
+            return (i, "kind", "no phase may follow 'release' (it ends at rest off the wall)")
+        if kind is PhaseKind.PRESS and before is not PhaseKind.REACH:
+            return (i, "kind", "'press' is allowed only right after 'reach' (it ramps the force up from zero)")
+        if before not in _MAY_FOLLOW[kind]:
+            allowed = ", ".join(sorted(k.value for k in _MAY_FOLLOW[kind]))
+            return (
+                i,
+                "kind",
+                f"{kind.value!r} must follow one of: {allowed}; got {before.value!r} (put a 'press' phase before it)",
+            )
+        if kind is PhaseKind.PRESS:
+            force = float(forces_N[i])
+        elif kind in FORCE_PHASES and abs(float(forces_N[i]) - force) > 1e-9:
+            return (
+                i,
+                "force_N",
+                f"{kind.value} keeps the contact force: {float(forces_N[i]):g} N must equal the current {force:g} N"
+                " (use a 'press' phase to change it)",
+            )
+    if require_contact and len(kinds) < 2:
+        return (len(kinds) - 1, "kind", "a task needs at least 'reach' and 'press' phases")
+    return None

@@ -1,0 +1,1 @@
+"""The wearer in the loop: the load the arm puts on the body (:mod:`.load`)."""
