@@ -1,3 +1,5 @@
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -24,3 +26,31 @@ def rng() -> np.random.Generator:
 def random_in_range(arm: Arm, rng: np.random.Generator, n: int) -> np.ndarray:
     """n configurations drawn uniformly inside the joint ranges [rad]."""
     return rng.uniform(np.asarray(arm.lower), np.asarray(arm.upper), size=(n, 2))
+
+
+@dataclass(frozen=True)
+class PlannedLibrary:
+    """The shipped task library planned once: the pipeline (its solvers cached), and each task's result."""
+
+    pipeline: object
+    files: dict
+    results: dict
+
+
+@pytest.fixture(scope="session")
+def library() -> PlannedLibrary:
+    """Every task of ``tasks/`` planned once per test session by one :class:`Pipeline`.
+
+    With ``pytest -n 2 --dist loadfile`` each worker is its own session, so the tests that
+    use it live in one file (``tests/test_regression.py``) and the library is planned once.
+    """
+    from srl_planner.pipeline import Pipeline
+    from srl_planner.tasks import load_task, task_files
+
+    pipeline = Pipeline()
+    files, results = {}, {}
+    for path in task_files():
+        task = load_task(path)
+        files[task.name] = path
+        results[task.name] = pipeline.plan(task)
+    return PlannedLibrary(pipeline=pipeline, files=files, results=results)

@@ -115,17 +115,6 @@ def test_cli_explore_json(paths, capsys):
     assert [r["overrides"] for r in doc["rows"]] == [{}, {"arm.link2_length_m": 0.4}, {"arm.link2_length_m": 0.5}]
 
 
-def test_default_row_agrees_with_check():
-    """The pipeline evaluator's default row is `srl-plan check`'s verdict, task by task."""
-    from srl_planner.commands.check import check_tasks
-
-    subset = [TASKS / "contact_above_range.toml", TASKS / "light_panel_hold.toml"]
-    row = evaluate_design({}, subset, Evaluator.PIPELINE)
-    checked = check_tasks(subset)
-    assert [r.task for r in checked] == list(row.tasks)
-    assert [r.got == "feasible" for r in checked] == list(row.feasible)
-
-
 def test_a_solver_failure_is_recorded_not_fatal(monkeypatch):
     from srl_planner.pipeline import Pipeline
 

@@ -1,35 +1,60 @@
-"""Feasibility regression: every task in tasks/ gets its expected verdict, and the feasible
-tasks' peak joint torques, line pressures and clutch torques stay at their golden values.
+"""Feasibility regression: every task in tasks/ gets its expected verdict, the feasible tasks'
+peak joint torques, line pressures and clutch torques stay at their golden values, and their
+joint torques equal an independent closed-form computation (so the golden file is not its own oracle).
 
 Golden tolerance: |new - old| <= abs + 1e-3 |old| with abs = 1e-3 N·m (joint torque),
 100 Pa (pressure), 1e-4 N·m (clutch torque); see srl_planner.commands.check.compare_with_golden.
 Regenerate after a deliberate model change with
 ``srl-plan check --write-golden tests/golden/peaks.json``.
+
+The task library is planned once per session (the ``library`` fixture of conftest.py); every
+test that needs it lives in this file so that ``pytest -n 2 --dist loadfile`` plans it once.
 """
 
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from srl_planner.commands.check import check_tasks, compare_with_golden
-from srl_planner.resources import tasks_dir
+from srl_planner.commands.check import CheckRow, compare_with_golden
+from srl_planner.core.phases import PhaseKind
+from srl_planner.core.resources import tasks_dir
+from srl_planner.design.sweep import Evaluator, evaluate_design
+from srl_planner.report import limit_names
 from srl_planner.tasks import task_files
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "peaks.json").read_text())
 TASKS = [p.stem for p in task_files()]
+G_M_S2 = 9.81  # [m/s²] gravity of the arm's Pinocchio model (Pinocchio's default; the URDF sets none)
 
 
 @pytest.fixture(scope="module")
-def rows():
-    return {r.task: r for r in check_tasks([tasks_dir()])}
+def rows(library):
+    """The library as `srl-plan check` rows."""
+    out = {}
+    for name, result in library.results.items():
+        expected = tuple(x.value for x in result.task.expect.limits)
+        got = limit_names(result)
+        out[name] = CheckRow(
+            file=str(library.files[name]),
+            task=name,
+            expected="feasible" if result.task.expect.feasible else "infeasible",
+            got="feasible" if result.feasible else "infeasible(" + ",".join(got) + ")",
+            limits=tuple(got),
+            match=result.feasible == result.task.expect.feasible and set(expected) <= set(got),
+            error=None,
+            time_s=result.solve_time_s,
+            peaks=result.to_json()["peaks"],
+        )
+    return out
 
 
 @pytest.mark.parametrize("task", TASKS)
 def test_task_matches_its_expectation(rows, task):
     row = rows[task]
-    assert row.error is None, row.error
     assert row.match, f"{task}: expected {row.expected}, got {row.got}"
 
 
@@ -46,3 +71,101 @@ def test_a_moved_peak_is_reported_with_task_and_number(rows):
     problems = compare_with_golden([replace(row, peaks=moved)], GOLDEN)
     assert len(problems) == 1
     assert problems[0].startswith("panel_hold_drilling: joint_torque_Nm.elbow = ")
+
+
+# -- an independent oracle: the 2-link planar arm written out by hand -----------------------------
+def _hand_model(params):
+    """Link lengths, masses, centres of mass (mid-link) and inertias (thin rod m L²/12) from the parameters."""
+    arm = params.arm
+    l1, l2, m1, m2 = arm.link1_length_m, arm.link2_length_m, arm.link1_mass_kg, arm.link2_mass_kg
+    return l1, l2, m1, m2, l1 / 2, l2 / 2, m1 * l1**2 / 12, m2 * l2**2 / 12
+
+
+def _statics_by_hand(params, q, f):
+    """tau = g(q) + J(q)^T f for the planar 2-link arm (forward, up), angles from the forward axis."""
+    l1, l2, m1, m2, c1, c2, _, _ = _hand_model(params)
+    q1, q12 = q[0], q[0] + q[1]
+    g = (
+        G_M_S2 * (m1 * c1 * math.cos(q1) + m2 * (l1 * math.cos(q1) + c2 * math.cos(q12))),
+        G_M_S2 * m2 * c2 * math.cos(q12),
+    )
+    J = np.array(
+        [
+            [-l1 * math.sin(q1) - l2 * math.sin(q12), -l2 * math.sin(q12)],
+            [l1 * math.cos(q1) + l2 * math.cos(q12), l2 * math.cos(q12)],
+        ]
+    )
+    return np.array(g) + J.T @ np.asarray(f)
+
+
+def _dynamics_by_hand(params, q, v, a, f, a_base):
+    """M(q) a + C(q, v) v + the weights under gravity minus the mount's acceleration + J^T f."""
+    l1, l2, m1, m2, c1, c2, i1, i2 = _hand_model(params)
+    cos2, sin2 = math.cos(q[1]), math.sin(q[1])
+    M = np.array(
+        [
+            [m1 * c1**2 + i1 + m2 * (l1**2 + c2**2 + 2 * l1 * c2 * cos2) + i2, m2 * (c2**2 + l1 * c2 * cos2) + i2],
+            [m2 * (c2**2 + l1 * c2 * cos2) + i2, m2 * c2**2 + i2],
+        ]
+    )
+    h = m2 * l1 * c2 * sin2
+    coriolis = np.array([-h * (2 * v[0] * v[1] + v[1] ** 2), h * v[0] ** 2])
+    field = np.array([-a_base[0], -G_M_S2 - a_base[1]])  # gravity seen from the accelerating mount
+    q1, q12 = q[0], q[0] + q[1]
+    Jc1 = np.array([[-c1 * math.sin(q1), 0.0], [c1 * math.cos(q1), 0.0]])
+    Jc2 = np.array(
+        [
+            [-l1 * math.sin(q1) - c2 * math.sin(q12), -c2 * math.sin(q12)],
+            [l1 * math.cos(q1) + c2 * math.cos(q12), c2 * math.cos(q12)],
+        ]
+    )
+    weights = -(m1 * Jc1.T @ field + m2 * Jc2.T @ field)
+    return M @ np.asarray(a) + coriolis + weights + _statics_by_hand(params, q, f) - _statics_by_hand(params, q, (0, 0))
+
+
+def test_hand_formulas_agree_with_each_other():
+    from srl_planner.core.params import SrlParams
+
+    params = SrlParams.default()
+    q, f = np.array([0.3, 0.9]), np.array([20.0, -4.0])
+    np.testing.assert_allclose(_dynamics_by_hand(params, q, (0, 0), (0, 0), f, (0, 0)), _statics_by_hand(params, q, f))
+
+
+FEASIBLE = sorted(GOLDEN)
+
+
+@pytest.mark.parametrize("task", FEASIBLE)
+def test_planned_torques_equal_the_closed_form(library, task):
+    """Every knot of a feasible plan; the hold knots of a still wearer also by pure statics."""
+    result = library.results[task]
+    params = library.pipeline.params
+    traj = result.trajectory
+    for k in range(len(traj)):
+        expected = _dynamics_by_hand(
+            params, traj.q[k], traj.v[k], traj.a[k], traj.force_on_env[k], traj.mount_acceleration[k]
+        )
+        np.testing.assert_allclose(traj.tau[k], expected, rtol=0, atol=1e-6, err_msg=f"{task} knot {k}")
+    hold = np.array([p is PhaseKind.HOLD for p in traj.phase])
+    if result.task.wearer.motion == "still" and hold.any():
+        assert np.abs(traj.v[hold]).max() < 1e-6 and np.abs(traj.a[hold]).max() < 1e-5  # held still on the wall
+        for k in np.flatnonzero(hold):
+            static = _statics_by_hand(params, traj.q[k], traj.force_on_env[k])
+            np.testing.assert_allclose(traj.tau[k], static, rtol=0, atol=1e-5, err_msg=f"{task} hold knot {k}")
+
+
+def test_pipeline_peaks_and_planner_verification_read_one_table(library):
+    for name, result in library.results.items():
+        if result.planner.verification is None:
+            continue
+        verified = {(p.limit, p.where): p for p in result.planner.verification.peaks}
+        for p in result.peaks:
+            if (p.limit, p.where) in verified:
+                assert p == verified[(p.limit, p.where)], name
+
+
+def test_pipeline_evaluator_row_agrees_with_check(library):
+    """The pipeline evaluator's default row is the check's verdict, task by task."""
+    subset = [tasks_dir() / "contact_above_range.toml", tasks_dir() / "light_panel_hold.toml"]
+    row = evaluate_design({}, subset, Evaluator.PIPELINE, pipeline=library.pipeline)
+    assert list(row.tasks) == [p.stem for p in subset]
+    assert list(row.feasible) == [library.results[p.stem].feasible for p in subset]

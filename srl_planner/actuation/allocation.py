@@ -64,7 +64,7 @@ import numpy as np
 from ..errors import InputError, ParameterError, SolverError
 from ..feasibility import Limit, LimitPeak, Violation
 from ..params import SrlParams
-from .hydraulics import CYLINDERS, HydraulicChain, _check_finite
+from .hydraulics import CYLINDERS, HydraulicChain, check_finite
 
 __all__ = [
     "Method",
@@ -623,7 +623,7 @@ class Allocator:
         if force_N is None:
             self._previous = None
             return
-        force = _check_finite("force_N", force_N, (4,))
+        force = check_finite("force_N", force_N, (4,))
         p = self._problem
         if force.shape != (4,) or np.any(force < p.f_min) or np.any(force > p.f_max):
             raise InputError(f"force_N = {force.tolist()} must be (4,) within [{p.f_min:g}, {p.f_max:g}] N")
@@ -641,7 +641,7 @@ class Allocator:
             InputError: ``tau_Nm`` not of shape (2,) or not finite.
 
         """
-        tau = _check_finite("tau_Nm", tau_Nm, (2,))
+        tau = check_finite("tau_Nm", tau_Nm, (2,))
         if tau.shape != (2,):
             raise InputError(f"tau_Nm: expected shape (2,), got {tau.shape}")
         p = self._problem
@@ -775,10 +775,10 @@ def allocate_batch(
         ParameterError: a non-physical chain, preload or co-contraction.
 
     """
-    tau = _check_finite("tau_Nm", tau_Nm, (2,))
+    tau = check_finite("tau_Nm", tau_Nm, (2,))
     if tau.ndim != 2:
         raise InputError(f"tau_Nm: expected shape (N, 2), got {tau.shape}")
-    t = _check_finite("t_s", t_s, ())
+    t = check_finite("t_s", t_s, ())
     if t.shape != (tau.shape[0],):
         raise InputError(f"t_s: expected shape ({tau.shape[0]},), got {t.shape}")
     if t.size > 1 and np.any(np.diff(t) <= 0.0):

@@ -187,6 +187,21 @@ def sticking_knots(trajectory):
     return phase & (np.asarray(trajectory.force_on_env)[:, 0] > MIN_NORMAL_FORCE_N)
 
 
+def _worst_friction_knot(tangential_N, cone_N, loaded) -> int:
+    """The knot of the friction row: largest breach [N] if any, else largest use of the cone."""
+    import numpy as np
+
+    excess = np.where(loaded, tangential_N - cone_N, -np.inf)
+    k = int(np.argmax(excess))
+    if excess[k] > SOLVER_ABSOLUTE_TOLERANCE:
+        return k
+    with np.errstate(divide="ignore", invalid="ignore"):
+        use = np.where(tangential_N > 0.0, tangential_N / cone_N, 0.0)
+    index = np.flatnonzero(loaded)
+    order = np.lexsort((cone_N[index], tangential_N[index], use[index]))  # last key sorts first
+    return int(index[order[-1]])
+
+
 def trajectory_limit_table(
     arm, trajectory, torque_bound, torque_bound_limits, friction: float | None = None, sticking=None
 ) -> tuple[LimitPeak, ...]:
@@ -206,8 +221,9 @@ def trajectory_limit_table(
     Rows: torque ``|tau|`` against the bound [N·m]; velocity ``|v|`` against the nominal
     limit [rad/s]; range ``|q - centre|`` against half the range [rad] (the margin is the
     distance to the nearest stop); friction: the tangential force ``|f_t|`` [N] against
-    ``friction * F_n`` [N] at the loaded sticking knot where the cone is closest to
-    breaking (largest ``|f_t| - friction F_n``). Each row holds the peak's time.
+    ``friction * F_n`` [N] at the loaded sticking knot that breaks the cone by the most
+    newtons, or, when none breaks it, at the knot that uses the largest fraction of it
+    (ties: the largest load). Each row holds the peak's time.
     """
     import numpy as np
 
@@ -236,8 +252,7 @@ def trajectory_limit_table(
         stick = sticking_knots(trajectory) if sticking is None else np.asarray(sticking, dtype=bool)
         loaded = stick & (f[:, 0] > MIN_NORMAL_FORCE_N)
         if np.any(loaded):
-            excess = np.where(loaded, np.abs(f[:, 1]) - friction * f[:, 0], -np.inf)
-            k = int(np.argmax(excess))
+            k = _worst_friction_knot(np.abs(f[:, 1]), friction * f[:, 0], loaded)
             rows.append(
                 LimitPeak(
                     Limit.FRICTION,

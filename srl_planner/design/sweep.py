@@ -192,8 +192,13 @@ def _pipeline_task(result, margins, where_of):
     return bool(result.feasible)
 
 
-def evaluate_design(overrides: dict, task_paths, evaluator: Evaluator = Evaluator.PIPELINE) -> DesignRow:
+def evaluate_design(
+    overrides: dict, task_paths, evaluator: Evaluator = Evaluator.PIPELINE, *, pipeline=None
+) -> DesignRow:
     """Judge one design (parameter ``overrides``) on the tasks in ``task_paths``.
+
+    ``pipeline``: a :class:`~srl_planner.pipeline.Pipeline` of this design to reuse (its
+    planner keeps its solvers); by default one is built.
 
     A task that cannot be judged (an invalid file, a solver that fails with a
     ``RuntimeError``, a numerical error) counts as infeasible and its message is kept in
@@ -215,7 +220,10 @@ def evaluate_design(overrides: dict, task_paths, evaluator: Evaluator = Evaluato
     if evaluator is Evaluator.PIPELINE:
         from ..pipeline import Pipeline
 
-        pipeline = Pipeline(params if overrides else None)
+        if pipeline is None:
+            pipeline = Pipeline(params if overrides else None)
+        elif pipeline.params != params:
+            raise InputError("evaluate_design: the pipeline's design differs from the overrides")
     else:
         from ..actuation.hydraulics import joint_torque_capacity, joint_torque_capacity_limits
         from ..model.arm import Arm

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..model.wearer import Wearer
-from .scene import SceneStyle, _meshcat, animate
+from .scene import SceneStyle, animate, meshcat_module
 from .server import MeshcatServer, ServerError
 
 __all__ = ["LiveView", "connect", "show", "export_html", "static_page", "external_urls"]
@@ -20,7 +20,7 @@ def connect(server: MeshcatServer):
     """Open a ``meshcat.Visualizer`` on ``server`` (a :class:`MeshcatServer`)."""
     import zmq
 
-    meshcat = _meshcat()
+    meshcat = meshcat_module()
     from meshcat.visualizer import ViewerWindow
 
     class _Window(ViewerWindow):

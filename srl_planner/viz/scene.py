@@ -256,7 +256,7 @@ def pelvis_forward_world_m(wearer: Wearer) -> float:
     return float(data.oMf[wearer.model.getFrameId(PELVIS_FRAME)].translation[0])
 
 
-def _meshcat():
+def meshcat_module():
     """Import meshcat quietly (its server module imports a pyzmq module deprecated since pyzmq 17)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -267,13 +267,13 @@ def _meshcat():
 
 
 def _material(color: int, **kwargs):
-    g = _meshcat().geometry
+    g = meshcat_module().geometry
 
     return g.MeshLambertMaterial(color=color, **kwargs)
 
 
 def _link_objects(vis, wearer: Wearer, style: SceneStyle, link_rgb) -> None:
-    g = _meshcat().geometry
+    g = meshcat_module().geometry
 
     chain, r = wearer.arm.chain, wearer.arm.params.arm.link_radius_m
     # meshcat's cylinder runs along its local y; turn it onto the link's x and centre it on the link.
@@ -318,7 +318,7 @@ def build_scene(
         The :class:`ScenePose` drawn.
 
     """
-    g = _meshcat().geometry
+    g = meshcat_module().geometry
 
     style = style or SceneStyle()
     if wall_forward_world_m is not None and not np.isfinite(wall_forward_world_m):
@@ -480,7 +480,7 @@ def animate(
         The ``meshcat.animation.Animation`` sent.
 
     """
-    Animation = _meshcat().animation.Animation
+    Animation = meshcat_module().animation.Animation
 
     if not (isinstance(fps, int) and fps > 0):
         raise InputError(f"fps = {fps!r} must be a positive integer [1/s]")
