@@ -5,33 +5,13 @@ Start with :meth:`Arm.default` for the arm's kinematics and statics. ``Arm`` and
 file) does not import Pinocchio.
 """
 
-from .core.errors import (
-    InputError,
-    JointRangeError,
-    ParameterError,
-    ReachError,
-    SolverError,
-    SrlError,
-    TaskError,
-)
+from .core.errors import InputError, JointRangeError, ParameterError, ReachError, SolverError, SrlError, TaskError
 from .core.params import SrlParams, load_params
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "Arm",
-    "IKSolution",
-    "SrlParams",
-    "load_params",
-    "SrlError",
-    "ParameterError",
-    "TaskError",
-    "InputError",
-    "ReachError",
-    "JointRangeError",
-    "SolverError",
-    "__version__",
-]
+__all__ = ["Arm", "IKSolution", "SrlParams", "load_params", "SrlError", "ParameterError", "TaskError"]
+__all__ += ["InputError", "ReachError", "JointRangeError", "SolverError", "__version__"]
 
 _LAZY = {"Arm": "srl_planner.model.arm", "IKSolution": "srl_planner.model.arm"}
 

@@ -1,25 +1,4 @@
-"""Re-export of :mod:`srl_planner.core.errors` (its home); kept so existing imports work."""
+"""Re-export of :mod:`srl_planner.core.errors` (the home); kept so existing imports work."""
 
-from .core.errors import (  # noqa: F401
-    InputError,
-    JointRangeError,
-    ParameterError,
-    ReachError,
-    SolverError,
-    SrlError,
-    TaskError,
-    as_finite_vector,
-    finite_in_range,
-)
-
-__all__ = [
-    "SrlError",
-    "ParameterError",
-    "TaskError",
-    "InputError",
-    "ReachError",
-    "JointRangeError",
-    "SolverError",
-    "as_finite_vector",
-    "finite_in_range",
-]
+from .core.errors import *  # noqa: F403
+from .core.errors import __all__  # noqa: F401

@@ -1,32 +1,11 @@
-"""Re-export of :mod:`srl_planner.design.sweep` and :mod:`srl_planner.design.pool` (their home).
+"""Re-export of :mod:`srl_planner.design.sweep`, :mod:`srl_planner.design.pool` and the coverage plot (their homes).
 
 Kept so existing imports work.
 """
 
-from .design.pool import (  # noqa: F401
-    run_sweep,
-)
-from .design.sweep import (  # noqa: F401
-    DESIGN_VARIABLES,
-    DesignRow,
-    DesignVariable,
-    Evaluator,
-    default_sweep,
-    evaluate_design,
-    format_table,
-    grid_sweep,
-)
-from .report.plots import plot_coverage  # noqa: F401
+from .design import pool, sweep
+from .design.pool import *  # noqa: F403
+from .design.sweep import *  # noqa: F403
+from .report.plots import plot_coverage
 
-__all__ = [
-    "plot_coverage",
-    "Evaluator",
-    "DesignVariable",
-    "DESIGN_VARIABLES",
-    "DesignRow",
-    "evaluate_design",
-    "default_sweep",
-    "grid_sweep",
-    "format_table",
-    "run_sweep",
-]
+__all__ = [*sweep.__all__, *pool.__all__, "plot_coverage"]

@@ -1,5 +1,4 @@
-"""Re-export of :mod:`srl_planner.core.limits` (its home); kept so existing imports work."""
+"""Re-export of :mod:`srl_planner.core.limits` (the home); kept so existing imports work."""
 
-from .core.limits import Capacity, Limit, LimitPeak, Verdict, Violation, violations_of  # noqa: F401
-
-__all__ = ["Capacity", "Limit", "LimitPeak", "Verdict", "Violation", "violations_of"]
+from .core.limits import *  # noqa: F403
+from .core.limits import __all__  # noqa: F401

@@ -221,7 +221,7 @@ def test_actuator_limit_named_when_tighter(arm):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(phases=(Phase(H, 1.0, 5.0),)), "phases\\[0\\] must be a reach"),
+        (dict(phases=(Phase(H, 1.0, 5.0),)), "phases\\[0\\]: the first phase must be .reach."),
         (dict(phases=(Phase(R, 1.0), Phase(H, 1.0, 5.0))), "must follow one of"),
         (dict(phases=(Phase(R, 1.0), Phase(P, 1.0, 5.0), Phase(H, 1.0, 6.0))), "force_N = 6"),
         (dict(wall_forward_m=-0.1), "wall_forward_m"),

@@ -72,7 +72,7 @@ def statics_table(
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo; returns the exit code."""
-    from ..errors import InputError
+    from ..core.errors import InputError
 
     for name in ("force_N", "height_m", "wall_distance_m"):
         value = getattr(args, name)
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..pipeline import Pipeline
     from ..report import summary, write_report
-    from ..resources import tasks_dir
+    from ..core.resources import tasks_dir
     from ..tasks import load_task
 
     print()

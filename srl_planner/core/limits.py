@@ -16,6 +16,7 @@ these records, so they cannot disagree.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass, field
 
@@ -253,15 +254,7 @@ def trajectory_limit_table(
         loaded = stick & (f[:, 0] > MIN_NORMAL_FORCE_N)
         if np.any(loaded):
             k = _worst_friction_knot(np.abs(f[:, 1]), friction * f[:, 0], loaded)
-            rows.append(
-                LimitPeak(
-                    Limit.FRICTION,
-                    "contact",
-                    float(abs(f[k, 1])),
-                    float(friction * f[k, 0]),
-                    float(t[k]),
-                    "N",
-                    absolute_tolerance=SOLVER_ABSOLUTE_TOLERANCE,
-                )
-            )
+            tangential, cone = float(abs(f[k, 1])), float(friction * f[k, 0])
+            row = LimitPeak(Limit.FRICTION, "contact", tangential, cone, float(t[k]), "N")
+            rows.append(dataclasses.replace(row, absolute_tolerance=SOLVER_ABSOLUTE_TOLERANCE))
     return tuple(rows)

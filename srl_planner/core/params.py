@@ -302,7 +302,7 @@ class SrlParams:
         """Parameters from the packaged ``robots/srl_2dof.toml``."""
         return load_params(robots_dir() / DEFAULT_PARAMS_FILE)
 
-    # -- derived (DESIGN.md §4) ------------------------------------------------
+    # -- derived --------------------------------------------------------------
     @property
     def joint_pulley_radius_m(self) -> tuple[float, float]:
         """(shoulder, elbow) joint pulley radius [m] = slave stroke / joint range [rad] (derived).

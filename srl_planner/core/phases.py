@@ -99,8 +99,8 @@ def phase_sequence_problem(
             return (
                 i,
                 "force_N",
-                f"{kind.value} keeps the contact force: {float(forces_N[i]):g} N must equal the current {force:g} N"
-                " (use a 'press' phase to change it)",
+                f"{kind.value} keeps the contact force: force_N = {float(forces_N[i]):g} N must equal the current"
+                f" {force:g} N (use a 'press' phase to change it)",
             )
     if require_contact and len(kinds) < 2:
         return (len(kinds) - 1, "kind", "a task needs at least 'reach' and 'press' phases")

@@ -6,7 +6,7 @@ parameters, and a test keeps the two equal. Regenerate it with::
 
     python -m srl_planner.model.urdf > robots/srl_2dof.urdf
 
-Conventions (DESIGN.md §3): the root link ``srl_mount`` sits on the shoulder
+Conventions: the root link ``srl_mount`` sits on the shoulder
 axis, x forward, z up, y to the wearer's left. Both joint axes are -y, so a
 positive angle turns the link upward (counter-clockwise seen from the wearer's
 right). Links lie along their local x axis; centres of mass at mid-link with
@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from ..params import SrlParams
+from ..core.params import SrlParams
 
 __all__ = ["build_urdf", "MOUNT_INERTIA_RADIUS_M"]
 

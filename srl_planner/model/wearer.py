@@ -1,7 +1,7 @@
 """The wearer: example-robot-data's human model standing on the ground, carrying the arm.
 
 The human URDF is y-up (ISB: x anterior, y superior, z to the right). We turn
-it to the world convention of DESIGN.md §3 (z up, x forward, y to the left)
+it to the world convention (z up, x forward, y to the left)
 with a +90° rotation about x on its free-flyer base, and lift it so that the
 lowest point of the foot meshes touches the ground plane z = 0. The arm is
 appended at the pelvis frame through the mount transform: the shoulder axis is
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..resources import example_robot_data_dir, human_urdf_path
+from ..core.resources import example_robot_data_dir, human_urdf_path
 from .arm import Arm
 
 __all__ = ["Wearer", "read_stl_vertices", "ROTATION_HUMAN_TO_WORLD", "PELVIS_FRAME"]

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from ..pipeline import PlanResult
     from ..wearer.load import WearerLoad
 
-__all__ = ["pyplot", "plot_joint_torques", "plot_contact_force", "plot_wearer_load", "plot_coverage"]
+__all__ = ["pyplot", "save", "plot_joint_torques", "plot_contact_force", "plot_wearer_load", "plot_coverage"]
 
 
 def pyplot():
@@ -30,6 +30,17 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save(fig, path: str | Path, title: str | None = None, **title_options) -> Path:
+    """Title, lay out and write ``fig`` to ``path`` (PNG, 110 dpi), then close it."""
+    if title is not None:
+        fig.suptitle(title, **title_options)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    pyplot().close(fig)
+    return path
 
 
 def _phase_bands(ax, traj) -> None:
@@ -56,12 +67,7 @@ def plot_joint_torques(result: PlanResult, path: str | Path) -> Path:
         ax.legend(loc="lower right", fontsize=8)
         _phase_bands(ax, traj)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{result.task.name}: joint torques vs limits")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, f"{result.task.name}: joint torques vs limits")
 
 
 def plot_contact_force(result: PlanResult, path: str | Path) -> Path:
@@ -77,12 +83,7 @@ def plot_contact_force(result: PlanResult, path: str | Path) -> Path:
     ax.set_ylabel("[N]")
     ax.legend(fontsize=8)
     _phase_bands(ax, traj)
-    fig.suptitle(f"{result.task.name}: contact force")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, f"{result.task.name}: contact force")
 
 
 def plot_wearer_load(load: WearerLoad, path: str | Path) -> Path:
@@ -108,10 +109,7 @@ def plot_wearer_load(load: WearerLoad, path: str | Path) -> Path:
         ax.set_ylabel("|added torque| [% of limit]")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def plot_coverage(rows: list[DesignRow], path: str | Path) -> Path:
@@ -140,8 +138,4 @@ def plot_coverage(rows: list[DesignRow], path: str | Path) -> Path:
     axes[0, 0].set_ylabel("feasible tasks")
     n = len(rows[0].tasks) if rows else 0
     axes[0, 0].set_ylim(-0.5, n + 0.5)
-    fig.suptitle(f"Feasible-task coverage ({rows[0].evaluator.value} evaluator, {n} tasks)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, f"Feasible-task coverage ({rows[0].evaluator.value} evaluator, {n} tasks)", fontsize=10)

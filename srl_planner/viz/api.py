@@ -6,7 +6,7 @@ import re
 import webbrowser
 from pathlib import Path
 
-from ..errors import InputError
+from ..core.errors import InputError
 from ..model.wearer import Wearer
 from .scene import SceneStyle, animate, meshcat_module
 from .server import MeshcatServer, ServerError

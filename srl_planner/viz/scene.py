@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError
+from ..core.errors import InputError
 from ..model.wearer import PELVIS_FRAME, Wearer
 from ..planning.trajectory import Trajectory
 

@@ -26,10 +26,10 @@ import time
 
 __all__ = ["LOOPBACK_HOST", "MeshcatServer", "ServerError", "main"]
 
-from ..errors import SrlError
+from ..core.errors import SrlError
 
 LOOPBACK_HOST = "127.0.0.1"
-_START_TIMEOUT_S = 30.0  # [s] for the child to print its URLs (the import of tornado/zmq takes ~1 s)
+_START_TIMEOUT_S = 30.0  # [s] for the child to print its URLs (it imports tornado and zmq first)
 _STOP_TIMEOUT_S = 5.0  # [s] after SIGTERM before SIGKILL
 _PARENT_POLL_S = 1.0  # [s] how often the child checks that its parent still lives
 _CHILD_CODE = "import sys; from srl_planner.viz.server import main; sys.exit(main(sys.argv[1:]))"
