@@ -86,9 +86,9 @@ def run(args: argparse.Namespace) -> int:
     if args.statics_only:
         return 0 if ok else 1
 
+    from ..core.resources import tasks_dir
     from ..pipeline import Pipeline
     from ..report import summary, write_report
-    from ..core.resources import tasks_dir
     from ..tasks import load_task
 
     print()
