@@ -29,14 +29,15 @@ material properties), and the contact and arrow appear and disappear with
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from ..core.errors import InputError
-from ..model.wearer import PELVIS_FRAME, Wearer
-from ..planning.trajectory import Trajectory
+from ..model.wearer import Wearer
+from .pose import ARM_JOINTS, SceneKinematics, ScenePose, scene_pose, translation_matrix
+from .source import pelvis_forward_world_m, resolve_source
+from .style import SceneStyle, rgb_to_int, torque_ratio_rgb
 
 __all__ = [
     "SceneStyle",
@@ -54,206 +55,6 @@ __all__ = [
 ]
 
 ROOT = "srl"
-ARM_JOINTS = ("shoulder", "elbow")
-_Y = np.array([0.0, 1.0, 0.0])
-
-
-@dataclass(frozen=True)
-class SceneStyle:
-    """Sizes [m], colours (0xRRGGBB) and scales of the drawing.
-
-    Attributes:
-        wearer_color: the human meshes (a blue-grey no torque colour can take).
-        hardware_color: joints, mount and end-effector.
-        wall_color, wall_opacity: the wall box (opacity in [0, 1]).
-        force_color: the force arrow.
-        contact_color: the contact sphere.
-        force_scale_m_per_N: arrow length per newton [m/N].
-        force_shown_above_N: forces at or below this magnitude [N] draw no arrow and no contact.
-        arrow_radius_m: shaft radius [m]; the cone is 2.5 times wider.
-        arrow_head_m: cone length [m] (shorter for arrows under twice this length).
-        contact_radius_m: contact sphere radius [m].
-        wall_thickness_m, wall_width_m, wall_height_m: the wall box [m] (width along y, from the ground up).
-        camera_offset_m: camera position in the world [m]; meshcat's camera looks at the world origin.
-        gradient_background: keep meshcat's blue gradient; ``False`` shows the page's white.
-
-    """
-
-    wearer_color: int = 0x7D93B8
-    hardware_color: int = 0x303030
-    wall_color: int = 0xB4B4B4
-    wall_opacity: float = 0.35
-    force_color: int = 0xC000C0
-    contact_color: int = 0x202020
-    force_scale_m_per_N: float = 0.01
-    force_shown_above_N: float = 0.05
-    arrow_radius_m: float = 0.008
-    arrow_head_m: float = 0.04
-    contact_radius_m: float = 0.02
-    wall_thickness_m: float = 0.02
-    wall_width_m: float = 1.0
-    wall_height_m: float = 2.0
-    camera_offset_m: tuple[float, float, float] = (0.4, -3.1, 1.0)
-    gradient_background: bool = False
-
-    def __post_init__(self) -> None:
-        for name in (
-            "force_scale_m_per_N",
-            "arrow_radius_m",
-            "arrow_head_m",
-            "contact_radius_m",
-            "wall_thickness_m",
-            "wall_width_m",
-            "wall_height_m",
-        ):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0.0):
-                raise InputError(f"SceneStyle.{name} = {value!r} must be a finite positive length/scale")
-        if not (0.0 <= self.wall_opacity <= 1.0):
-            raise InputError(f"SceneStyle.wall_opacity = {self.wall_opacity!r} must lie in [0, 1]")
-        if not (np.isfinite(self.force_shown_above_N) and self.force_shown_above_N >= 0.0):
-            raise InputError(f"SceneStyle.force_shown_above_N = {self.force_shown_above_N!r} must be >= 0 [N]")
-
-
-def torque_ratio_rgb(ratio: float) -> tuple[float, float, float]:
-    """Colour (r, g, b) in [0, 1] of a torque ratio |tau| / limit: green 0, yellow 0.5, red >= 1."""
-    ratio = float(ratio)
-    if not np.isfinite(ratio) or ratio < 0.0:
-        raise InputError(f"torque ratio = {ratio!r} must be finite and >= 0")
-    s = min(ratio, 1.0)
-    if s <= 0.5:
-        return (1.8 * s, 0.8, 0.0)
-    return (0.9, 0.8 * (2.0 - 2.0 * s), 0.0)
-
-
-def rgb_to_int(rgb) -> int:
-    """0xRRGGBB of an (r, g, b) colour in [0, 1]."""
-    r, g, b = (int(round(255 * min(max(c, 0.0), 1.0))) for c in rgb)
-    return (r << 16) | (g << 8) | b
-
-
-def _vec2(value, name: str) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be 2 finite numbers, got {value!r}")
-    return arr
-
-
-def _translation(p) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 3] = p
-    return T
-
-
-@dataclass(frozen=True)
-class ScenePose:
-    """Where everything is at one instant (4x4 homogeneous matrices in the world, [m]).
-
-    Attributes:
-        wearer: rigid motion of the human's base from standing (applied to ``srl/wearer``).
-        joints: world placement of each arm joint frame, by joint name.
-        ee_world_m: end-effector position in the world [m].
-        force_world_N: force on the environment in the world (x, y, z) [N].
-        torque_ratio: |tau| / limit per joint (unsaturated).
-        link_rgb: colour of each link (r, g, b) in [0, 1].
-        force_visible: whether the contact and the arrow are drawn.
-        arrow_base: placement of the arrow's tail (its +y axis along the force).
-        arrow_shaft_m: shaft length [m].
-        arrow_head_m: cone length [m]; shaft + cone = |force| * ``force_scale_m_per_N``.
-
-    """
-
-    wearer: np.ndarray
-    joints: dict[str, np.ndarray]
-    ee_world_m: np.ndarray
-    force_world_N: np.ndarray
-    torque_ratio: np.ndarray
-    link_rgb: tuple[tuple[float, float, float], ...]
-    force_visible: bool
-    arrow_base: np.ndarray
-    arrow_shaft_m: float
-    arrow_head_m: float
-
-
-class _Kinematics:
-    """Forward kinematics of ``wearer.model`` for the scene (one data buffer)."""
-
-    def __init__(self, wearer: Wearer):
-        self.wearer = wearer
-        self.model = wearer.model
-        self.data = wearer.model.createData()
-        self.joint_ids = {n: self.model.getJointId(n) for n in ARM_JOINTS}
-        pin.framesForwardKinematics(self.model, self.data, wearer.q_standing)
-        self.base_standing = pin.SE3(self.data.oMi[1])
-        self.mount_standing = pin.SE3(self.data.oMf[wearer.mount_frame_id])
-
-    def pose(self, q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style: SceneStyle) -> ScenePose:
-        arm = self.wearer.arm
-        q_arm = _vec2(q_arm, "q_arm [rad]")
-        offset = _vec2(pelvis_offset_m, "pelvis_offset_m (forward, up) [m]")
-        force = _vec2(force_on_env_N, "force_on_env_N (forward, up) [N]")
-        tau = arm.static_torques(q_arm, force) if tau_Nm is None else _vec2(tau_Nm, "tau_Nm [N·m]")
-        pin.framesForwardKinematics(self.model, self.data, self.wearer.configuration(q_arm, offset))
-        wearer = (self.data.oMi[1] * self.base_standing.inverse()).homogeneous
-        joints = {n: self.data.oMi[j].homogeneous.copy() for n, j in self.joint_ids.items()}
-        ee = self.data.oMf[self.wearer.ee_frame_id].translation.copy()
-        mount_rotation = self.data.oMf[self.wearer.mount_frame_id].rotation
-        force_world = mount_rotation @ np.array([force[0], 0.0, force[1]])
-        ratio = np.abs(tau) / arm.torque_limit
-        magnitude = float(np.linalg.norm(force_world))
-        visible = magnitude > style.force_shown_above_N
-        # hidden arrows keep a nominal shape (a zero length would make a singular transform)
-        length = magnitude * style.force_scale_m_per_N if visible else 2.0 * style.arrow_head_m
-        head = min(style.arrow_head_m, 0.5 * length)  # short arrows get a shorter cone
-        shaft = length - head
-        if visible:
-            direction = force_world / magnitude
-            rotation = pin.Quaternion.FromTwoVectors(_Y, direction).toRotationMatrix()
-        else:
-            direction, rotation = np.array([1.0, 0.0, 0.0]), np.eye(3)
-        base = _translation(ee - direction * length)
-        base[:3, :3] = rotation
-        return ScenePose(
-            wearer=wearer.copy(),
-            joints=joints,
-            ee_world_m=ee,
-            force_world_N=force_world,
-            torque_ratio=ratio,
-            link_rgb=tuple(torque_ratio_rgb(r) for r in ratio),
-            force_visible=bool(visible),
-            arrow_base=base,
-            arrow_shaft_m=float(shaft),
-            arrow_head_m=float(head),
-        )
-
-
-def scene_pose(
-    wearer: Wearer,
-    q_arm=(0.0, 0.0),
-    pelvis_offset_m=(0.0, 0.0),
-    force_on_env_N=(0.0, 0.0),
-    tau_Nm=None,
-    style: SceneStyle | None = None,
-) -> ScenePose:
-    """Compute the scene's placements for one state.
-
-    Args:
-        wearer: the wearer carrying the arm.
-        q_arm: joint angles (q1, q2) [rad].
-        pelvis_offset_m: pelvis (= mount) displacement (forward, up) [m] from standing.
-        force_on_env_N: force the end-effector exerts on the environment (forward, up) [N].
-        tau_Nm: joint torques [N·m]; ``None`` takes the static torques ``g(q) + J^T f``.
-        style: sizes and scales (the arrow length depends on ``force_scale_m_per_N``).
-
-    """
-    return _Kinematics(wearer).pose(q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style or SceneStyle())
-
-
-def pelvis_forward_world_m(wearer: Wearer) -> float:
-    """Forward (world x) position [m] of the pelvis frame when standing."""
-    data = wearer.model.createData()
-    pin.framesForwardKinematics(wearer.model, data, wearer.q_standing)
-    return float(data.oMf[wearer.model.getFrameId(PELVIS_FRAME)].translation[0])
 
 
 def meshcat_module():
@@ -287,7 +88,7 @@ def _link_objects(vis, wearer: Wearer, style: SceneStyle, link_rgb) -> None:
         # joint axis (-y): a short, wider cylinder along y
         node["axis"].set_object(g.Cylinder(4.0 * r, 1.6 * r), _material(style.hardware_color))
     vis[f"{ROOT}/arm/elbow/ee"].set_object(g.Sphere(1.3 * r), _material(style.hardware_color))
-    vis[f"{ROOT}/arm/elbow/ee"].set_transform(_translation([chain.l2, 0.0, 0.0]))
+    vis[f"{ROOT}/arm/elbow/ee"].set_transform(translation_matrix([chain.l2, 0.0, 0.0]))
 
 
 def build_scene(
@@ -323,7 +124,7 @@ def build_scene(
     style = style or SceneStyle()
     if wall_forward_world_m is not None and not np.isfinite(wall_forward_world_m):
         raise InputError(f"wall_forward_world_m = {wall_forward_world_m!r} must be a finite world x [m]")
-    kin = _Kinematics(wearer)
+    kin = SceneKinematics(wearer)
     pose = kin.pose(q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style)
     vis[ROOT].delete()
 
@@ -359,7 +160,7 @@ def build_scene(
         box = g.Box([style.wall_thickness_m, style.wall_width_m, style.wall_height_m])
         vis[f"{ROOT}/wall"].set_object(box, _material(style.wall_color, opacity=style.wall_opacity, transparent=True))
         centre = [wall_forward_world_m + style.wall_thickness_m / 2.0, wall_y, style.wall_height_m / 2.0]
-        vis[f"{ROOT}/wall"].set_transform(_translation(centre))
+        vis[f"{ROOT}/wall"].set_transform(translation_matrix(centre))
     _apply_pose(vis, pose, style, recolour=None)
     return pose
 
@@ -378,7 +179,7 @@ def _apply_pose(vis, pose: ScenePose, style: SceneStyle, recolour: Wearer | None
         vis[f"{ROOT}/arm/{name}"].set_transform(T)
     if recolour is not None:
         _link_objects(vis, recolour, style, pose.link_rgb)
-    vis[f"{ROOT}/contact"].set_transform(_translation(pose.ee_world_m))
+    vis[f"{ROOT}/contact"].set_transform(translation_matrix(pose.ee_world_m))
     vis[f"{ROOT}/force"].set_transform(pose.arrow_base)
     shaft, head = _arrow_parts(pose, style)
     vis[f"{ROOT}/force/shaft"].set_transform(shaft)
@@ -402,46 +203,6 @@ def set_pose(
     pose = scene_pose(wearer, q_arm, pelvis_offset_m, force_on_env_N, tau_Nm, style)
     _apply_pose(vis, pose, style, recolour=wearer)
     return pose
-
-
-@dataclass(frozen=True)
-class _Source:
-    trajectory: Trajectory
-    wearer: Wearer
-    wall_forward_world_m: float | None = field(default=None)
-
-
-def resolve_source(source, wearer: Wearer | None = None, wall_forward_world_m: float | None = None) -> _Source:
-    """Trajectory, wearer and wall x [m] from a ``Trajectory`` or a result with ``.trajectory``.
-
-    A result's ``.wearer`` is used when ``wearer`` is not given, and its task's
-    wall distance from the pelvis frame (``.task.wall_distance_m`` or
-    ``.task.wearer.wall_distance_m``) when ``wall_forward_world_m`` is not.
-    """
-    if isinstance(source, Trajectory):
-        trajectory = source
-    elif isinstance(getattr(source, "trajectory", None), Trajectory):
-        trajectory = source.trajectory
-    elif hasattr(source, "trajectory") and source.trajectory is None:
-        raise InputError(f"the {type(source).__name__} has no trajectory to draw (trajectory is None)")
-    else:
-        raise InputError(
-            f"cannot draw a {type(source).__name__}: give a Trajectory or a result with a .trajectory (a PlanResult)"
-        )
-    if wearer is None:
-        wearer = getattr(source, "wearer", None)
-    if not isinstance(wearer, Wearer):
-        raise InputError("no wearer to draw: pass wearer=Wearer(arm) along with a bare Trajectory")
-    if wall_forward_world_m is None:
-        task = getattr(source, "task", None)
-        distance = getattr(task, "wall_distance_m", None)
-        if distance is None:  # a srl_planner.tasks.Task keeps it in its wearer section
-            distance = getattr(getattr(task, "wearer", None), "wall_distance_m", None)
-        if distance is not None:
-            wall_forward_world_m = pelvis_forward_world_m(wearer) + float(distance)
-    if len(trajectory) < 1:
-        raise InputError("the trajectory has no knots to draw")
-    return _Source(trajectory, wearer, wall_forward_world_m)
 
 
 def _position_quaternion(T: np.ndarray) -> tuple[list[float], list[float]]:
@@ -497,7 +258,7 @@ def animate(
         wall_forward_world_m=src.wall_forward_world_m,
         style=style,
     )
-    kin = _Kinematics(wearer)
+    kin = SceneKinematics(wearer)
     anim = Animation(default_framerate=fps)
     clips = {}
 
