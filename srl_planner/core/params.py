@@ -4,11 +4,9 @@ Each value in the TOML file is a table ``{value = ..., source = ..., note = ...}
 where ``source`` is ``"paper"``, ``"derived"`` or ``"assumption"`` (the
 provenance). Everything is SI; the unit is in the key name. Values are validated
 on load: a missing key, an unknown key, a non-finite number or a value outside
-its physical range raises :class:`~srl_planner.errors.ParameterError` naming the
-file, the key, the value and the allowed range.
-
-Derived quantities (joint pulley radii, working pressure) are properties
-computed from the stored values, never stored twice.
+its physical range raises :class:`~srl_planner.core.errors.ParameterError` naming the
+file, the key, the value and the allowed range. Derived quantities (joint pulley
+radii, working pressure) are properties, never stored twice.
 """
 
 from __future__ import annotations
