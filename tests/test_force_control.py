@@ -10,27 +10,29 @@ from scipy import signal as sps
 
 from srl_planner.actuation.force_control import (
     TUNING_GAIN_MARGIN_DB,
-    TUNING_PHASE_MARGIN_DEG,
     Controller,
     PIGains,
     closed_loop,
     continuous_max_stable_gain,
     loop_frequency_response,
-    loop_margins,
     max_stable_gain,
     open_loop_gain,
     paper_experiment_reference,
     pressure_reference_gain,
     rise_time_s,
     simulate,
+    spectral_radius,
+    step_metrics,
     tune_pi,
 )
 from srl_planner.actuation.line_model import LineModel, LoadCase, LoadImpedance, Signal
+from srl_planner.actuation.pi_tuning import evaluate_gains, pareto_front
 from srl_planner.errors import InputError
 from srl_planner.params import SrlParams
 
 PAPER_RISE_S = {Controller.OPEN_LOOP: 0.081, Controller.FORCE_PI: 0.056, Controller.PRESSURE_PI: 0.070}
 PI = (Controller.FORCE_PI, Controller.PRESSURE_PI)
+MEASURED = {Controller.FORCE_PI: Signal.LOAD_CELL_FORCE, Controller.PRESSURE_PI: Signal.MASTER_FORCE}
 
 
 @pytest.fixture(scope="module")
@@ -82,15 +84,115 @@ def test_simulation_equals_linear_closed_loop(model, tuned, controller):
     np.testing.assert_allclose(sim.master_pressure_Pa, y[:, j], rtol=1e-9, atol=1e-3)
 
 
+def test_fast_evaluator_equals_the_simulation(model, experiment):
+    """The tuner's modal run (no limits reached) equals the sample-by-sample loop with limits."""
+    ref, _ = experiment
+    for controller in PI:
+        gains = PIGains(1.0, 20.0)
+        point = evaluate_gains(model, controller, gains)
+        sim = simulate(model, controller, ref.force_ref_N, gains=gains)
+        assert not point.saturated and not sim.saturated.any()
+        assert point.chirp_rms_N == pytest.approx(ref.chirp_rms_error_N(sim.load_cell_force_N), rel=1e-9)
+        assert point.rise_time_s == pytest.approx(ref.step(sim.load_cell_force_N).rise_time_s, abs=1e-12)
+
+
 @pytest.mark.parametrize("controller", PI)
-def test_tuning_rule_is_met_and_maximal(model, tuned, controller):
+def test_tuned_loop_keeps_the_gain_margin(model, tuned, controller):
     t = tuned[controller]
-    assert t.gains.ki_per_s == pytest.approx(t.gains.kp / model.line.clutch_time_constant_s)
-    assert t.margins.phase_margin_deg >= TUNING_PHASE_MARGIN_DEG - 1e-6
-    assert t.margins.gain_margin_dB >= TUNING_GAIN_MARGIN_DB - 1e-6
-    # 2 % more gain breaks one of the two margins
-    more = loop_margins(model, controller, t.gains.scaled(1.02))
-    assert more.phase_margin_deg < TUNING_PHASE_MARGIN_DEG or more.gain_margin_dB < TUNING_GAIN_MARGIN_DB
+    assert t.margins.gain_margin_dB >= TUNING_GAIN_MARGIN_DB - 1e-3
+    assert spectral_radius(model, controller, t.gains.scaled(10 ** (TUNING_GAIN_MARGIN_DB / 20) * 0.999)) < 1.0
+
+
+@pytest.mark.parametrize("controller", PI)
+def test_tuned_gains_are_a_local_optimum(model, tuned, controller):
+    """No feasible neighbour (kp, ki +-5 %) has a lower objective on the paper's experiment."""
+    t = tuned[controller]
+    for dkp, dki in ((1.05, 1.0), (0.95, 1.0), (1.0, 1.05), (1.0, 0.95)):
+        gains = PIGains(t.gains.kp * dkp, t.gains.ki_per_s * dki)
+        g = max_stable_gain(model, controller, gains)
+        if 20 * math.log10(g) < TUNING_GAIN_MARGIN_DB:
+            continue
+        assert evaluate_gains(model, controller, gains).objective >= t.point.objective - 1e-6
+
+
+@pytest.mark.parametrize("controller", PI)
+def test_margins_match_an_independent_frequency_response(model, tuned, controller):
+    """python-control's margins = our own discrete frequency response of the same loop, and the root locus.
+
+    Own: the ZOH plant ``c (zI - A)^-1 b`` by linear solves (scipy's ``cont2discrete`` matrices),
+    the PI ``kp + ki dt z/(z - 1)``, on a dense grid up to Nyquist; crossings interpolated.
+    """
+    t = tuned[controller]
+    ss = model.discrete()
+    c, _ = ss.output_row(MEASURED[controller])
+    b = ss.B[:, 0]
+    w = np.linspace(1e-3, np.pi / ss.dt_s * 0.9999, 200001)
+    z = np.exp(1j * w * ss.dt_s)
+    n = ss.A.shape[0]
+    x = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - ss.A[None], np.broadcast_to(b, (z.size, n))[..., None])
+    L = (t.gains.kp + t.gains.ki_per_s * ss.dt_s * z / (z - 1.0)) * (x[..., 0] @ c)
+    phase = np.unwrap(np.angle(L))
+    # phase crossover: the phase passes -180 deg (mod 360) where |L| is largest below 1 (the binding one)
+    k = np.nonzero(np.diff(np.floor((phase + np.pi) / (2 * np.pi))) != 0)[0]
+    gms = [-20 * np.log10(np.abs(L[i] + (L[i + 1] - L[i]) * L[i].imag / (L[i].imag - L[i + 1].imag))) for i in k]
+    assert min(gms) == pytest.approx(t.margins.gain_margin_dB, abs=0.1)
+    assert t.gain_margin_eig_dB == pytest.approx(t.margins.gain_margin_dB, abs=0.1)
+    # phase margin at the gain crossover
+    i = int(np.nonzero(np.diff(np.sign(np.abs(L) - 1.0)))[0][0])
+    pm = 180.0 + np.degrees(np.angle(L[i]))
+    assert pm == pytest.approx(t.margins.phase_margin_deg, abs=0.1)
+    assert w[i] / (2 * np.pi) == pytest.approx(t.margins.crossover_Hz, rel=1e-3)
+
+
+@pytest.mark.parametrize("controller", PI)
+def test_gain_beyond_the_margin_diverges_in_simulation(model, tuned, controller):
+    """Both gains 10 % past the root-locus limit: the discrete loop's error grows; 10 % inside it decays."""
+    gains = tuned[controller].gains
+    limit = max_stable_gain(model, controller, gains)
+    assert 20 * math.log10(limit) >= TUNING_GAIN_MARGIN_DB - 1e-3
+    t = np.arange(0.0, 3.0, model.dt_s)
+    ref = np.where(t < 0.05, 50.0, 60.0)
+    windows = np.array_split(np.arange(t.size // 4, t.size), 3)  # after the step transient
+    peaks = {}
+    for factor in (0.9, 1.1):
+        sim = simulate(model, controller, ref, gains=gains.scaled(factor * limit), limit_current=False)
+        err = np.abs(sim.force_error_N)
+        peaks[factor] = [err[w].max() for w in windows]
+    assert peaks[0.9][2] < peaks[0.9][1] < peaks[0.9][0]
+    assert peaks[1.1][2] > 1.5 * peaks[1.1][1] > 2.25 * peaks[1.1][0]  # grows without bound
+
+
+def test_load_cell_loop_rises_faster_and_tracks_the_chirp_better(tuned):
+    """Issue 12 / paper Fig. 12: the tuned load-cell PI beats the open loop on the step and the chirp."""
+    t = tuned[Controller.FORCE_PI]
+    assert t.point.rise_time_s < t.open_loop.rise_time_s
+    assert t.point.chirp_rms_N < t.open_loop.chirp_rms_N
+    assert t.point.objective < t.open_loop.objective
+
+
+def test_pressure_loop_rises_faster_only_by_overshooting(model, tuned):
+    """At 6 dB a pressure PI rises faster than the open loop, but only with more overshoot.
+
+    The tracking optimum (tuned) is slower than the open loop; the fastest 6 dB pressure PI
+    (Pareto front) rises faster but overshoots more than the open loop does: with the master force
+    held by the loop, the clutch damping b1 no longer damps the fluid + load mode.
+    """
+    t = tuned[Controller.PRESSURE_PI]
+    front = pareto_front(model, Controller.PRESSURE_PI)
+    margins = [p.gain_margin_dB for p in front]
+    rises = [p.point.rise_time_s for p in front]
+    assert margins == sorted(margins) and rises == sorted(rises)  # more margin costs rise time
+    fastest = next(p.point for p in front if p.gain_margin_dB >= TUNING_GAIN_MARGIN_DB)
+    assert fastest.rise_time_s < t.open_loop.rise_time_s
+    assert fastest.overshoot_pct > t.open_loop.overshoot_pct
+    assert max_stable_gain(model, Controller.PRESSURE_PI, fastest.gains) >= 10 ** (TUNING_GAIN_MARGIN_DB / 20) - 1e-6
+    assert t.point.objective <= fastest.objective
+
+
+def test_force_loop_is_closer_to_instability(tuned):
+    """Paper: with the load cell the system is closer to instability (smaller phase margin at the same GM)."""
+    force, pressure = tuned[Controller.FORCE_PI].margins, tuned[Controller.PRESSURE_PI].margins
+    assert force.phase_margin_deg < 0.5 * pressure.phase_margin_deg
 
 
 @pytest.mark.parametrize("controller", PI)
@@ -109,9 +211,9 @@ def test_gain_margin_eigenvalues_agree_with_frequency_response(model, controller
         assert bool(radius < 1.0) is stable
 
 
-@pytest.mark.parametrize("load_case", list(LoadCase))
-def test_pressure_loop_tolerates_more_gain(params, load_case):
-    m = LineModel.from_params(params, load_case)
+def test_pressure_loop_tolerates_more_gain_when_blocked(params):
+    """Blocked output (load cell = force through k2): the paper's Fig. 7 ordering of the P-gain limits."""
+    m = LineModel.from_params(params, LoadCase.BLOCKED)
     force = max_stable_gain(m, Controller.FORCE_PI, PIGains(1.0, 0.0))
     pressure = max_stable_gain(m, Controller.PRESSURE_PI, PIGains(1.0, 0.0))
     assert math.isfinite(force)
@@ -121,9 +223,6 @@ def test_pressure_loop_tolerates_more_gain(params, load_case):
     pressure_c = continuous_max_stable_gain(m, Controller.PRESSURE_PI)
     assert pressure_c > 2.0 * force_c
     assert force == pytest.approx(force_c, rel=0.15) and pressure == pytest.approx(pressure_c, rel=0.15)
-    tuned_force = tune_pi(m, Controller.FORCE_PI).gains
-    tuned_pressure = tune_pi(m, Controller.PRESSURE_PI).gains
-    assert tuned_pressure.kp > tuned_force.kp
 
 
 def test_rise_times_order_and_magnitude(experiment):
@@ -131,16 +230,21 @@ def test_rise_times_order_and_magnitude(experiment):
     rise = {c: rise_time_s(s.t_s, s.load_cell_force_N, ref.step_time_s, ref.low_N, ref.high_N) for c, s in sims.items()}
     for c, r in rise.items():
         assert 0.5 * PAPER_RISE_S[c] < r < 1.5 * PAPER_RISE_S[c]
-    # the collocated pressure loop, allowed the higher gain, is the fastest
-    assert rise[Controller.PRESSURE_PI] < rise[Controller.OPEN_LOOP]
-    assert rise[Controller.PRESSURE_PI] < rise[Controller.FORCE_PI]
+    assert rise[Controller.FORCE_PI] < rise[Controller.OPEN_LOOP]
 
 
-def test_rise_time_of_a_first_order_lag():
-    tau = 0.01
-    t = np.linspace(0.0, 0.2, 20001)
-    y = np.where(t < 0.05, 0.0, 1.0 - np.exp(-(t - 0.05) / tau))
-    assert rise_time_s(t, y, 0.05, 0.0, 1.0) == pytest.approx(tau * math.log(9.0), rel=1e-5)
+def test_step_metrics_of_known_responses():
+    """First-order lag: rise tau ln 9 (to one sample), no overshoot; second order: exp(-pi zeta/sqrt(1-zeta^2))."""
+    tau, dt = 0.01, 1e-5
+    t = np.arange(0.0, 0.2, dt)
+    y = np.where(t < 0.05, 10.0, 10.0 + 2.0 * (1.0 - np.exp(-(t - 0.05) / tau)))
+    m = step_metrics(t, y, 0.05, 10.0, 12.0)
+    assert m.rise_time_s == pytest.approx(tau * math.log(9.0), abs=2 * dt)
+    assert m.overshoot_pct == 0.0
+    zeta, wn = 0.3, 60.0
+    _, y2 = sps.step(sps.lti([wn**2], [1.0, 2 * zeta * wn, wn**2]), T=t)
+    m2 = step_metrics(t, 50.0 + 200.0 * y2, 0.0, 50.0, 250.0)
+    assert m2.overshoot_pct == pytest.approx(100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)), rel=1e-3)
 
 
 @pytest.mark.parametrize("controller", list(Controller))
@@ -182,6 +286,9 @@ def test_open_loop_is_a_force_source_under_wall_motion(model, params):
         env_velocity_m_s=np.full(t.size, v),
     )
     expected = 200.0 - (params.line.b1_Ns_m + params.line.b2_Ns_m) * v
+    # the wall's ramp enters through a zero-order hold: on average it lags v dt/2, which the load
+    # spring (the load cell reads its force) turns into k3 v dt/2
+    expected -= model.load.k3_N_m * v * dt / 2.0
     assert sim.load_cell_force_N[-1] == pytest.approx(expected, rel=1e-6)
 
 

@@ -48,8 +48,13 @@ def test_state_space_equals_paper_equations(model):
     paper = paper_transfer_functions(model.line, model.load, s)
     assert _rel(model.frequency_response(F_HZ, Signal.MASTER_FORCE), paper["eq1_master_force"]) < 1e-9
     assert _rel(model.frequency_response(F_HZ, Signal.K2_FORCE), paper["eq2_k2_force"]) < 1e-9
-    # the default load cell carries all of m3: it reads the force through k2
-    assert _rel(model.frequency_response(F_HZ, Signal.LOAD_CELL_FORCE), paper["eq2_k2_force"]) < 1e-9
+    # the load cell reads what goes into the load's spring and damper: F_k2 (b3 s + k3)/Z3 (eq. 7);
+    # a blocked output has no m3, its load cell reads F_k2
+    if model.load is None:
+        lc = paper["eq2_k2_force"]
+    else:
+        lc = paper["eq2_k2_force"] * (model.load.b3_Ns_m * s + model.load.k3_N_m) / model.load.impedance(s)
+    assert _rel(model.frequency_response(F_HZ, Signal.LOAD_CELL_FORCE), lc) < 1e-9
 
 
 def test_paper_eq1_is_not_the_force_on_the_load(model):
@@ -74,14 +79,18 @@ def test_dc_gains(model):
     assert model.dc_gain(Signal.OUTPUT_DISPLACEMENT) == pytest.approx(expected_x3, abs=1e-15)
 
 
-def test_load_cell_before_the_mass_reads_spring_and_damper(params):
-    load = LoadImpedance.from_params(params.test_load)
-    m = LineModel.from_params(params).with_load(
-        LoadImpedance(load.m3_kg, load.b3_Ns_m, load.k3_N_m, mass_before_load_cell_kg=load.m3_kg)
-    )
+def test_bench_load_cell_reads_spring_and_damper(params):
+    """The bench's load cell sits between the output and the impedance: k3 x3 + b3 v3."""
+    m = LineModel.from_params(params)
+    load = m.load
+    assert load.mass_before_load_cell_kg == load.m3_kg
     s = 2j * np.pi * F_HZ
     x3 = m.frequency_response(F_HZ, Signal.OUTPUT_DISPLACEMENT)
     assert _rel(m.frequency_response(F_HZ, Signal.LOAD_CELL_FORCE), (load.k3_N_m + load.b3_Ns_m * s) * x3) < 1e-9
+    # with the whole m3 behind the sensor it reads the force through k2
+    behind = m.with_load(LoadImpedance(load.m3_kg, load.b3_Ns_m, load.k3_N_m, mass_before_load_cell_kg=0.0))
+    k2 = m.frequency_response(F_HZ, Signal.K2_FORCE)
+    assert _rel(behind.frequency_response(F_HZ, Signal.LOAD_CELL_FORCE), k2) < 1e-9
 
 
 def test_current_gain_from_the_static_chain(params):
@@ -92,14 +101,23 @@ def test_current_gain_from_the_static_chain(params):
     assert m.current_gain_N_per_A * h.clutch_current_max_A == pytest.approx(pressure * h.slave_area_m2, rel=1e-12)
 
 
-def test_zoh_matches_scipy(model):
+def test_zoh_samples_the_continuous_step_response(model):
+    """Discrete (scipy cont2discrete) step response = the continuous one (scipy lsim) at the samples."""
     ss = model.state_space()
     dt = model.dt_s
-    Ad, Bd, *_ = sps.cont2discrete((ss.A, ss.B, ss.C, ss.D), dt, method="zoh")
     d = zoh_discretize(ss, dt)
-    np.testing.assert_allclose(d.A, Ad, atol=1e-12)
-    np.testing.assert_allclose(d.B, Bd, atol=1e-12)
     assert d.dt_s == pytest.approx(1.0 / 1500.0)
+    n = 300
+    c, _ = ss.output_row(Signal.LOAD_CELL_FORCE)
+    b = ss.B[:, [Input.CLUTCH_FORCE_COMMAND]]
+    t = np.arange(n) * dt
+    _, y_cont, _ = sps.lsim((ss.A, b, c[None, :], [[0.0]]), np.ones(n), t)
+    x = np.zeros(ss.A.shape[0])
+    y_disc = np.empty(n)
+    for k in range(n):
+        y_disc[k] = c @ x
+        x = d.A @ x + d.B[:, Input.CLUTCH_FORCE_COMMAND]
+    np.testing.assert_allclose(y_disc, y_cont, atol=1e-6)
 
 
 def test_matrices_are_read_only(model):
@@ -142,16 +160,16 @@ def test_compliant_bandwidth_is_the_minus_3dB_point(params):
     assert 20 * math.log10(h / m.dc_gain(Signal.LOAD_CELL_FORCE)) == pytest.approx(-3.0, abs=1e-6)
     f = np.linspace(0.01, bw.bandwidth_Hz * 0.999, 2000)
     assert np.all(np.abs(m.frequency_response(f, Signal.LOAD_CELL_FORCE)) > 10 ** (-3 / 20))
-    # documented deviation: the load-cell force model gives 12 % less than the paper's 6.5 Hz
-    assert 0.85 < bw.bandwidth_Hz / PAPER_COMPLIANT_HZ < 0.90
+    # the bench's load-cell reading (spring + damper force) reproduces the paper's 6.5 Hz
+    assert abs(bw.bandwidth_Hz / PAPER_COMPLIANT_HZ - 1.0) < 0.10
 
 
-def test_compliant_bandwidth_of_spring_damper_force_matches_paper(params):
-    load = LoadImpedance.from_params(params.test_load)
-    m = LineModel.from_params(params).with_load(
-        LoadImpedance(load.m3_kg, load.b3_Ns_m, load.k3_N_m, mass_before_load_cell_kg=load.m3_kg)
-    )
-    assert abs(force_bandwidth(m).bandwidth_Hz / PAPER_COMPLIANT_HZ - 1.0) < 0.10
+def test_compliant_bandwidth_of_the_k2_force_is_lower(params):
+    """The force through k2 (all of m3 behind the sensor) rolls off earlier: 5.7 Hz."""
+    m = LineModel.from_params(params)
+    k2 = force_bandwidth(m, Signal.K2_FORCE)
+    assert 0.85 < k2.bandwidth_Hz / PAPER_COMPLIANT_HZ < 0.90
+    assert k2.bandwidth_Hz < force_bandwidth(m).bandwidth_Hz
 
 
 def test_stiffer_hose_raises_blocked_bandwidth(params):

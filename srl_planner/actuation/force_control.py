@@ -17,60 +17,73 @@ and has a rated current, so in :func:`simulate` the command is limited to
 ``[0, clutch_current_max_A]``; while limited the integrator holds (conditional integration)
 and the result marks those samples.
 
-Tuning rule (:func:`tune_pi`): integral time ``kp/ki`` equal to the clutch time constant
-(the PI zero cancels the magnetic lag), then the largest ``kp`` for which the discrete loop
-keeps a phase margin of at least 45° at every gain crossover and a gain margin of 6 dB.
+Tuning (:mod:`~srl_planner.actuation.pi_tuning`, re-exported here): ``kp`` and ``ki`` both
+free, chosen by an optimisation over the paper's step + chirp reference with the current limits
+in the simulation, subject to a gain margin of at least 6 dB on the tuned loop. Margins come
+from python-control (``control.stability_margins``) on the discrete loop.
 """
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize
-from scipy import signal as sps
 
-from ..errors import InputError, SolverError
+from ..errors import InputError
 from .line_model import Input, LineModel, Signal, StateSpace
+from .modes import Controller
+
+_ELSEWHERE = {
+    "loop_analysis": (
+        "LoopMargins",
+        "spectral_radius",
+        "max_stable_gain",
+        "continuous_max_stable_gain",
+        "closed_loop_bandwidth",
+        "loop_system",
+        "loop_frequency_response",
+        "loop_margins",
+    ),
+    "bench_reference": (
+        "ExperimentReference",
+        "StepMetrics",
+        "paper_experiment_reference",
+        "step_metrics",
+        "rise_time_s",
+    ),
+    "pi_tuning": ("TunedPI", "TuningPoint", "ParetoPoint", "TUNING_GAIN_MARGIN_DB", "tune_pi", "pareto_front"),
+}
 
 __all__ = [
     "Controller",
     "PIGains",
-    "TunedPI",
-    "LoopMargins",
     "Simulation",
-    "ExperimentReference",
-    "TUNING_PHASE_MARGIN_DEG",
-    "TUNING_GAIN_MARGIN_DB",
+    "MEASURED_SIGNAL",
+    "measured_signal",
     "open_loop_gain",
     "pressure_reference_gain",
-    "loop_frequency_response",
-    "loop_margins",
-    "tune_pi",
+    "pi_system",
     "closed_loop",
-    "max_stable_gain",
-    "continuous_max_stable_gain",
-    "closed_loop_bandwidth",
     "simulate",
-    "paper_experiment_reference",
-    "rise_time_s",
+    # re-exported (lazily) from the analysis, reference and tuning modules
+    *(name for names in _ELSEWHERE.values() for name in names),
 ]
 
-TUNING_PHASE_MARGIN_DEG = 45.0  # [deg] tuning rule
-TUNING_GAIN_MARGIN_DB = 6.0  # [dB] tuning rule
+
+def __getattr__(name: str):
+    """Names that live in the modules built on this one, re-exported lazily (no import circle)."""
+    for module, names in _ELSEWHERE.items():
+        if name in names:
+            import importlib
+
+            return getattr(importlib.import_module(f"{__package__}.{module}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-class Controller(enum.StrEnum):
-    """The three force controllers of the paper's Fig. 8."""
-
-    OPEN_LOOP = "open_loop"
-    FORCE_PI = "force_pi"
-    PRESSURE_PI = "pressure_pi"
-
-
-_MEASURED = {Controller.FORCE_PI: Signal.LOAD_CELL_FORCE, Controller.PRESSURE_PI: Signal.MASTER_FORCE}
+MEASURED_SIGNAL = {Controller.FORCE_PI: Signal.LOAD_CELL_FORCE, Controller.PRESSURE_PI: Signal.MASTER_FORCE}
+"""The signal each PI loop feeds back (the pressure loop in newton-equivalent ``P A_slave``)."""
+_MEASURED = MEASURED_SIGNAL
 
 
 @dataclass(frozen=True)
@@ -97,7 +110,8 @@ class PIGains:
         return PIGains(self.kp * factor, self.ki_per_s * factor)
 
 
-def _check_pi(controller: Controller) -> Signal:
+def measured_signal(controller: Controller) -> Signal:
+    """The signal a PI loop feeds back; ``InputError`` for the open loop (it has none)."""
     controller = Controller(controller)
     if controller is Controller.OPEN_LOOP:
         raise InputError("controller open_loop has no feedback loop; use force_pi or pressure_pi")
@@ -114,158 +128,11 @@ def pressure_reference_gain(model: LineModel) -> float:
     return model.dc_gain(Signal.MASTER_PRESSURE) / model.dc_gain(Signal.LOAD_CELL_FORCE)
 
 
-def _pi_response(gains: PIGains, z: np.ndarray, dt: float) -> np.ndarray:
-    return gains.kp + gains.ki_per_s * dt * z / (z - 1.0)
+def pi_system(gains: PIGains, dt_s: float):
+    """The discrete PI as a python-control transfer function, ``C(z) = kp + ki dt z/(z - 1)``."""
+    import control
 
-
-def _plant_response(model: LineModel, signal: Signal, frequency_Hz: np.ndarray) -> np.ndarray:
-    ss = model.discrete()
-    c, _ = ss.output_row(signal)
-    b = ss.B[:, Input.CLUTCH_FORCE_COMMAND]
-    z = np.exp(2j * np.pi * np.asarray(frequency_Hz) * ss.dt_s)
-    n = ss.A.shape[0]
-    M = z[:, None, None] * np.eye(n)[None] - ss.A[None]
-    x = np.linalg.solve(M, np.broadcast_to(b, (z.size, n))[..., None])[..., 0]
-    return x @ c
-
-
-def loop_frequency_response(
-    model: LineModel, controller: Controller, gains: PIGains, frequency_Hz: np.ndarray
-) -> np.ndarray:
-    """Discrete loop gain ``L = C(z) P(z)`` at ``z = exp(j 2π f dt)`` (measured signal per command)."""
-    measured = _check_pi(controller)
-    f = np.asarray(frequency_Hz, dtype=float)
-    z = np.exp(2j * np.pi * f * model.dt_s)
-    return _pi_response(gains, z, model.dt_s) * _plant_response(model, measured, f)
-
-
-@dataclass(frozen=True)
-class LoopMargins:
-    """Stability margins of one tuned loop (discrete, ZOH plant).
-
-    Attributes:
-        phase_margin_deg: smallest phase margin over all gain crossovers [deg].
-        crossover_Hz: gain-crossover frequency with that margin [Hz].
-        gain_margin_dB: ``20 log10`` of the factor on both PI gains at which the closed loop
-            first becomes unstable (closed-loop eigenvalues leave the unit circle);
-            ``None`` when no factor up to ``1e6`` destabilises it.
-        gain_margin_reason: why the margin is ``None`` (empty otherwise).
-
-    """
-
-    phase_margin_deg: float
-    crossover_Hz: float
-    gain_margin_dB: float | None
-    gain_margin_reason: str = ""
-
-
-def _grid(model: LineModel) -> np.ndarray:
-    nyquist = 0.5 / model.dt_s
-    return np.logspace(-2.0, math.log10(nyquist * 0.999), 4000)
-
-
-def _phase_margin(L: np.ndarray, f: np.ndarray) -> tuple[float, float]:
-    mag = np.abs(L)
-    idx = np.nonzero(np.diff(np.sign(mag - 1.0)) != 0)[0]
-    if idx.size == 0:
-        return math.inf, math.nan
-    best = (math.inf, math.nan)
-    for i in idx:
-        w = (1.0 - mag[i]) / (mag[i + 1] - mag[i])
-        Lc = L[i] + w * (L[i + 1] - L[i])
-        pm = math.degrees(np.angle(-Lc))  # angle measured from -1: PM in (-180, 180]
-        pm = pm if pm > -180.0 else pm + 360.0
-        if pm < best[0]:
-            best = (pm, float(f[i] + w * (f[i + 1] - f[i])))
-    return best
-
-
-def loop_margins(model: LineModel, controller: Controller, gains: PIGains) -> LoopMargins:
-    """Phase margin from the loop's frequency response, gain margin from closed-loop eigenvalues."""
-    f = _grid(model)
-    pm, fc = _phase_margin(loop_frequency_response(model, controller, gains, f), f)
-    g = max_stable_gain(model, controller, gains)
-    if math.isinf(g):
-        return LoopMargins(pm, fc, None, "stable for every gain factor up to 1e6")
-    return LoopMargins(pm, fc, 20.0 * math.log10(g))
-
-
-@dataclass(frozen=True)
-class TunedPI:
-    """Result of :func:`tune_pi`.
-
-    Attributes:
-        controller: FORCE_PI or PRESSURE_PI.
-        gains: the tuned gains.
-        margins: their margins.
-        rule: the tuning rule in words.
-
-    """
-
-    controller: Controller
-    gains: PIGains
-    margins: LoopMargins
-    rule: str
-
-
-def tune_pi(
-    model: LineModel,
-    controller: Controller,
-    phase_margin_deg: float = TUNING_PHASE_MARGIN_DEG,
-    gain_margin_dB: float = TUNING_GAIN_MARGIN_DB,
-) -> TunedPI:
-    """Largest PI gain with ``kp/ki = tau_clutch`` keeping both stability margins.
-
-    Conditions: a phase margin of at least ``phase_margin_deg`` at every gain crossover of
-    the discrete loop, and a closed loop that stays stable with both gains multiplied by
-    ``10^(gain_margin_dB/20)`` (eigenvalues inside the unit circle). Gains are scanned
-    upward on a log grid and the first violation is bisected, so the returned gain meets
-    the conditions and every smaller gain on the grid does too.
-
-    Raises:
-        SolverError: no gain in [1e-4, 1e4] satisfies the margin.
-
-    """
-    _check_pi(controller)
-    if not (0.0 < phase_margin_deg < 90.0):
-        raise InputError(f"phase_margin_deg = {phase_margin_deg!r} must be in (0, 90) [deg]")
-    if not (math.isfinite(gain_margin_dB) and gain_margin_dB >= 0.0):
-        raise InputError(f"gain_margin_dB = {gain_margin_dB!r} must be finite and >= 0 [dB]")
-    gain_margin_factor = 10.0 ** (gain_margin_dB / 20.0)
-    tau = model.line.clutch_time_constant_s
-    f = _grid(model)
-    z = np.exp(2j * np.pi * f * model.dt_s)
-    P = _plant_response(model, _MEASURED[Controller(controller)], f)
-    unit = PIGains(1.0, 1.0 / tau)
-    C1 = _pi_response(unit, z, model.dt_s)
-
-    def ok(kp: float) -> bool:
-        if _phase_margin(kp * C1 * P, f)[0] < phase_margin_deg:
-            return False
-        return _spectral_radius(model, controller, unit.scaled(kp * gain_margin_factor)) < 1.0
-
-    grid = np.logspace(-4.0, 4.0, 81)
-    if not ok(grid[0]):
-        raise SolverError(
-            f"no PI gain keeps a {phase_margin_deg:g} deg phase margin and a"
-            f" {gain_margin_dB:g} dB gain margin for {controller}"
-        )
-    first_bad = next((i for i, k in enumerate(grid) if not ok(k)), None)
-    if first_bad is None:
-        kp = float(grid[-1])
-    else:
-        lo, hi = float(grid[first_bad - 1]), float(grid[first_bad])
-        while hi - lo > 1e-9 * hi:
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-        kp = lo
-    gains = unit.scaled(kp)
-    rule = (
-        f"ki = kp/tau (tau = {tau * 1e3:g} ms, PI zero on the clutch lag); kp the largest with"
-        f" phase margin >= {phase_margin_deg:g} deg and gain margin >= {gain_margin_dB:g} dB"
-        f" (discrete loop, {model.line.controller_rate_Hz:g} Hz)"
-    )
-    return TunedPI(Controller(controller), gains, loop_margins(model, controller, gains), rule)
+    return control.tf([gains.kp + gains.ki_per_s * dt_s, -gains.kp], [1.0, -1.0], dt_s)
 
 
 def closed_loop(model: LineModel, controller: Controller, gains: PIGains | None = None) -> StateSpace:
@@ -311,75 +178,6 @@ def closed_loop(model: LineModel, controller: Controller, gains: PIGains | None 
     Cc = np.column_stack([C, np.zeros(C.shape[0])])
     Dc = np.column_stack([np.zeros(C.shape[0]), Dw])
     return StateSpace(A, B, Cc, Dc, (*ss.states, "s_prev"), ss.inputs, ss.outputs, dt)
-
-
-def _spectral_radius(model: LineModel, controller: Controller, gains: PIGains) -> float:
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop(model, controller, gains).A))))
-
-
-def max_stable_gain(model: LineModel, controller: Controller, gains: PIGains, limit: float = 1e6) -> float:
-    """Smallest factor ``g`` on ``gains`` at which the discrete closed loop becomes unstable.
-
-    A root-locus scan of the closed-loop eigenvalues over ``g`` in ``(0, limit]`` (log grid,
-    then bisection of the first crossing of the unit circle). ``inf`` if stable throughout.
-    With ``gains = PIGains(1, 0)`` this is the largest stable proportional gain [N/N].
-    """
-    _check_pi(controller)
-    grid = np.logspace(-4.0, math.log10(limit), 241)
-    prev = grid[0]
-    if _spectral_radius(model, controller, gains.scaled(prev)) >= 1.0:
-        return float(prev)
-    for g in grid[1:]:
-        if _spectral_radius(model, controller, gains.scaled(g)) >= 1.0:
-            return float(
-                optimize.brentq(
-                    lambda x: _spectral_radius(model, controller, gains.scaled(x)) - 1.0,
-                    prev,
-                    g,
-                    xtol=1e-12,
-                    rtol=1e-10,
-                )
-            )
-        prev = g
-    return math.inf
-
-
-def continuous_max_stable_gain(model: LineModel, controller: Controller, limit: float = 1e6) -> float:
-    """Largest stable proportional gain [N/N] of the continuous-time loop (no sampling).
-
-    Root locus of ``A - g b c`` (the paper's Fig. 7): the smallest ``g`` in ``(0, limit]`` at
-    which an eigenvalue reaches the imaginary axis; ``inf`` if none does.
-    """
-    measured = _check_pi(controller)
-    ss = model.state_space()
-    b = ss.B[:, Input.CLUTCH_FORCE_COMMAND]
-    c, _ = ss.output_row(measured)
-
-    def abscissa(g: float) -> float:
-        return float(np.max(np.linalg.eigvals(ss.A - g * np.outer(b, c)).real))
-
-    grid = np.logspace(-4.0, math.log10(limit), 241)
-    if abscissa(grid[0]) >= 0.0:
-        return float(grid[0])
-    for lo, hi in zip(grid[:-1], grid[1:], strict=True):
-        if abscissa(hi) >= 0.0:
-            return float(optimize.brentq(abscissa, lo, hi, xtol=1e-12, rtol=1e-10))
-    return math.inf
-
-
-def closed_loop_bandwidth(model: LineModel, controller: Controller, gains: PIGains | None = None) -> float:
-    """-3 dB frequency [Hz] of the load-cell force per force reference (discrete closed loop)."""
-    cl = closed_loop(model, controller, gains)
-    c, _ = cl.output_row(Signal.LOAD_CELL_FORCE)
-    b = cl.B[:, 0]
-    f = _grid(model)
-    z = np.exp(2j * np.pi * f * cl.dt_s)
-    n = cl.A.shape[0]
-    x = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - cl.A[None], np.broadcast_to(b, (f.size, n))[..., None])
-    H = x[..., 0] @ c
-    h0 = float(np.real(c @ np.linalg.solve(np.eye(n) - cl.A, b)))
-    below = np.nonzero(np.abs(H) / abs(h0) < 10 ** (-3.0 / 20.0))[0]
-    return float(f[below[0]]) if below.size else math.inf
 
 
 @dataclass(frozen=True)
@@ -492,6 +290,8 @@ def simulate(
     else:
         ve = _series("env_velocity_m_s", env_velocity_m_s, n_samples)
     if controller is not Controller.OPEN_LOOP and gains is None:
+        from .pi_tuning import tune_pi
+
         gains = tune_pi(model, controller).gains
     if controller is Controller.OPEN_LOOP:
         gains = None
@@ -504,8 +304,8 @@ def simulate(
     lc_gain = model.dc_gain(Signal.LOAD_CELL_FORCE)
     g1 = 1.0 / lc_gain
     pressure_ref = model.slave_area_m2 * pressure_reference_gain(model)
-    ki_ = model.current_gain_N_per_A
-    u_max = model.hydraulics.clutch_current_max_A * ki_ if limit_current else math.inf
+    newton_per_A = model.current_gain_N_per_A
+    u_max = model.hydraulics.clutch_current_max_A * newton_per_A if limit_current else math.inf
     u_min = 0.0 if limit_current else -math.inf
 
     # static equilibrium at the first sample
@@ -565,77 +365,8 @@ def simulate(
         master_pressure_Pa=ro(out[Signal.MASTER_PRESSURE]),
         clutch_force_N=ro(out[Signal.CLUTCH_FORCE]),
         clutch_force_command_N=ro(cmd),
-        clutch_current_A=ro(cmd / ki_),
+        clutch_current_A=ro(cmd / newton_per_A),
         output_displacement_m=ro(out[Signal.OUTPUT_DISPLACEMENT]),
         env_displacement_m=ro(xe),
         saturated=sat,
     )
-
-
-@dataclass(frozen=True)
-class ExperimentReference:
-    """The paper's tracking experiment (Section IV-C): step 50 -> 250 N, then a log chirp.
-
-    Assumptions (durations and chirp start are not in the paper): step at 0.1 s, 0.9 s hold,
-    then ``250 + 100 sin(phase)`` N sweeping logarithmically 0.1 -> 6 Hz over 5 s.
-    """
-
-    t_s: np.ndarray
-    force_ref_N: np.ndarray
-    step_time_s: float
-    chirp_start_s: float
-    low_N: float
-    high_N: float
-
-
-def paper_experiment_reference(
-    dt_s: float,
-    *,
-    low_N: float = 50.0,
-    high_N: float = 250.0,
-    amplitude_N: float = 100.0,
-    step_time_s: float = 0.1,
-    hold_s: float = 0.9,
-    chirp_duration_s: float = 5.0,
-    f0_Hz: float = 0.1,
-    f1_Hz: float = 6.0,
-) -> ExperimentReference:
-    """Build the reference force of the paper's experiment, sampled every ``dt_s`` [s]."""
-    for name, v in (("dt_s", dt_s), ("hold_s", hold_s), ("chirp_duration_s", chirp_duration_s), ("f0_Hz", f0_Hz)):
-        if not (math.isfinite(v) and v > 0.0):
-            raise InputError(f"{name} = {v!r} must be positive and finite")
-    if not f1_Hz > f0_Hz:
-        raise InputError(f"f1_Hz = {f1_Hz!r} must exceed f0_Hz = {f0_Hz!r}")
-    chirp_start = step_time_s + hold_s
-    t = np.arange(0.0, chirp_start + chirp_duration_s, dt_s)
-    F = np.where(t < step_time_s, low_N, high_N).astype(float)
-    tc = t[t >= chirp_start] - chirp_start
-    F[t >= chirp_start] = high_N + amplitude_N * sps.chirp(
-        tc, f0_Hz, chirp_duration_s, f1_Hz, method="logarithmic", phi=-90.0
-    )
-    for a in (t, F):
-        a.setflags(write=False)
-    return ExperimentReference(t, F, step_time_s, chirp_start, low_N, high_N)
-
-
-def rise_time_s(t_s: np.ndarray, y: np.ndarray, step_time_s: float, low: float, high: float) -> float:
-    """10-90 % rise time [s] of ``y`` after a step from ``low`` to ``high`` at ``step_time_s``.
-
-    Crossing times are interpolated linearly between samples. ``nan`` if 90 % is never reached.
-    """
-    t = np.asarray(t_s, dtype=float)
-    y = np.asarray(y, dtype=float)
-    after = t >= step_time_s
-
-    def crossing(level: float) -> float:
-        idx = np.nonzero(after & (y >= level))[0]
-        if idx.size == 0:
-            return math.nan
-        i = int(idx[0])
-        if i == 0 or not after[i - 1]:
-            return float(t[i])
-        w = (level - y[i - 1]) / (y[i] - y[i - 1])
-        return float(t[i - 1] + w * (t[i] - t[i - 1]))
-
-    span = high - low
-    return crossing(low + 0.9 * span) - crossing(low + 0.1 * span)

@@ -20,13 +20,22 @@ Free-body equations (``v = dx/dt``)::
     m2 dv2/dt = k1 (x1 - x2) - k2 (x2 - x3) - b2 v2
     m3 dv3/dt = k2 (x2 - x3) - k3 (x3 - x_env) - b3 (v3 - v_env)       (compliant load)
 
-Named signals (:class:`Signal`): the master-side force ``F_master = k1 (x1 - x2)``, which is
-the line pressure near the master cylinder times the slave area (reflected units:
-``P = F_master / A_slave``); the force through the output stiffness ``F_k2 = k2 (x2 - x3)``,
-which is the force the output applies to the load; and the load-cell force. The load cell
-sits between the line and the load; ``mass_before_load_cell_kg`` of ``m3`` (output assembly,
-slave piston) is on the line side of it, so ``F_lc = F_k2 - m_before dv3/dt``. The paper's
-Table 1 gives ``m3`` as one lump, so the default is 0 and ``F_lc = F_k2``.
+Named signals (:class:`Signal`), each a physical quantity of the bench:
+
+* ``F_master = k1 (x1 - x2)`` [N]: the force the master side applies to the fluid column,
+  i.e. the line pressure near the master cylinder times the slave area (reflected units:
+  ``P = F_master / A_slave``; :attr:`Signal.MASTER_PRESSURE` is ``P`` in Pa);
+* ``F_k2 = k2 (x2 - x3)`` [N]: the force through the slave-side stiffness, the force the line
+  applies to the output mass ``m3``;
+* ``F_lc`` [N]: the force the load cell reads. On the bench (paper Section IV-A) the load cell
+  sits between the line's output and the external impedance (mass, spring, damper), so it reads
+  the force that goes INTO the spring and damper of the load, ``F_lc = k3 (x3 - x_env) + b3
+  (v3 - v_env) = F_k2 - m3 dv3/dt``: ``m3`` (output assembly, slave piston and the load's mass
+  that moves with it) is on the line side of the sensor. This is the default
+  (:attr:`LoadImpedance.mass_before_load_cell_kg` = ``m3``). A smaller
+  ``mass_before_load_cell_kg`` puts part of ``m3`` behind the sensor
+  (``F_lc = F_k2 - m_before dv3/dt``; 0 reads ``F_k2``). A blocked output has no ``m3``:
+  the load cell between output and wall reads ``F_k2``.
 
 What the paper's equations (1)-(7) are, derived from the free-body equations above
 (and checked in ``tests/test_line_model.py`` to 1e-9): with ``Z1 = m1 s² + b1 s``,
@@ -36,8 +45,9 @@ admittance of the fluid + output + load seen at ``x2``, and ``C = F_k2/F_master`
 
 * eq. (1) ``A/(B D + 1)`` (times the lag) is ``F_master/F_cmd``: the master-side force, i.e.
   the pressure signal — not the end-effector force the paper's text calls ``H_F``;
-* eq. (2) ``A C/(B D + 1)`` (times the lag) is ``F_k2/F_cmd``: the force on the load, i.e.
-  the end-effector / load-cell force — not the pressure the text calls ``H_P``.
+* eq. (2) ``A C/(B D + 1)`` (times the lag) is ``F_k2/F_cmd``: the force through ``k2`` on
+  the output mass — not the pressure the text calls ``H_P``; the load cell's reading follows
+  from it as ``F_lc = F_k2 (b3 s + k3)/Z3``.
 
 The labels of (1) and (2) are swapped; :func:`paper_transfer_functions` names them by the
 signal they really are.
@@ -54,7 +64,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import linalg, optimize
+from scipy import optimize
+from scipy import signal as sps
 
 from ..errors import InputError, ParameterError
 from ..params import HydraulicParams, LineParams, LoadParams, SrlParams
@@ -71,6 +82,7 @@ __all__ = [
     "Backdrivability",
     "paper_transfer_functions",
     "zoh_discretize",
+    "siso",
     "force_bandwidth",
     "backdrivability",
     "load_line_file",
@@ -113,17 +125,21 @@ class LoadImpedance:
         b3_Ns_m: load damper to the environment [N·s/m], >= 0.
         k3_N_m: load spring to the environment [N/m], >= 0.
         mass_before_load_cell_kg: part of ``m3`` on the line side of the load cell [kg],
-            in [0, m3]. 0 (default, assumption): the load cell reads the force on all of m3;
-            ``m3``: it reads only the spring and damper force ``k3 (x3 - x_env) + b3 (v3 - v_env)``.
+            in [0, m3]. ``None`` (default): all of ``m3``, the bench's placement (paper
+            Section IV-A: the load cell measures the interaction force between the line and
+            the impedance), so it reads the spring and damper force
+            ``k3 (x3 - x_env) + b3 (v3 - v_env)``; 0: it reads the force through ``k2``.
 
     """
 
     m3_kg: float
     b3_Ns_m: float
     k3_N_m: float
-    mass_before_load_cell_kg: float = 0.0
+    mass_before_load_cell_kg: float | None = None
 
     def __post_init__(self) -> None:
+        if self.mass_before_load_cell_kg is None and isinstance(self.m3_kg, (int, float)):
+            object.__setattr__(self, "mass_before_load_cell_kg", self.m3_kg)
         checks = (
             ("m3_kg", self.m3_kg, lambda v: v > 0.0, "(0, inf)"),
             ("b3_Ns_m", self.b3_Ns_m, lambda v: v >= 0.0, "[0, inf)"),
@@ -193,22 +209,29 @@ class StateSpace:
 
 
 def zoh_discretize(ss: StateSpace, dt_s: float) -> StateSpace:
-    """Exact zero-order-hold discretisation by the matrix exponential.
+    """Zero-order-hold discretisation (``scipy.signal.cont2discrete``), keeping the signal names.
 
-    ``expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]``; ``C`` and ``D`` are unchanged.
+    ``C`` and ``D`` are unchanged by a zero-order hold.
     """
     if ss.dt_s is not None:
         raise InputError("zoh_discretize expects a continuous model (dt_s is None)")
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         raise InputError(f"dt_s = {dt_s!r} must be a positive finite sample time [s]")
-    n, m = ss.B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = ss.A
-    M[:n, n:] = ss.B
-    E = linalg.expm(M * dt_s)
-    return StateSpace(
-        _readonly(E[:n, :n]), _readonly(E[:n, n:]), ss.C, ss.D, ss.states, ss.inputs, ss.outputs, float(dt_s)
-    )
+    Ad, Bd, _, _, _ = sps.cont2discrete((ss.A, ss.B, ss.C, ss.D), float(dt_s), method="zoh")
+    return StateSpace(_readonly(Ad), _readonly(Bd), ss.C, ss.D, ss.states, ss.inputs, ss.outputs, float(dt_s))
+
+
+def siso(ss: StateSpace, signal: Signal, source: Input = Input.CLUTCH_FORCE_COMMAND):
+    """The python-control system (``control.StateSpace``) from one input to one named output.
+
+    Continuous when ``ss.dt_s`` is ``None``, discrete with that sample time otherwise.
+    """
+    import control
+
+    c, d = ss.output_row(signal)
+    j = Input(source)
+    dt = 0 if ss.dt_s is None else ss.dt_s
+    return control.ss(ss.A, ss.B[:, [j]], c[None, :], [[d[j]]], dt)
 
 
 @dataclass(frozen=True)
@@ -358,18 +381,11 @@ class LineModel:
     def frequency_response(
         self, frequency_Hz: np.ndarray, signal: Signal, source: Input = Input.CLUTCH_FORCE_COMMAND
     ) -> np.ndarray:
-        """Complex response ``C (sI - A)^-1 B + D`` of ``signal`` to ``source`` at s = j 2π f."""
+        """Complex response ``C (sI - A)^-1 B + D`` of ``signal`` to ``source`` at s = j 2π f (python-control)."""
         f = np.asarray(frequency_Hz, dtype=float)
         if f.ndim != 1 or not np.all(np.isfinite(f)) or np.any(f < 0.0):
             raise InputError("frequency_Hz must be a 1-D array of finite non-negative frequencies [Hz]")
-        ss = self.state_space()
-        c, d = ss.output_row(signal)
-        b = ss.B[:, Input(source)]
-        s = 2j * np.pi * f
-        n = ss.A.shape[0]
-        M = s[:, None, None] * np.eye(n)[None] - ss.A[None]
-        x = np.linalg.solve(M, np.broadcast_to(b, (f.size, n))[..., None])[..., 0]
-        return x @ c + d[Input(source)]
+        return np.asarray(siso(self.state_space(), signal, source)(2j * np.pi * f)).reshape(f.shape)
 
     def dc_gain(self, signal: Signal, source: Input = Input.CLUTCH_FORCE_COMMAND) -> float:
         """Return the static gain of ``signal`` per unit ``source`` (``-C A^-1 B + D``)."""
