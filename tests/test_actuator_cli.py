@@ -33,14 +33,26 @@ def test_json_has_the_issue_keys(json_run):
     assert set(report["tracking_rms_N"]) == {"open_loop", "force_pi", "pressure_pi"}
     assert 0.0 < report["backdrive_force_ratio"] < 1.0
     assert abs(report["bandwidth_Hz"]["blocked"] / 25.4 - 1.0) < 0.1
-    gm = report["gain_margin_dB"]
-    assert gm["pressure_pi"] > gm["force_pi"]
+    # the tuned loops' margins and figures (issue 12 A.3)
+    for key in ("gain_margin_dB", "phase_margin_deg", "crossover_Hz", "kp", "ki"):
+        assert set(report[key]) == {"force_pi", "pressure_pi"}, key
+    assert set(report["overshoot_pct"]) == {"open_loop", "force_pi", "pressure_pi"}
+    for loop in ("force_pi", "pressure_pi"):
+        assert report["gain_margin_dB"][loop] >= 6.0 - 1e-3
+        assert report["kp"][loop] == report["tuned_pi"][loop]["kp"]
+        assert report["gain_margin_dB"][loop] == pytest.approx(
+            report["tuned_pi"][loop]["gain_margin_eigenvalues_dB"], abs=0.1
+        )
+    assert abs(report["bandwidth_Hz"]["compliant"] / 6.5 - 1.0) < 0.1
+    assert report["bandwidth_k2_force_Hz"]["compliant"] < report["bandwidth_Hz"]["compliant"]
+    rise, rms = report["rise_time_s"], report["tracking_rms_N"]
+    assert rise["force_pi"] < rise["open_loop"] and rms["force_pi"] < rms["open_loop"]
 
 
 def test_plots_are_png(json_run):
     _, text, out = json_run
     plots = json.loads(text)["plots"]
-    assert len(plots) == 2
+    assert len(plots) == 4  # line Bode, tracking, loop Bode with margins, Pareto front
     for p in plots:
         with open(p, "rb") as fh:
             assert fh.read(8) == PNG_MAGIC

@@ -467,7 +467,7 @@ def force_bandwidth(
     model: LineModel, signal: Signal = Signal.LOAD_CELL_FORCE, max_frequency_Hz: float = 1000.0
 ) -> Bandwidth:
     """Bandwidth (definition in :class:`Bandwidth`) of ``signal`` from the clutch command."""
-    f = np.logspace(-2.0, math.log10(max_frequency_Hz), 6000)
+    f = np.logspace(-2.0, math.log10(max_frequency_Hz), 1000)  # crossings refined below
     H0 = model.dc_gain(signal)
     mag = np.abs(model.frequency_response(f, signal)) / abs(H0)
 

@@ -156,7 +156,7 @@ def closed_loop_bandwidth(model: LineModel, controller: Controller, gains: PIGai
     def relative(f_Hz):
         return np.abs(system(np.exp(2j * np.pi * np.asarray(f_Hz) * dt))) / abs(system(1.0))
 
-    f = np.logspace(-2.0, math.log10(0.4995 / dt), 3000)
+    f = np.logspace(-2.0, math.log10(0.4995 / dt), 800)  # the crossing is refined below
     below = np.nonzero(relative(f) < 10 ** (-3.0 / 20.0))[0]
     if below.size == 0:
         return math.inf

@@ -53,7 +53,7 @@ __all__ = [
 TUNING_GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a tuned loop
 _KP_RANGE = (1e-2, 1e1)  # [N/N] search box of kp
 _KI_RANGE = (1e-1, 1e3)  # [1/s] search box of ki
-_GRID = 13  # points per axis of the initial grid
+_GRID = 9  # points per axis of the initial grid
 
 
 @dataclass(frozen=True)
@@ -143,15 +143,17 @@ class _Experiment:
         eta = np.empty((n, r.size), dtype=complex)
         for i in range(n):
             eta[i] = sps.lfilter([0.0, drive[i]], [1.0, -lam[i]], dr)
-        x = x0[:, None] + (V @ eta).real
+        # only three rows of the state are needed: load-cell force, measured signal, integrator
         c_lc, _ = cl.output_row(Signal.LOAD_CELL_FORCE)
-        ss = self.model.discrete()
-        c_meas, _ = ss.output_row(measured_signal(self.controller))
+        c_meas, _ = self.model.discrete().output_row(measured_signal(self.controller))
+        rows = np.zeros((3, n))
+        rows[0], rows[1, : c_meas.size], rows[2, -1] = c_lc, c_meas, 1.0
+        lc, meas, integ = rows @ x0[:, None] + ((rows @ V) @ eta).real
         pressure_loop = self.controller is Controller.PRESSURE_PI
         r_gain = self.model.slave_area_m2 * pressure_reference_gain(self.model) if pressure_loop else 1.0
-        error = r_gain * r - c_meas @ x[: c_meas.size]
-        command = (gains.kp + gains.ki_per_s * self.model.dt_s) * error + gains.ki_per_s * x[-1]
-        return c_lc @ x, command
+        error = r_gain * r - meas
+        command = (gains.kp + gains.ki_per_s * self.model.dt_s) * error + gains.ki_per_s * integ
+        return lc, command
 
     def evaluate(self, gains: PIGains) -> TuningPoint:
         """Run ``gains`` through the experiment (limits enforced when the command reaches them)."""

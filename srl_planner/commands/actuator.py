@@ -18,19 +18,14 @@ from typing import Any
 
 import numpy as np
 
+from ..actuation.bench_reference import paper_experiment_reference
 from ..actuation.force_control import (
     Controller,
     PIGains,
     Simulation,
-    closed_loop_bandwidth,
-    continuous_max_stable_gain,
-    max_stable_gain,
     open_loop_gain,
-    paper_experiment_reference,
     pressure_reference_gain,
-    rise_time_s,
     simulate,
-    tune_pi,
 )
 from ..actuation.line_model import (
     LineModel,
@@ -40,6 +35,8 @@ from ..actuation.line_model import (
     force_bandwidth,
     load_line_file,
 )
+from ..actuation.loop_analysis import closed_loop_bandwidth, continuous_max_stable_gain, max_stable_gain
+from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tune_pi
 from ..errors import InputError
 from ..params import SrlParams
 
@@ -50,7 +47,6 @@ PAPER = {
     "rise_time_s": {"open_loop": 0.081, "force_pi": 0.056, "pressure_pi": 0.070},
     "backdrive_force_ratio": (0.02, 0.11),
 }
-_PLOT_SIGNALS = (Signal.MASTER_FORCE, Signal.K2_FORCE, Signal.LOAD_CELL_FORCE)
 _PI = (Controller.FORCE_PI, Controller.PRESSURE_PI)
 
 
@@ -68,6 +64,17 @@ class _Models:
     max_output_force_N: float
 
 
+@dataclass(frozen=True)
+class ActuatorResults:
+    """What ``srl-plan actuator`` computed besides the JSON numbers (for the plots)."""
+
+    models: _Models
+    simulations: dict[Controller, Simulation]
+    tuned: dict[Controller, TunedPI]
+    pareto: dict[Controller, tuple[ParetoPoint, ...]]
+    bandwidth_Hz: float
+
+
 def _models(line_file: str | None) -> _Models:
     params = SrlParams.default()
     if line_file is None:
@@ -83,32 +90,29 @@ def _finite(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], dict[str, Simulation], _Models]:
-    """All numbers of ``srl-plan actuator`` as a JSON-ready dict, plus the simulations and models."""
+def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], ActuatorResults]:
+    """All numbers of ``srl-plan actuator`` as a JSON-ready dict, plus what the plots need.
+
+    Bandwidth (``bandwidth_Hz``): the -3 dB frequency of the load-cell force per clutch command
+    relative to its static gain, capped at a resonance peak more than 3 dB high met first
+    (:class:`~srl_planner.actuation.line_model.Bandwidth`). The compliant load's load cell reads
+    the force into the load's spring and damper; the force through k2 is reported apart.
+    """
     models = _models(line_file)
-    bw = {name: force_bandwidth(m) for name, m in (("blocked", models.blocked), ("compliant", models.compliant))}
-    bw_master = {
-        name: force_bandwidth(m, Signal.MASTER_FORCE)
-        for name, m in (("blocked", models.blocked), ("compliant", models.compliant))
-    }
-    spring_load = models.compliant.load
-    spring_only = models.compliant.with_load(
-        LoadImpedance(spring_load.m3_kg, spring_load.b3_Ns_m, spring_load.k3_N_m, spring_load.m3_kg)
-    )
-    bw_spring = force_bandwidth(spring_only)
+    cases = (("blocked", models.blocked), ("compliant", models.compliant))
+    bw = {name: force_bandwidth(m) for name, m in cases}
+    bw_master = {name: force_bandwidth(m, Signal.MASTER_FORCE) for name, m in cases}
+    bw_k2 = {name: force_bandwidth(m, Signal.K2_FORCE) for name, m in cases}
 
     m = models.compliant
     tuned = {c: tune_pi(m, c) for c in _PI}
+    pareto = {c: pareto_front(m, c, grid=9) for c in _PI}
     p_max = {c: max_stable_gain(m, c, PIGains(1.0, 0.0)) for c in _PI}
     p_max_cont = {c: continuous_max_stable_gain(m, c) for c in _PI}
     ref = paper_experiment_reference(m.dt_s)
     sims = {c: simulate(m, c, ref.force_ref_N, gains=tuned[c].gains if c in tuned else None) for c in Controller}
-    chirp = ref.t_s >= ref.chirp_start_s
-    rise = {
-        c.value: rise_time_s(s.t_s, s.load_cell_force_N, ref.step_time_s, ref.low_N, ref.high_N)
-        for c, s in sims.items()
-    }
-    rms = {c.value: float(np.sqrt(np.mean(s.force_error_N[chirp] ** 2))) for c, s in sims.items()}
+    step = {c.value: ref.step(s.load_cell_force_N) for c, s in sims.items()}
+    rms = {c.value: ref.chirp_rms_error_N(s.load_cell_force_N) for c, s in sims.items()}
     settle = {}
     for c, s in sims.items():
         window = (s.t_s >= ref.step_time_s) & (s.t_s < ref.chirp_start_s)
@@ -119,10 +123,18 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], dict[
         }
     bd = backdrivability(m, models.max_output_force_N)
 
+    def per_loop(get) -> dict[str, Any]:
+        return {c.value: get(t) for c, t in tuned.items()}
+
     report: dict[str, Any] = {
         "bandwidth_Hz": {k: float(v.bandwidth_Hz) for k, v in bw.items()},
-        "rise_time_s": {k: _finite(v) for k, v in rise.items()},
-        "gain_margin_dB": {c.value: (None if math.isinf(p_max[c]) else 20.0 * math.log10(p_max[c])) for c in _PI},
+        "rise_time_s": {k: _finite(v.rise_time_s) for k, v in step.items()},
+        "gain_margin_dB": per_loop(lambda t: t.margins.gain_margin_dB),
+        "phase_margin_deg": per_loop(lambda t: t.margins.phase_margin_deg),
+        "crossover_Hz": per_loop(lambda t: t.margins.crossover_Hz),
+        "overshoot_pct": {k: float(v.overshoot_pct) for k, v in step.items()},
+        "kp": per_loop(lambda t: t.gains.kp),
+        "ki": per_loop(lambda t: t.gains.ki_per_s),
         "tracking_rms_N": rms,
         "backdrive_force_ratio": bd.ratio,
         "bandwidth_detail": {
@@ -131,24 +143,43 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], dict[
                 "resonance_Hz": v.resonance_Hz,
                 "peak_dB": v.peak_dB,
                 "limited_by": v.limited_by,
+                "signal": Signal.LOAD_CELL_FORCE.value,
             }
             for k, v in bw.items()
         },
         "bandwidth_master_force_Hz": {k: float(v.bandwidth_Hz) for k, v in bw_master.items()},
-        "bandwidth_compliant_spring_damper_force_Hz": float(bw_spring.bandwidth_Hz),
+        "bandwidth_k2_force_Hz": {k: float(v.bandwidth_Hz) for k, v in bw_k2.items()},
+        "bandwidth_compliant_spring_damper_force_Hz": float(bw["compliant"].bandwidth_Hz),
         "max_stable_proportional_gain": {c.value: _finite(p_max[c]) for c in _PI},
         "max_stable_proportional_gain_continuous": {c.value: _finite(p_max_cont[c]) for c in _PI},
         "tuned_pi": {
             c.value: {
                 "kp": t.gains.kp,
                 "ki_per_s": t.gains.ki_per_s,
-                "phase_margin_deg": _finite(t.margins.phase_margin_deg),
-                "crossover_Hz": _finite(t.margins.crossover_Hz),
+                "phase_margin_deg": t.margins.phase_margin_deg,
+                "crossover_Hz": t.margins.crossover_Hz,
                 "gain_margin_dB": t.margins.gain_margin_dB,
+                "gain_margin_eigenvalues_dB": t.gain_margin_eig_dB,
+                "phase_crossover_Hz": t.margins.phase_crossover_Hz,
                 "closed_loop_bandwidth_Hz": _finite(closed_loop_bandwidth(m, c, t.gains)),
+                "objective": t.point.objective,
+                "step_rms_N": t.point.step_rms_N,
                 "rule": t.rule,
             }
             for c, t in tuned.items()
+        },
+        "pareto_rise_time_vs_gain_margin": {
+            c.value: [
+                {
+                    "gain_margin_dB": p.gain_margin_dB,
+                    "rise_time_s": p.point.rise_time_s,
+                    "overshoot_pct": p.point.overshoot_pct,
+                    "kp": p.point.gains.kp,
+                    "ki": p.point.gains.ki_per_s,
+                }
+                for p in front
+            ]
+            for c, front in pareto.items()
         },
         "open_loop_bandwidth_Hz": _finite(closed_loop_bandwidth(m, Controller.OPEN_LOOP)),
         "step_error_N": settle,
@@ -168,13 +199,13 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], dict[
             "backdrive_force_ratio": list(PAPER["backdrive_force_ratio"]),
         },
     }
-    return report, sims, models
+    results = ActuatorResults(models, sims, tuned, pareto, float(bw["compliant"].bandwidth_Hz))
+    return report, results
 
 
 def _table(report: dict[str, Any], plots: list[str]) -> str:
     P = PAPER
     bd = report["bandwidth_detail"]
-    gm = report["gain_margin_dB"]
     kmax = report["max_stable_proportional_gain"]
     kcont = report["max_stable_proportional_gain_continuous"]
 
@@ -200,8 +231,8 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
             "bandwidth, compliant",
             f"{report['bandwidth_Hz']['compliant']:.2f} Hz",
             f"{P['bandwidth_Hz']['compliant']} Hz",
-            f"load-cell force, {bd['compliant']['limited_by']}; spring+damper force only:"
-            f" {report['bandwidth_compliant_spring_damper_force_Hz']:.2f} Hz",
+            f"load-cell force (into the load's spring + damper), {bd['compliant']['limited_by']};"
+            f" force through k2: {report['bandwidth_k2_force_Hz']['compliant']:.2f} Hz",
         ),
         (
             "master-force bandwidth",
@@ -217,26 +248,27 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
                 f"rise time 10-90 %, {c.value}",
                 ms(report["rise_time_s"][c.value]),
                 ms(P["rise_time_s"][c.value]),
-                "step 50 -> 250 N, compliant load",
+                f"step 50 -> 250 N, compliant load; overshoot {report['overshoot_pct'][c.value]:.1f} %",
             )
         )
     for c in _PI:
         t = report["tuned_pi"][c.value]
         rows.append(
             (
-                f"gain margin at kp = 1, {c.value}",
-                db(gm[c.value]),
-                "-",
-                f"largest stable P gain: {_gain(kmax[c.value])} at 1.5 kHz, {_gain(kcont[c.value])} continuous",
+                f"tuned PI, {c.value}",
+                f"kp {t['kp']:.3f}, ki {t['ki_per_s']:.1f}/s",
+                "tuned on the bench",
+                f"GM {db(t['gain_margin_dB'])} (eigenvalues {db(t['gain_margin_eigenvalues_dB'])}),"
+                f" PM {t['phase_margin_deg']:.1f} deg at {t['crossover_Hz']:.2f} Hz,"
+                f" closed-loop -3 dB {t['closed_loop_bandwidth_Hz']:.2f} Hz",
             )
         )
         rows.append(
             (
-                f"tuned PI, {c.value}",
-                f"kp {t['kp']:.3f}, ki {t['ki_per_s']:.1f}/s",
-                "tuned on the bench",
-                f"PM {t['phase_margin_deg']:.1f} deg at {t['crossover_Hz']:.2f} Hz, GM {db(t['gain_margin_dB'])},"
-                f" closed-loop -3 dB {t['closed_loop_bandwidth_Hz']:.2f} Hz",
+                f"largest stable P gain, {c.value}",
+                _gain(kmax[c.value]),
+                "-",
+                f"proportional only, 1.5 kHz; continuous: {_gain(kcont[c.value])}",
             )
         )
     for c in Controller:
@@ -266,85 +298,44 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
         "",
         "Notes:",
         "- Paper eqs. (1)/(2): A/(BD+1) is the master-side force (pressure x slave area) and A C/(BD+1) the force",
-        "  on the load; the paper's labels H_F/H_P are swapped.",
+        "  through k2; the paper's labels H_F/H_P are swapped. The load cell sits between the output and the",
+        "  load: it reads k3 x3 + b3 v3, the force through k2 minus m3 a3.",
         "- Bandwidth: -3 dB of the load-cell force per clutch command, capped at a resonance peak > 3 dB met first.",
-        "- Tuning: ki = kp/tau, the largest kp with PM >= 45 deg and GM >= 6 dB (discrete loop).",
-        "- Gain margin at kp = 1: 20 log10 of the largest stable proportional gain (closed-loop eigenvalues);",
-        "  null in JSON when unbounded.",
-        "- Rise times: the linear model's open loop is an exact static inverse (no clutch hysteresis); the",
-        "  non-collocated force loop is gain-limited below kp = 1, so its PI is no faster than the open loop;",
-        "  the collocated pressure loop accepts more gain and is the fastest. The paper's hand-tuned force",
-        "  loop ran closer to instability (its Fig. 12b oscillations), which ranks it first on the bench.",
-        "- Tracking: the chirp ends at 6 Hz, above the compliant line's open-loop bandwidth; the margin-tuned PI",
-        "  loops (closed-loop -3 dB near 5-6 Hz) amplify the top of the sweep, so in this linear model the exact",
-        "  open loop has the lowest RMS. On the bench the open loop also carries the clutch's nonlinearity.",
+        "- Tuning: kp and ki free, least RMS error on the step and on the chirp (each relative to the open loop),",
+        "  gain margin >= 6 dB, current limits in the loop. Margins: python-control on the discrete loop.",
+        "- Rise times: the model's open loop is an exact static inverse of a linear line (no clutch hysteresis,",
+        "  no friction), so it rises faster than the bench's 81 ms. The load-cell PI beats it on rise and chirp.",
+        "  Holding the master pressure hides the clutch damping b1 from the fluid + load mode: a pressure PI",
+        "  rises faster than the open loop only with more overshoot (see the Pareto plot), so the tracking",
+        "  optimum is slower than the open loop.",
         "",
         "Plots: " + ", ".join(plots),
     ]
     return "\n".join(lines)
 
 
-def _plot_bode(models: _Models, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    f = np.logspace(-1, 2, 600)
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-    for col, (name, m) in enumerate((("blocked", models.blocked), ("compliant", models.compliant))):
-        for sig, style in zip(_PLOT_SIGNALS, ("-", "-", "--"), strict=True):
-            H = m.frequency_response(f, sig) / m.dc_gain(sig)
-            axes[0, col].semilogx(f, 20 * np.log10(np.abs(H)), style, label=sig.value)
-            axes[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(H))), style, label=sig.value)
-        axes[0, col].axhline(-3.0, color="grey", lw=0.8, ls=":")
-        axes[0, col].set_title(f"{name} output: force per clutch force command")
-        axes[0, col].set_ylabel("magnitude [dB]")
-        axes[1, col].set_ylabel("phase [deg]")
-        axes[1, col].set_xlabel("frequency [Hz]")
-        axes[0, col].legend(fontsize=8)
-        for ax in axes[:, col]:
-            ax.grid(True, which="both", lw=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
-def _plot_tracking(sims: dict[Controller, Simulation], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(sims), 1, figsize=(11, 8), sharex=True)
-    for ax, (c, s) in zip(axes, sims.items(), strict=True):
-        ax.plot(s.t_s, s.force_ref_N, color="k", lw=0.9, label="reference")
-        ax.plot(s.t_s, s.load_cell_force_N, lw=0.9, label="load-cell force")
-        ax.set_ylabel("force [N]")
-        ax.set_title(c.value, fontsize=9)
-        ax.grid(True, lw=0.3)
-        ax.legend(fontsize=8, loc="lower left")
-    axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
 def run(args: argparse.Namespace) -> int:
     """Compute the report, write the plots, print the table or the JSON object; exit code 0."""
-    report, sims, models = actuator_report(args.line)
+    from .. import actuation_plots
+
+    report, results = actuator_report(args.line)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out {str(out)!r}: cannot create the directory ({exc.strerror})") from None
-    bode, tracking = out / "actuator_bode.png", out / "actuator_tracking.png"
-    _plot_bode(models, bode)
-    _plot_tracking(sims, tracking)
-    plots = [str(bode), str(tracking)]
-    report["plots"] = plots
+    models = results.models
+    plots = [
+        actuation_plots.plot_line_bode(models.blocked, models.compliant, out / "actuator_bode.png"),
+        actuation_plots.plot_tracking(results.simulations, out / "actuator_tracking.png"),
+        actuation_plots.plot_loop_bode(models.compliant, results.tuned, out / "actuator_loops_bode.png"),
+        actuation_plots.plot_pareto(
+            results.pareto, out / "actuator_pareto.png", results.tuned[Controller.FORCE_PI].open_loop.rise_time_s
+        ),
+    ]
+    report["plots"] = [str(p) for p in plots]
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:
-        print(_table(report, plots))
+        print(_table(report, report["plots"]))
     return 0

@@ -1,0 +1,163 @@
+"""Plots of the actuation layer: line Bode, loop Bode with margins, bench tracking, Pareto front, allocation.
+
+Report-layer code, kept apart from the physics it draws: every function takes computed results and
+writes one PNG, matplotlib is imported inside each function on the Agg backend (no display needed).
+Every plot has a title, labelled axes with units, and a legend naming each line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .errors import InputError
+
+if TYPE_CHECKING:  # typing only: importing this module loads no physics
+    from .actuation.allocation import BatchAllocation
+    from .actuation.force_control import Controller, Simulation
+    from .actuation.line_model import LineModel
+    from .actuation.pi_tuning import ParetoPoint, TunedPI
+
+__all__ = ["plot_line_bode", "plot_loop_bode", "plot_tracking", "plot_pareto", "plot_allocation"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: str | Path, dpi: int = 90) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    _pyplot().close(fig)
+    return Path(path)
+
+
+def plot_line_bode(blocked: LineModel, compliant: LineModel, path: str | Path) -> Path:
+    """Open-loop Bode of the master force, the force through k2 and the load-cell force, bandwidth marked."""
+    from .actuation.line_model import Signal, force_bandwidth
+
+    plt = _pyplot()
+    f = np.logspace(-1, 2, 600)
+    signals = (Signal.MASTER_FORCE, Signal.K2_FORCE, Signal.LOAD_CELL_FORCE)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for col, (name, m) in enumerate((("blocked", blocked), ("compliant", compliant))):
+        for sig, style in zip(signals, ("-", "-", "--"), strict=True):
+            H = m.frequency_response(f, sig) / m.dc_gain(sig)
+            axes[0, col].semilogx(f, 20 * np.log10(np.abs(H)), style, label=sig.value)
+            axes[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(H))), style, label=sig.value)
+        bw = force_bandwidth(m)
+        axes[0, col].axhline(-3.0, color="grey", lw=0.8, ls=":", label="-3 dB")
+        for ax in axes[:, col]:
+            ax.axvline(bw.bandwidth_Hz, color="r", lw=0.8, ls="-.", label=f"bandwidth {bw.bandwidth_Hz:.2f} Hz")
+            ax.grid(True, which="both", lw=0.3)
+        axes[0, col].set_title(f"{name} output: force per clutch force command")
+        axes[0, col].set_ylabel("magnitude [dB]")
+        axes[1, col].set_ylabel("phase [deg]")
+        axes[1, col].set_xlabel("frequency [Hz]")
+        axes[0, col].legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_loop_bode(model: LineModel, tuned: dict[Controller, TunedPI], path: str | Path) -> Path:
+    """Bode of each tuned loop gain L = C P (python-control ``bode_plot``, margins displayed)."""
+    import control
+
+    from .actuation.loop_analysis import loop_system
+
+    plt = _pyplot()
+    nyquist_rad_s = np.pi / model.dt_s
+    omega = np.logspace(np.log10(2 * np.pi * 0.1), np.log10(nyquist_rad_s * 0.999), 800)
+    fig, axes = plt.subplots(2, len(tuned), figsize=(6 * len(tuned), 7), squeeze=False)
+    for col, (controller, t) in enumerate(tuned.items()):
+        system = loop_system(model, controller, t.gains)
+        label = f"{controller.value}: kp {t.gains.kp:.3g}, ki {t.gains.ki_per_s:.3g}/s"
+        control.bode_plot(
+            system, omega, Hz=True, display_margins=True, ax=axes[:, col : col + 1], label=label, title=label
+        )
+        axes[0, col].legend(fontsize=8, loc="lower left")
+    fig.suptitle("Tuned loop gains (discrete, 1.5 kHz) with gain and phase margins", fontsize=10)
+    return _save(fig, path)
+
+
+def plot_tracking(sims: dict[Controller, Simulation], path: str | Path) -> Path:
+    """Reference and load-cell force of each controller on the paper's step + chirp."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(sims), 1, figsize=(11, 8), sharex=True, squeeze=False)
+    for ax, (c, s) in zip(axes[:, 0], sims.items(), strict=True):
+        ax.plot(s.t_s, s.force_ref_N, color="k", lw=0.9, label="reference")
+        ax.plot(s.t_s, s.load_cell_force_N, lw=0.9, label="load-cell force")
+        ax.set_ylabel("force [N]")
+        ax.set_title(f"{c.value}: step 50 -> 250 N, then a 100 N log chirp to 6 Hz", fontsize=9)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=8, loc="lower left")
+    axes[-1, 0].set_xlabel("time [s]")
+    return _save(fig, path)
+
+
+def plot_pareto(
+    fronts: dict[Controller, tuple[ParetoPoint, ...]],
+    path: str | Path,
+    open_loop_rise_s: float | None = None,
+    min_gain_margin_dB: float = 6.0,
+) -> Path:
+    """Fastest 10-90 % rise time against the gain margin, per loop (the tuning's trade-off)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for controller, front in fronts.items():
+        gm = [p.gain_margin_dB for p in front]
+        rise = [1e3 * p.point.rise_time_s for p in front]
+        ax.plot(gm, rise, "o-", ms=3, label=controller.value)
+    ax.axvline(min_gain_margin_dB, color="grey", ls=":", label=f"tuning margin {min_gain_margin_dB:g} dB")
+    if open_loop_rise_s is not None:
+        ax.axhline(1e3 * open_loop_rise_s, color="k", ls="--", lw=0.8, label="open loop")
+    ax.set_xlabel("gain margin [dB]")
+    ax.set_ylabel("rise time 10-90 % [ms]")
+    ax.set_title("Pareto front: fastest rise time at each gain margin (paper's step, compliant load)")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_allocation(batch: BatchAllocation, t: np.ndarray | None, path: str | Path) -> str:
+    """PNG of the four line pressures and clutch torques against their limits over time.
+
+    Args:
+        batch: the allocation.
+        t: (N,) times [s] to plot against; ``None`` uses ``batch.t_s``.
+        path: output file (PNG).
+
+    Returns:
+        ``path``.
+
+    """
+    from .actuation.hydraulics import CYLINDERS
+
+    time = batch.t_s if t is None else np.asarray(t, dtype=float)
+    if time.shape != batch.t_s.shape:
+        raise InputError(f"t: expected shape {batch.t_s.shape}, got {time.shape}")
+    plt = _pyplot()
+    chain = batch.chain
+    fig, (ax_p, ax_t) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    for i, name in enumerate(CYLINDERS):
+        ax_p.plot(time, batch.pressure_Pa[:, i] / 1e6, label=name)
+        ax_t.plot(time, batch.clutch_torque_Nm[:, i], label=name)
+    ax_p.axhline(chain.pressure_rating_Pa / 1e6, color="k", ls="--", label="pressure rating")
+    ax_p.axhline(chain.preload_Pa / 1e6, color="0.5", ls=":", label="preload")
+    ax_t.axhline(chain.clutch_torque_max_Nm, color="k", ls="--", label="clutch capacity")
+    ax_t.plot(time, batch.motor_torque_Nm / 4.0, color="0.3", ls="-.", label="motor torque / 4")
+    ax_t.axhline(chain.motor_torque_max_Nm / 4.0, color="r", ls="--", label="motor capacity / 4")
+    ax_p.set_title("Allocation: line pressures and clutch torques against their capacities")
+    ax_p.set_ylabel("line pressure [MPa]")
+    ax_t.set_ylabel("clutch torque [N·m]")
+    ax_t.set_xlabel("time [s]")
+    ax_p.legend(fontsize=7, ncol=3)
+    ax_t.legend(fontsize=7, ncol=3)
+    _save(fig, path, dpi=100)
+    return str(path)
