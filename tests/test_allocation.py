@@ -16,10 +16,10 @@ from srl_planner.actuation.allocation import (
     allocate_batch,
     closed_form_forces,
     coupled_forces,
-    plot_allocation,
     rate_limit_fraction,
 )
 from srl_planner.actuation.hydraulics import HydraulicChain
+from srl_planner.actuation_plots import plot_allocation
 from srl_planner.errors import InputError, ParameterError
 from srl_planner.feasibility import Limit, Violation
 from srl_planner.params import SrlParams
@@ -150,11 +150,11 @@ def ticks(draw):
     params = draw(designs())
     try:
         chain = HydraulicChain.from_params(params)
-        problem = alloc._Problem(params, None, 0.0)
+        problem = alloc.AllocationProblem(params, None, 0.0)
     except ParameterError:
         params = PARAMS
         chain = HydraulicChain.from_params(params)
-        problem = alloc._Problem(params, None, 0.0)
+        problem = alloc.AllocationProblem(params, None, 0.0)
     cap = chain.capacity_Nm()
     cc_max = max(0.0, min(problem.f_max - problem.f_min, problem.f_budget / 4 - problem.f_min)) / chain.slave_area_m2
     cc = draw(st.sampled_from([0.0, 0.0, 0.3])) * cc_max
@@ -250,7 +250,7 @@ def test_property_exact_when_reachable_least_error_otherwise(case):
 @given(ticks())
 def test_property_active_set_matches_scipy_when_the_budget_binds(case):
     params, cc, previous, tau = case
-    problem = alloc._Problem(params, None, cc)
+    problem = alloc.AllocationProblem(params, None, cc)
     alpha = rate_limit_fraction(1 / 1500, params.line.clutch_time_constant_s)
     lo, hi = problem.rate_box(previous, alpha)
     F = coupled_forces(tau, problem.radius, lo, hi, problem.sum_min, problem.f_budget)
@@ -293,8 +293,8 @@ def test_clutch_limit_named_when_unreachable():
 # -- OSQP backend -----------------------------------------------------------------------------
 def test_osqp_agrees_with_the_closed_form_on_a_smooth_trajectory():
     """Both apply (no binding budget): OSQP (warm-started, + exact step) equals the closed form."""
-    problem = alloc._Problem(PARAMS, None, 0.0)
-    tick = alloc._OsqpTick(problem)
+    problem = alloc.AllocationProblem(PARAMS, None, 0.0)
+    tick = alloc.OsqpTick(problem)
     alpha = rate_limit_fraction(1 / 1500, 0.010)
     t = np.arange(600) / 1500
     tau = np.c_[30 * np.sin(2 * np.pi * 2 * t), 20 * np.cos(2 * np.pi * 3 * t)]

@@ -57,6 +57,7 @@ __all__ = [
     "HydraulicChain",
     "joint_torque_capacity",
     "joint_torque_capacity_limits",
+    "check_finite",
 ]
 
 CYLINDERS: tuple[str, str, str, str] = ("shoulder+", "shoulder-", "elbow+", "elbow-")
@@ -274,7 +275,7 @@ def joint_torque_capacity_limits(params: SrlParams, preload_Pa: float | None = N
     return HydraulicChain.from_params(params, preload_Pa).capacity_limits()
 
 
-def _check_finite(name: str, value: np.ndarray, shape_tail: tuple[int, ...]) -> np.ndarray:
+def check_finite(name: str, value: np.ndarray, shape_tail: tuple[int, ...]) -> np.ndarray:
     """Copy ``value`` to floats, check its trailing shape is ``shape_tail`` and every entry is finite."""
     array = np.array(value, dtype=float)
     if array.shape[array.ndim - len(shape_tail) :] != shape_tail or array.ndim < len(shape_tail):
