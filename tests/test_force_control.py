@@ -141,7 +141,9 @@ def test_margins_match_an_independent_frequency_response(model, tuned, controlle
     i = int(np.nonzero(np.diff(np.sign(np.abs(L) - 1.0)))[0][0])
     pm = 180.0 + np.degrees(np.angle(L[i]))
     assert pm == pytest.approx(t.margins.phase_margin_deg, abs=0.1)
-    assert w[i] / (2 * np.pi) == pytest.approx(t.margins.crossover_Hz, rel=1e-3)
+    mag = np.abs(L)
+    w_c = w[i] + (w[i + 1] - w[i]) * (mag[i] - 1.0) / (mag[i] - mag[i + 1])
+    assert w_c / (2 * np.pi) == pytest.approx(t.margins.crossover_Hz, rel=1e-4)
 
 
 @pytest.mark.parametrize("controller", PI)

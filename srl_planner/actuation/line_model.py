@@ -57,18 +57,38 @@ from __future__ import annotations
 
 import enum
 import math
-import tomllib
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
-from pathlib import Path
-from typing import Any
 
 import numpy as np
-from scipy import optimize
 from scipy import signal as sps
 
-from ..errors import InputError, ParameterError
-from ..params import HydraulicParams, LineParams, LoadParams, SrlParams
+from ..errors import InputError
+from ..params import HydraulicParams, LineParams, SrlParams
+from .line_load import LoadCase, LoadImpedance, check_number
+
+_ELSEWHERE = {
+    "line_response": (
+        "Bandwidth",
+        "BackdriveMotion",
+        "Backdrivability",
+        "force_bandwidth",
+        "backdrivability",
+        "paper_transfer_functions",
+    ),
+    "line_file": ("load_line_file",),
+}
+
+
+def __getattr__(name: str):
+    """Names of the modules built on this one (responses, the line file), re-exported lazily."""
+    for module, names in _ELSEWHERE.items():
+        if name in names:
+            import importlib
+
+            return getattr(importlib.import_module(f"{__package__}.{module}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "LoadCase",
@@ -77,23 +97,12 @@ __all__ = [
     "LoadImpedance",
     "StateSpace",
     "LineModel",
-    "Bandwidth",
-    "BackdriveMotion",
-    "Backdrivability",
-    "paper_transfer_functions",
     "zoh_discretize",
     "siso",
-    "force_bandwidth",
-    "backdrivability",
-    "load_line_file",
+    "check_number",
+    # re-exported (lazily) from the response and file modules
+    *(name for names in _ELSEWHERE.values() for name in names),
 ]
-
-
-class LoadCase(enum.StrEnum):
-    """What the output pushes on."""
-
-    BLOCKED = "blocked"  # rigid wall: x3 = x_env
-    COMPLIANT = "compliant"  # Z3 = m3 s² + b3 s + k3
 
 
 class Signal(enum.StrEnum):
@@ -114,64 +123,6 @@ class Input(enum.IntEnum):
     CLUTCH_FORCE_COMMAND = 0  # [N] F_cmd, reflected to the output
     ENV_DISPLACEMENT = 1  # [m] far end of the load (wall) relative to the arm's base
     ENV_VELOCITY = 2  # [m/s] its velocity (used by the load damper b3)
-
-
-@dataclass(frozen=True)
-class LoadImpedance:
-    """External load Z3 = m3 s² + b3 s + k3 on the output [kg, N·s/m, N/m].
-
-    Attributes:
-        m3_kg: moving mass at the output (output assembly, slave piston and load) [kg], > 0.
-        b3_Ns_m: load damper to the environment [N·s/m], >= 0.
-        k3_N_m: load spring to the environment [N/m], >= 0.
-        mass_before_load_cell_kg: part of ``m3`` on the line side of the load cell [kg],
-            in [0, m3]. ``None`` (default): all of ``m3``, the bench's placement (paper
-            Section IV-A: the load cell measures the interaction force between the line and
-            the impedance), so it reads the spring and damper force
-            ``k3 (x3 - x_env) + b3 (v3 - v_env)``; 0: it reads the force through ``k2``.
-
-    """
-
-    m3_kg: float
-    b3_Ns_m: float
-    k3_N_m: float
-    mass_before_load_cell_kg: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.mass_before_load_cell_kg is None and isinstance(self.m3_kg, (int, float)):
-            object.__setattr__(self, "mass_before_load_cell_kg", self.m3_kg)
-        checks = (
-            ("m3_kg", self.m3_kg, lambda v: v > 0.0, "(0, inf)"),
-            ("b3_Ns_m", self.b3_Ns_m, lambda v: v >= 0.0, "[0, inf)"),
-            ("k3_N_m", self.k3_N_m, lambda v: v >= 0.0, "[0, inf)"),
-        )
-        for name, value, ok, allowed in checks:
-            _check_number(f"test_load.{name}", value, ok, allowed)
-        _check_number(
-            "test_load.mass_before_load_cell_kg",
-            self.mass_before_load_cell_kg,
-            lambda v: 0.0 <= v <= self.m3_kg,
-            f"[0, m3_kg = {self.m3_kg:g}]",
-        )
-        for f in fields(self):
-            object.__setattr__(self, f.name, float(getattr(self, f.name)))
-
-    @classmethod
-    def from_params(cls, load: LoadParams) -> LoadImpedance:
-        """Build the load of a parameter set (``[test_load]``: the paper's compliant test load)."""
-        return cls(m3_kg=load.m3_kg, b3_Ns_m=load.b3_Ns_m, k3_N_m=load.k3_N_m)
-
-    def impedance(self, s: np.ndarray | complex) -> np.ndarray:
-        """Z3(s) = m3 s² + b3 s + k3 [N/m] (paper eq. 7)."""
-        s = np.asarray(s)
-        return self.m3_kg * s**2 + self.b3_Ns_m * s + self.k3_N_m
-
-
-def _check_number(key: str, value: Any, ok, allowed: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"expected a number, got {value!r}", key=key)
-    if not math.isfinite(value) or not ok(float(value)):
-        raise ParameterError(f"value {value!r} is outside the allowed range {allowed}", key=key)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -407,234 +358,3 @@ class LineModel:
         """
         blocked = self.with_load(None)
         return -blocked.frequency_response(frequency_Hz, Signal.K2_FORCE, Input.ENV_DISPLACEMENT)
-
-
-def paper_transfer_functions(line: LineParams, load: LoadImpedance | None, s: np.ndarray) -> dict[str, np.ndarray]:
-    """Evaluate the paper's eqs. (1)-(7) literally at complex ``s``, named by their real signal.
-
-    Returns ``{"eq1_master_force": (1), "eq2_k2_force": (2)}`` per newton of clutch force
-    command (the paper's per-ampere form times the current gain). A blocked output
-    (``load=None``) is the limit ``Z3 -> inf``: ``C = k2/(Z2 + k2)``, ``D = 1/(Z2 + k2)``.
-    """
-    s = np.asarray(s, dtype=complex)
-    p = line
-    lag = 1.0 / (p.clutch_time_constant_s * s + 1.0)
-    Z1 = p.m1_kg * s**2 + p.b1_Ns_m * s
-    Z2 = p.m2_kg * s**2 + p.b2_Ns_m * s
-    A = p.k1_N_m / (Z1 + p.k1_N_m)  # (3)
-    B = Z1 * p.k1_N_m / (Z1 + p.k1_N_m)  # (4)
-    k2 = p.k2_N_m
-    if load is None:
-        C = k2 / (Z2 + k2)
-        D = 1.0 / (Z2 + k2)
-    else:
-        Z3 = load.impedance(s)  # (7)
-        C = Z3 * k2 / (Z2 * (Z3 + k2) + Z3 * k2)  # (5)
-        D = (Z3 + k2) / (Z2 * (Z3 + k2) + Z3 * k2)  # (6)
-    return {"eq1_master_force": lag * A / (B * D + 1.0), "eq2_k2_force": lag * A * C / (B * D + 1.0)}
-
-
-@dataclass(frozen=True)
-class Bandwidth:
-    """Open-loop force bandwidth of one signal.
-
-    Definition: the -3 dB frequency of ``|H(f)/H(0)|``, except that a resonance peak more than
-    3 dB above the static gain met first caps the bandwidth at its frequency: past such a
-    resonance the force falls behind the command by more than 90° and swings with the line's
-    mode instead of following the command (the classical bandwidth of an underdamped mode).
-
-    Attributes:
-        bandwidth_Hz: ``min(minus_3dB_Hz, resonance_Hz)``.
-        minus_3dB_Hz: first frequency where ``|H/H(0)|`` drops to -3 dB [Hz] (inf if never).
-        resonance_Hz: first local peak of ``|H|`` more than 3 dB above ``|H(0)|`` below
-            ``minus_3dB_Hz`` [Hz] (``None`` if there is none).
-        peak_dB: height of that peak over the static gain [dB] (``None`` without a peak).
-        limited_by: ``"-3 dB"`` or ``"resonance"``.
-
-    """
-
-    bandwidth_Hz: float
-    minus_3dB_Hz: float
-    resonance_Hz: float | None
-    peak_dB: float | None
-    limited_by: str
-
-
-_PLUS_3DB = 10 ** (3.0 / 20.0)
-
-
-def force_bandwidth(
-    model: LineModel, signal: Signal = Signal.LOAD_CELL_FORCE, max_frequency_Hz: float = 1000.0
-) -> Bandwidth:
-    """Bandwidth (definition in :class:`Bandwidth`) of ``signal`` from the clutch command."""
-    f = np.logspace(-2.0, math.log10(max_frequency_Hz), 1000)  # crossings refined below
-    H0 = model.dc_gain(signal)
-    mag = np.abs(model.frequency_response(f, signal)) / abs(H0)
-
-    def rel(x: float) -> float:
-        return float(np.abs(model.frequency_response(np.array([x]), signal)[0]) / abs(H0))
-
-    below = np.nonzero(mag < 10 ** (-3.0 / 20.0))[0]
-    if below.size:
-        i = int(below[0])
-        f3 = float(optimize.brentq(lambda x: rel(x) - 10 ** (-3.0 / 20.0), f[i - 1], f[i], xtol=1e-9))
-    else:
-        f3 = math.inf
-    resonance: float | None = None
-    peak_dB: float | None = None
-    stop = below[0] if below.size else f.size - 1
-    inner = np.nonzero(
-        (mag[1:stop] > mag[: stop - 1]) & (mag[1:stop] >= mag[2 : stop + 1]) & (mag[1:stop] > _PLUS_3DB)
-    )[0]
-    if inner.size:
-        j = int(inner[0]) + 1
-        res = optimize.minimize_scalar(
-            lambda x: -rel(x), bounds=(f[j - 1], f[j + 1]), method="bounded", options={"xatol": 1e-9}
-        )
-        resonance = float(res.x)
-        peak_dB = float(20.0 * math.log10(rel(resonance)))
-    if resonance is not None and resonance < f3:
-        return Bandwidth(resonance, f3, resonance, peak_dB, "resonance")
-    return Bandwidth(f3, f3, resonance, peak_dB, "-3 dB")
-
-
-@dataclass(frozen=True)
-class BackdriveMotion:
-    """A sinusoidal motion imposed on the output with the clutch off.
-
-    Defaults (assumption): the full slave stroke (44 mm, paper) at 1 Hz, a brisk voluntary
-    motion of the wearer or a collision push-back.
-    """
-
-    amplitude_m: float = 0.022
-    frequency_Hz: float = 1.0
-
-    def __post_init__(self) -> None:
-        _check_number("backdrive.amplitude_m", self.amplitude_m, lambda v: v > 0.0, "(0, inf)")
-        _check_number("backdrive.frequency_Hz", self.frequency_Hz, lambda v: v > 0.0, "(0, inf)")
-
-    @property
-    def peak_velocity_m_s(self) -> float:
-        """Peak velocity of the motion [m/s]."""
-        return 2.0 * math.pi * self.frequency_Hz * self.amplitude_m
-
-    @property
-    def peak_acceleration_m_s2(self) -> float:
-        """Peak acceleration of the motion [m/s²]."""
-        return (2.0 * math.pi * self.frequency_Hz) ** 2 * self.amplitude_m
-
-
-@dataclass(frozen=True)
-class Backdrivability:
-    """Force needed to backdrive the line with no clutch current.
-
-    Attributes:
-        peak_force_N: peak force of the motion, ``|Z_out(j ω)| × amplitude`` [N] (full model).
-        rigid_estimate_N: rigid-chain estimate ``(m1 + m2) a + (b1 + b2) v`` at the peaks, in
-            quadrature (they are 90° apart) [N].
-        max_output_force_N: largest output force of the line, working pressure × slave area [N].
-        ratio: ``peak_force_N / max_output_force_N``.
-        motion: the imposed motion.
-
-    """
-
-    peak_force_N: float
-    rigid_estimate_N: float
-    max_output_force_N: float
-    ratio: float
-    motion: BackdriveMotion
-
-
-def backdrivability(
-    model: LineModel, max_output_force_N: float, motion: BackdriveMotion | None = None
-) -> Backdrivability:
-    """Backdrive force of the line (clutch free) for ``motion`` as a fraction of the maximum force.
-
-    The reflected masses of clutch rotor and fluid and the viscous terms ``b1``, ``b2`` resist;
-    the load ``m3`` is excluded (it is what is being moved, not the actuator).
-    """
-    motion = BackdriveMotion() if motion is None else motion
-    _check_number("max_output_force_N", max_output_force_N, lambda v: v > 0.0, "(0, inf)")
-    z = model.output_impedance(np.array([motion.frequency_Hz]))[0]
-    peak = float(abs(z) * motion.amplitude_m)
-    p = model.line
-    rigid = math.hypot(
-        (p.m1_kg + p.m2_kg) * motion.peak_acceleration_m_s2, (p.b1_Ns_m + p.b2_Ns_m) * motion.peak_velocity_m_s
-    )
-    return Backdrivability(peak, rigid, float(max_output_force_N), peak / max_output_force_N, motion)
-
-
-_LOAD_KEYS = ("m3_kg", "k3_N_m", "b3_Ns_m")
-
-
-def load_line_file(path: str | Path, base: SrlParams | None = None) -> tuple[LineParams, LoadImpedance]:
-    """Line and load parameters from a TOML file that overrides ``base`` (``robots/`` default).
-
-    Format::
-
-        [line]        # any subset of the [line] keys of robots/srl_2dof.toml
-        k2_N_m = 5.5e5                     # plain number, or {value = 5.5e5, source = "..."}
-        [test_load]   # optional; if present, all of m3_kg, k3_N_m, b3_Ns_m
-        m3_kg = 1.87
-        k3_N_m = 12000.0
-        b3_Ns_m = 20.0
-        mass_before_load_cell_kg = 0.0     # optional
-
-    Raises:
-        ParameterError: naming the file and the key: unreadable file, unknown section or
-            key, a missing load key, a non-number, a non-positive mass, stiffness or time
-            constant (or another value outside its range).
-
-    """
-    base = SrlParams.default() if base is None else base
-    path = Path(path)
-    file = str(path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError("file not found", file=file) from None
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"not a readable TOML file ({exc})", file=file) from None
-    unknown = sorted(set(data) - {"line", "test_load"})
-    if unknown:
-        raise ParameterError("unknown section; allowed: line, test_load", file=file, key=unknown[0])
-
-    def number(section: str, key: str, entry: Any) -> Any:
-        if isinstance(entry, dict):
-            if "value" not in entry:
-                raise ParameterError("missing 'value'", file=file, key=f"{section}.{key}")
-            return entry["value"]
-        return entry
-
-    line_table = data.get("line", {})
-    if not isinstance(line_table, dict):
-        raise ParameterError("expected a table", file=file, key="line")
-    line_keys = [f.name for f in fields(LineParams)]
-    extra = sorted(set(line_table) - set(line_keys))
-    if extra:
-        raise ParameterError(f"unknown key; allowed: {', '.join(line_keys)}", file=file, key=f"line.{extra[0]}")
-    try:
-        line = replace(base.line, **{k: number("line", k, v) for k, v in line_table.items()})
-    except ParameterError as exc:
-        raise ParameterError(str(exc), file=file) from None
-
-    if "test_load" not in data:
-        return line, LoadImpedance.from_params(base.test_load)
-    load_table = data["test_load"]
-    if not isinstance(load_table, dict):
-        raise ParameterError("expected a table", file=file, key="test_load")
-    allowed = (*_LOAD_KEYS, "mass_before_load_cell_kg")
-    extra = sorted(set(load_table) - set(allowed))
-    if extra:
-        raise ParameterError(f"unknown key; allowed: {', '.join(allowed)}", file=file, key=f"test_load.{extra[0]}")
-    for key in _LOAD_KEYS:
-        if key not in load_table:
-            raise ParameterError(
-                f"missing key; a [test_load] needs {', '.join(_LOAD_KEYS)}", file=file, key=f"test_load.{key}"
-            )
-    try:
-        load = LoadImpedance(**{k: number("test_load", k, v) for k, v in load_table.items()})
-    except ParameterError as exc:
-        raise ParameterError(str(exc), file=file) from None
-    return line, load
