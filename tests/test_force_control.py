@@ -85,7 +85,7 @@ def test_simulation_equals_linear_closed_loop(model, tuned, controller):
 
 
 def test_fast_evaluator_equals_the_simulation(model, experiment):
-    """The tuner's modal run (no limits reached) equals the sample-by-sample loop with limits."""
+    """The tuner's figures are those of the simulation and the bench reference."""
     ref, _ = experiment
     for controller in PI:
         gains = PIGains(1.0, 20.0)

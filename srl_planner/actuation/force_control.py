@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import signal as sps
 
 from ..errors import InputError
 from .line_model import Input, LineModel, Signal, StateSpace
@@ -66,6 +67,7 @@ __all__ = [
     "pi_system",
     "closed_loop",
     "simulate",
+    "modal_run",
     # re-exported (lazily) from the analysis, reference and tuning modules
     *(name for names in _ELSEWHERE.values() for name in names),
 ]
@@ -234,6 +236,38 @@ def _series(name: str, value, n: int | None) -> np.ndarray:
     return a
 
 
+def modal_run(A: np.ndarray, B: np.ndarray, U: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """States ``x_k`` (N, n) of ``x_{k+1} = A x_k + B u_k`` from ``x0`` for inputs ``U`` (N, m).
+
+    In the eigenbasis ``A = V diag(lambda) V^-1`` each mode is a first-order recursion, run by
+    ``scipy.signal.lfilter`` (C speed) with its initial condition; ``x = Re(V eta)``. Needs a
+    diagonalisable ``A`` (the closed loops here have distinct eigenvalues).
+    """
+    lam, V = np.linalg.eig(A)
+    drive = np.linalg.solve(V, B @ U.T)  # (n, N)
+    eta0 = np.linalg.solve(V, x0.astype(complex))
+    eta = np.empty_like(drive)
+    for i in range(lam.size):
+        eta[i], _ = sps.lfilter([0.0, 1.0], [1.0, -lam[i]], drive[i], zi=[eta0[i]])
+    return (V @ eta).real.T
+
+
+def _linear_run(model, controller, gains, r, W, x_plant, integ) -> tuple[np.ndarray, np.ndarray]:
+    """Plant states (N, n) and clutch commands (N,) of the loop without current limits (:func:`modal_run`)."""
+    cl = closed_loop(model, controller, gains)
+    n = x_plant.size
+    x0 = x_plant if cl.A.shape[0] == n else np.r_[x_plant, integ]
+    X = modal_run(cl.A, cl.B, np.column_stack([r, W]), x0)
+    if controller is Controller.OPEN_LOOP:
+        return X, r / model.dc_gain(Signal.LOAD_CELL_FORCE)
+    ss = model.discrete()
+    cm, dm = ss.output_row(_MEASURED[controller])
+    rg = 1.0 if controller is Controller.FORCE_PI else model.slave_area_m2 * pressure_reference_gain(model)
+    error = rg * r - (X[:, :n] @ cm + W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]])
+    s_prev = X[:, n] if X.shape[1] > n else 0.0
+    return X[:, :n], (gains.kp + gains.ki_per_s * ss.dt_s) * error + gains.ki_per_s * s_prev
+
+
 def simulate(
     model: LineModel,
     controller: Controller,
@@ -325,10 +359,10 @@ def simulate(
     drive = W @ Bw.T  # their effect on the next state, (N, n)
     if controller is not Controller.OPEN_LOOP:
         meas_ff = W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]]
-    X = np.empty((n_samples, x.size))
-    cmd = np.empty(n_samples)
+    X, cmd = _linear_run(model, controller, gains, r, W, x, integ)
     sat = np.zeros(n_samples, dtype=bool)
-    for k in range(n_samples):
+    linear = cmd.min() >= u_min and cmd.max() <= u_max  # the limits never act: the loop is linear
+    for k in range(0 if linear else n_samples):  # else sample by sample with the limits
         X[k] = x
         if controller is Controller.OPEN_LOOP:
             u = g1 * r[k]

@@ -12,10 +12,10 @@ a gain margin of at least ``TUNING_GAIN_MARGIN_DB`` (6 dB) on the tuned loop: th
 must stay stable with both gains doubled (closed-loop eigenvalues inside the unit circle).
 
 Method: a log grid over ``(kp, ki)``, the best feasible point refined by Nelder-Mead in
-``(log kp, log ki)`` with infeasible points rejected. Each evaluation simulates the linear closed
-loop by its modes (``scipy.signal.lfilter`` per eigenvalue); a run whose current command leaves
-``[0, I_max]`` is re-run sample by sample with the limits and conditional integration
-(:func:`~srl_planner.actuation.force_control.simulate`).
+``(log kp, log ki)`` with infeasible points rejected. Each evaluation is
+:func:`~srl_planner.actuation.force_control.simulate` with the current limits (linear by modes
+when the command stays inside ``[0, I_max]``, sample by sample with conditional integration
+otherwise).
 """
 
 from __future__ import annotations
@@ -25,19 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize
-from scipy import signal as sps
 
 from ..errors import InputError, SolverError
 from .bench_reference import ExperimentReference, paper_experiment_reference
 from .force_control import (
     Controller,
     PIGains,
-    closed_loop,
     measured_signal,
-    pressure_reference_gain,
     simulate,
 )
-from .line_model import LineModel, Signal
+from .line_model import LineModel
 from .loop_analysis import LoopMargins, loop_margins, max_stable_gain, spectral_radius
 
 __all__ = [
@@ -130,38 +127,10 @@ class _Experiment:
         objective = e_step / self.ol_step + e_chirp / self.ol_chirp if hasattr(self, "ol_step") else 2.0
         return TuningPoint(gains, step.rise_time_s, step.overshoot_pct, e_step, e_chirp, objective, saturated)
 
-    def linear_run(self, gains: PIGains) -> tuple[np.ndarray, np.ndarray]:
-        """Load-cell force [N] and clutch command [N] of the linear closed loop (modal form)."""
-        cl = closed_loop(self.model, self.controller, gains)
-        r = self.reference.force_ref_N
-        b = cl.B[:, 0]
-        n = cl.A.shape[0]
-        x0 = np.linalg.solve(np.eye(n) - cl.A, b * r[0])
-        lam, V = np.linalg.eig(cl.A)
-        drive = np.linalg.solve(V, b)
-        dr = r - r[0]
-        eta = np.empty((n, r.size), dtype=complex)
-        for i in range(n):
-            eta[i] = sps.lfilter([0.0, drive[i]], [1.0, -lam[i]], dr)
-        # only three rows of the state are needed: load-cell force, measured signal, integrator
-        c_lc, _ = cl.output_row(Signal.LOAD_CELL_FORCE)
-        c_meas, _ = self.model.discrete().output_row(measured_signal(self.controller))
-        rows = np.zeros((3, n))
-        rows[0], rows[1, : c_meas.size], rows[2, -1] = c_lc, c_meas, 1.0
-        lc, meas, integ = rows @ x0[:, None] + ((rows @ V) @ eta).real
-        pressure_loop = self.controller is Controller.PRESSURE_PI
-        r_gain = self.model.slave_area_m2 * pressure_reference_gain(self.model) if pressure_loop else 1.0
-        error = r_gain * r - meas
-        command = (gains.kp + gains.ki_per_s * self.model.dt_s) * error + gains.ki_per_s * integ
-        return lc, command
-
     def evaluate(self, gains: PIGains) -> TuningPoint:
-        """Run ``gains`` through the experiment (limits enforced when the command reaches them)."""
-        force, command = self.linear_run(gains)
-        if command.min() < 0.0 or command.max() > self.u_max:
-            sim = simulate(self.model, self.controller, self.reference.force_ref_N, gains=gains)
-            return self._point(gains, sim.load_cell_force_N, True)
-        return self._point(gains, force, False)
+        """Run ``gains`` through the experiment with the current limits (:func:`simulate`)."""
+        sim = simulate(self.model, self.controller, self.reference.force_ref_N, gains=gains)
+        return self._point(gains, sim.load_cell_force_N, bool(sim.saturated.any()))
 
     def feasible(self, gains: PIGains, gain_margin_dB: float) -> bool:
         """Stable, and still stable with both gains times ``10^(GM/20)``."""
@@ -210,7 +179,7 @@ def _optimise(experiment: _Experiment, gain_margin_dB: float) -> TuningPoint:
 
     start = np.log([best.gains.kp, best.gains.ki_per_s])
     simplex = [start, start + [0.15, 0.0], start + [0.0, 0.3]]
-    options = {"xatol": 1e-3, "fatol": 1e-5, "maxfev": 200, "initial_simplex": simplex}
+    options = {"xatol": 5e-3, "fatol": 1e-4, "maxfev": 80, "initial_simplex": simplex}
     optimize.minimize(cost, start, method="Nelder-Mead", options=options)
     return min([best, *cache.values()], key=lambda p: p.objective)
 
