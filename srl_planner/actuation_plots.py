@@ -107,19 +107,23 @@ def plot_pareto(
     open_loop_rise_s: float | None = None,
     min_gain_margin_dB: float = 6.0,
 ) -> Path:
-    """Fastest 10-90 % rise time against the gain margin, per loop (the tuning's trade-off)."""
+    """Fastest 10-90 % rise time against the gain margin, per loop (the tuning's trade-off); labels: overshoot."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for controller, front in fronts.items():
         gm = [p.gain_margin_dB for p in front]
         rise = [1e3 * p.point.rise_time_s for p in front]
         ax.plot(gm, rise, "o-", ms=3, label=controller.value)
+        for p, x, y in zip(front, gm, rise, strict=True):
+            ax.annotate(f"{p.point.overshoot_pct:.0f} %", (x, y), fontsize=6, xytext=(2, 3), textcoords="offset points")
     ax.axvline(min_gain_margin_dB, color="grey", ls=":", label=f"tuning margin {min_gain_margin_dB:g} dB")
     if open_loop_rise_s is not None:
         ax.axhline(1e3 * open_loop_rise_s, color="k", ls="--", lw=0.8, label="open loop")
     ax.set_xlabel("gain margin [dB]")
     ax.set_ylabel("rise time 10-90 % [ms]")
-    ax.set_title("Pareto front: fastest rise time at each gain margin (paper's step, compliant load)")
+    ax.set_yscale("log")
+    title = "Pareto front: fastest rise at each gain margin\n(paper's step, compliant load; labels: overshoot)"
+    ax.set_title(title, fontsize=10)
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
