@@ -76,7 +76,7 @@ def plot_loop_bode(model: LineModel, tuned: dict[Controller, TunedPI], path: str
     omega = np.logspace(np.log10(2 * np.pi * 0.1), np.log10(nyquist_rad_s * 0.999), 800)
     fig, axes = plt.subplots(2, len(tuned), figsize=(6 * len(tuned), 7), squeeze=False)
     for col, (controller, t) in enumerate(tuned.items()):
-        system = loop_system(model, controller, t.gains)
+        system = loop_system(model, controller, t.gains).copy(name=controller.value)
         label = f"{controller.value}: kp {t.gains.kp:.3g}, ki {t.gains.ki_per_s:.3g}/s"
         control.bode_plot(
             system, omega, Hz=True, display_margins=True, ax=axes[:, col : col + 1], label=label, title=label
