@@ -29,10 +29,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal as sps
 
 from ..errors import InputError
-from .line_model import Input, LineModel, Signal, StateSpace
+from .line_model import Input, LineModel, Signal, StateSpace, modal_run
 from .modes import Controller
 
 _ELSEWHERE = {
@@ -67,7 +66,6 @@ __all__ = [
     "pi_system",
     "closed_loop",
     "simulate",
-    "modal_run",
     # re-exported (lazily) from the analysis, reference and tuning modules
     *(name for names in _ELSEWHERE.values() for name in names),
 ]
@@ -234,22 +232,6 @@ def _series(name: str, value, n: int | None) -> np.ndarray:
     if a.size == 0 or not np.all(np.isfinite(a)):
         raise InputError(f"{name} must be non-empty and finite")
     return a
-
-
-def modal_run(A: np.ndarray, B: np.ndarray, U: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """States ``x_k`` (N, n) of ``x_{k+1} = A x_k + B u_k`` from ``x0`` for inputs ``U`` (N, m).
-
-    In the eigenbasis ``A = V diag(lambda) V^-1`` each mode is a first-order recursion, run by
-    ``scipy.signal.lfilter`` (C speed) with its initial condition; ``x = Re(V eta)``. Needs a
-    diagonalisable ``A`` (the closed loops here have distinct eigenvalues).
-    """
-    lam, V = np.linalg.eig(A)
-    drive = np.linalg.solve(V, B @ U.T)  # (n, N)
-    eta0 = np.linalg.solve(V, x0.astype(complex))
-    eta = np.empty_like(drive)
-    for i in range(lam.size):
-        eta[i], _ = sps.lfilter([0.0, 1.0], [1.0, -lam[i]], drive[i], zi=[eta0[i]])
-    return (V @ eta).real.T
 
 
 def _linear_run(model, controller, gains, r, W, x_plant, integ) -> tuple[np.ndarray, np.ndarray]:

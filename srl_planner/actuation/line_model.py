@@ -99,6 +99,7 @@ __all__ = [
     "LineModel",
     "zoh_discretize",
     "siso",
+    "modal_run",
     "check_number",
     # re-exported (lazily) from the response and file modules
     *(name for names in _ELSEWHERE.values() for name in names),
@@ -183,6 +184,22 @@ def siso(ss: StateSpace, signal: Signal, source: Input = Input.CLUTCH_FORCE_COMM
     j = Input(source)
     dt = 0 if ss.dt_s is None else ss.dt_s
     return control.ss(ss.A, ss.B[:, [j]], c[None, :], [[d[j]]], dt)
+
+
+def modal_run(A: np.ndarray, B: np.ndarray, U: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """States ``x_k`` (N, n) of ``x_{k+1} = A x_k + B u_k`` from ``x0`` for inputs ``U`` (N, m).
+
+    In the eigenbasis ``A = V diag(lambda) V^-1`` each mode is a first-order recursion, run by
+    ``scipy.signal.lfilter`` (C speed) with its initial condition; ``x = Re(V eta)``. Needs a
+    diagonalisable ``A`` (the closed loops here have distinct eigenvalues).
+    """
+    lam, V = np.linalg.eig(A)
+    drive = np.linalg.solve(V, B @ U.T)  # (n, N)
+    eta0 = np.linalg.solve(V, x0.astype(complex))
+    eta = np.empty_like(drive)
+    for i in range(lam.size):
+        eta[i], _ = sps.lfilter([0.0, 1.0], [1.0, -lam[i]], drive[i], zi=[eta0[i]])
+    return (V @ eta).real.T
 
 
 @dataclass(frozen=True)
