@@ -57,6 +57,7 @@ __all__ = [
     "HydraulicChain",
     "joint_torque_capacity",
     "joint_torque_capacity_limits",
+    "check_finite",
 ]
 
 CYLINDERS: tuple[str, str, str, str] = ("shoulder+", "shoulder-", "elbow+", "elbow-")

@@ -23,7 +23,7 @@ def write_report(result: PlanResult, out_dir: str | Path, *, scene: bool = True)
         written["joint_torques"] = plot_joint_torques(result, out / "joint_torques.png")
         written["contact_force"] = plot_contact_force(result, out / "contact_force.png")
         if result.allocation is not None:
-            from ..actuation.allocation import plot_allocation
+            from .actuation_plots import plot_allocation
 
             written["allocation"] = Path(
                 plot_allocation(result.allocation, result.trajectory.t, out / "allocation.png")
