@@ -1,0 +1,212 @@
+"""One closed-loop run of the coupled arm: measure, control, allocate, integrate, every 1.5 kHz tick.
+
+Tick ``k`` (time ``t_k``): the plant's state gives the :class:`Measurement` (load-cell force,
+joint state, line pressures, mount); the controller returns its joint torque demand; the
+four-clutch allocation (:class:`~srl_planner.actuation.allocation.Allocator`, exact backend,
+rate limit of the clutch lag, motor budget) turns it into cylinder forces; they are the
+clutch force commands (or the references of a line loop, :class:`LineLoopController`), held
+over ``[t_k, t_k+1)`` while the plant integrates.
+
+The allocation runs through :class:`TickAllocator`: the arithmetic of
+``Allocator.allocate`` (closed form, then the exact active-set solution when the motor budget
+binds) on plain floats, without building an ``Allocation`` record each tick; a test checks it
+against ``Allocator.allocate`` tick by tick.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..actuation.allocation import Allocator, _closed_form_tick, coupled_forces
+from .controllers import ForceController, Measurement
+from .plant import CoupledArm
+from .reference import ContactReference
+
+__all__ = ["TickAllocator", "Run", "simulate", "DIVERGED_N"]
+
+DIVERGED_N = 1e4  # [N] a normal force this large ends the run as diverged
+_GROWTH = 3.0  # RMS error of the last quarter of the hold over its second quarter that marks divergence
+
+
+class TickAllocator:
+    """``Allocator.allocate`` on floats, remembering the previous tick for the rate limit (module docstring)."""
+
+    def __init__(self, allocator: Allocator):
+        p = allocator._problem  # the allocator's own constants: same chain, preload, co-contraction, budget
+        self.allocator = allocator
+        self._p = p
+        self._radius = p.radius_tuple
+        self._f_min, self._f_max, self._budget, self._s_min = p.f_min, p.f_max, p.f_budget, p.sum_min_value
+        self._alpha = allocator.alpha
+        self._rate = allocator.rate_limit
+        self._prev: list[float] | None = None
+        self.coupled_ticks = 0
+
+    def reset(self, force_N=None) -> None:
+        """Forget the previous tick, or set it (4,) [N]."""
+        self._prev = None if force_N is None else [float(x) for x in force_N]
+
+    def allocate(self, tau0: float, tau1: float) -> list[float]:
+        """Cylinder forces [N] (shoulder+, shoulder-, elbow+, elbow-) for the joint torques [N·m]."""
+        f_min, f_max = self._f_min, self._f_max
+        if self._prev is None or not self._rate:
+            lo, hi = [f_min] * 4, [f_max] * 4
+        else:
+            a = self._alpha
+            lo = [x - a * (x - f_min) for x in self._prev]
+            hi = [x + a * (f_max - x) for x in self._prev]
+        force = _closed_form_tick((tau0, tau1), self._radius, lo, hi, self._s_min)
+        if sum(force) > self._budget:
+            p = self._p
+            force = coupled_forces(
+                np.array([tau0, tau1]), p.radius, np.array(lo), np.array(hi), p.sum_min, self._budget
+            ).tolist()
+            self.coupled_ticks += 1
+        self._prev = force
+        return force
+
+
+@dataclass(frozen=True)
+class Run:
+    """Time series of one run on the reference's grid (read-only arrays, N samples).
+
+    Attributes:
+        controller: the controller's name.
+        reference: the plan on the grid.
+        force_N: load-cell normal force [N]; q, v: joint state; pressure_Pa: (N, 4) line pressures;
+        tau_demand_Nm: (N, 2) controller demand; allocated_N: (N, 4) cylinder forces of the
+        allocation; command_N: (N, 4) clutch force commands; line_force_N: (N, 4) line forces on
+        the pulleys [N]; diverged: the run stopped early (force beyond :data:`DIVERGED_N` or not finite).
+
+    """
+
+    controller: str
+    reference: ContactReference
+    force_N: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    pressure_Pa: np.ndarray
+    tau_demand_Nm: np.ndarray
+    allocated_N: np.ndarray
+    command_N: np.ndarray
+    line_force_N: np.ndarray
+    diverged: bool
+
+    @property
+    def error_N(self) -> np.ndarray:
+        """Load-cell force minus reference [N]."""
+        return self.force_N - self.reference.force_N
+
+    def band_N(self, mask: np.ndarray | None = None) -> tuple[float, float]:
+        """(below, above): min and max of the error over ``mask`` (default: the measured window) [N]."""
+        e = self.error_N[self._mask(mask)]
+        return float(np.min(e)), float(np.max(e))
+
+    def rms_N(self, mask: np.ndarray | None = None) -> float:
+        """RMS error over ``mask`` (default: the measured window) [N]."""
+        e = self.error_N[self._mask(mask)]
+        return float(np.sqrt(np.mean(e * e)))
+
+    def min_force_N(self, mask: np.ndarray | None = None) -> float:
+        """Least load-cell force over ``mask`` (default: the measured window) [N]."""
+        return float(np.min(self.force_N[self._mask(mask)]))
+
+    @property
+    def contact_lost_s(self) -> float | None:
+        """First task time [s] the normal force drops to zero after contact was made while the plan pushes, or ``None``."""
+        f, ref = self.force_N, self.reference.force_N
+        made = np.flatnonzero(f > 0.0)
+        if made.size == 0:
+            return None
+        lost = np.flatnonzero((f[made[0] :] <= 0.0) & (ref[made[0] :] > 0.0))
+        return None if lost.size == 0 else float(self.reference.t_s[made[0] + lost[0]])
+
+    @property
+    def stable(self) -> bool:
+        """Not diverged, no contact loss in the second half of the holds, no growing error over the holds."""
+        if self.diverged or not np.all(np.isfinite(self.force_N)):
+            return False
+        idx = np.flatnonzero(self.reference.hold)
+        if idx.size < 8:
+            return True
+        n = idx.size
+        late = idx[n // 2 :]
+        if np.any((self.force_N[late] <= 0.0) & (self.reference.force_N[late] > 0.0)):
+            return False
+        e = self.error_N
+        second = math.sqrt(float(np.mean(e[idx[n // 4 : n // 2]] ** 2)))
+        last = math.sqrt(float(np.mean(e[idx[3 * n // 4 :]] ** 2)))
+        return last <= _GROWTH * max(second, 1e-6)
+
+    def _mask(self, mask: np.ndarray | None) -> np.ndarray:
+        m = self.reference.window if mask is None else np.asarray(mask, dtype=bool)
+        if not np.any(m):
+            m = self.reference.hold if np.any(self.reference.hold) else np.ones_like(m)
+        return m
+
+
+def simulate(
+    plant: CoupledArm,
+    controller: ForceController,
+    reference: ContactReference,
+    env: np.ndarray,
+    *,
+    allocator: Allocator | None = None,
+) -> Run:
+    """Run ``controller`` on ``plant`` over ``reference`` with the environment rows ``env`` (N, substeps, 8).
+
+    The run starts from the plan's state at the first sample, every line in static
+    equilibrium at the allocation of the first planned torques.
+    """
+    n = len(reference)
+    if env.shape != (n, plant.options.substeps, 9):
+        raise ValueError(f"env must have shape {(n, plant.options.substeps, 9)}, got {env.shape}")
+    env = np.array(env)
+    env.setflags(write=False)
+    fast = TickAllocator(allocator or Allocator(plant.params, dt_s=plant.dt_s))
+    start = fast.allocate(float(reference.tau_Nm[0, 0]), float(reference.tau_Nm[0, 1]))
+    z = plant.initial_state(reference.q[0], reference.v[0], np.array(start))
+    pos, _ = plant.kinematics(z[0:2])
+    anchor = float(pos[1] + env[0, 0, 1])
+    Q, V, F = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
+    P, TAU, ALLOC, CMD, LINE = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))
+    controller.reset()
+    line_loop = getattr(controller, "clutch_force_command_N", None)
+    t = reference.t_s
+    command = np.array(start)
+    diverged = False
+    last = n
+    for k in range(n):
+        rows = env[k]
+        forces = plant.contact_forces(z, rows[0], anchor)
+        f_n = forces[0]
+        Q[k], V[k], F[k] = z[0:2], z[2:4], f_n
+        P[k] = plant.pressure_Pa(z, command)
+        LINE[k] = plant.line_force_N(z, command)
+        row = rows[0]
+        m = Measurement(float(t[k]), Q[k], V[k], f_n, P[k], row[0:2], row[2:4], row[4:6])
+        tau = controller.joint_torque_demand(m)
+        TAU[k] = tau
+        alloc = fast.allocate(float(tau[0]), float(tau[1]))
+        ALLOC[k] = alloc
+        command = np.asarray(line_loop(m, ALLOC[k]) if line_loop is not None else ALLOC[k], dtype=float)
+        CMD[k] = command
+        z, anchor = plant.advance(z, command, rows, anchor, forces)
+        if not (abs(f_n) < DIVERGED_N and np.all(np.isfinite(z[0:4]))):
+            diverged, last = True, k + 1
+            break
+    if diverged:
+        for a in (Q, V, P, TAU, ALLOC, CMD, LINE):
+            a[last:] = np.nan
+        F[last:] = np.nan
+    arrays = {}
+    for name, a in (("q", Q), ("v", V), ("force_N", F), ("pressure_Pa", P), ("tau_demand_Nm", TAU)):
+        a.setflags(write=False)
+        arrays[name] = a
+    for name, a in (("allocated_N", ALLOC), ("command_N", CMD), ("line_force_N", LINE)):
+        a.setflags(write=False)
+        arrays[name] = a
+    return Run(controller=controller.name, reference=reference, diverged=diverged, **arrays)
