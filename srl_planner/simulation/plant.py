@@ -150,9 +150,9 @@ class CoupledArm:
                     self.K2[i, o + 1], self.K2[i, j] = p.k2_N_m, -p.k2_N_m * s * r
         self.T = self.B @ self.K2
         self._gravity = self.model.gravity  # held reference: its linear part is set every step (g - a_mount)
-        self._steps: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
-        self._q_ref: np.ndarray | None = None
-        self._Av: dict[bool, np.ndarray] = {}
+        self._steps: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._gravity_buffer = np.zeros(3)
+        self._w = np.zeros(self.n + 8)  # [z, F_cmd, N0, N1] of one step
 
     # -- kinematics and dynamics at a state ----------------------------------------
     def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -205,23 +205,24 @@ class CoupledArm:
             E[2 + j, 4 + j] = 1.0
         return E
 
-    def _step_matrices(self, q: np.ndarray, in_contact: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        if self._q_ref is None or np.max(np.abs(q - self._q_ref)) > self.options.relinearise_rad:
-            self._q_ref = np.array(q, dtype=float)
-            self._steps.clear()
-        if in_contact not in self._steps:
-            A = self.linear_matrix(self._q_ref, in_contact)
-            E = self.input_matrix()
+    def _step_matrices(self, q: np.ndarray, in_contact: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``([Phi, G], [T; A_v])`` at the reference nearest ``q`` on a grid of ``relinearise_rad`` (cached per plant)."""
+        step = self.options.relinearise_rad
+        q0, q1 = q[0:2].tolist()
+        key = (math.floor(q0 / step + 0.5), math.floor(q1 / step + 0.5), in_contact)
+        cached = self._steps.get(key)
+        if cached is None:
+            q_ref = np.array([key[0] * step, key[1] * step])
+            A = self.linear_matrix(q_ref, in_contact)
             n = self.n
             # [z, F_cmd, N0, N1]: F_cmd and N0 held, N0' = N1 (the remainder's first-order hold)
             aug = np.zeros((n + 8, n + 8))
-            aug[:n, :n], aug[:n, n : n + 6] = A, E
+            aug[:n, :n], aug[:n, n : n + 6] = A, self.input_matrix()
             aug[n + 4 : n + 6, n + 6 : n + 8] = np.eye(2)
             X = linalg.expm(aug * self.h_s)
-            self._steps[in_contact] = (X[:n, :n].copy(), X[:n, n:].copy())
-            self._Av[in_contact] = A[2:4].copy()
-        Phi, G = self._steps[in_contact]
-        return Phi, G, self._Av[in_contact]
+            cached = (np.ascontiguousarray(X[:n, :]), np.vstack([self.T, A[2:4]]))
+            self._steps[key] = cached
+        return cached
 
     # -- state ---------------------------------------------------------------------
     def initial_state(self, q: np.ndarray, v: np.ndarray, force_N: np.ndarray) -> np.ndarray:
@@ -255,17 +256,20 @@ class CoupledArm:
         """Wall forces at state ``z`` and environment row ``env`` (see :data:`ENV_COLUMNS`).
 
         Returns ``(f_n, f_t, penetration, J, anchor, df_n, df_t)``: normal force [N] (>= 0),
-        tangential force along +up on the wall [N], penetration [m], the Jacobian, the stick point
+        tangential force along +up on the wall [N], penetration [m], the Jacobian rows
+        ``(dforward/dq1, dforward/dq2, dup/dq1, dup/dq2)`` [m/rad], the stick point
         (world up [m]) after a slip, and the rates [N/s] at which the mount and the drilling
         change the two forces at a still arm (the first-order hold of the remainder).
         """
         c = self.contact
         J6 = pin.computeFrameJacobian(self.model, self.data, z[0:2], self.ee, pin.LOCAL_WORLD_ALIGNED)
-        pos = self.data.oMf[self.ee].translation
-        v0, v1 = z[2], z[3]
-        vf = J6[0, 0] * v0 + J6[0, 1] * v1
-        vu = J6[2, 0] * v0 + J6[2, 1] * v1
-        delta = pos[0] - self.wall_forward_m + env[0] + env[6]
+        pf, _, pu = self.data.oMf[self.ee].translation.tolist()
+        (jf0, jf1), _, (ju0, ju1) = J6[0:3].tolist()
+        J6 = (jf0, jf1, ju0, ju1)
+        v0, v1 = z[2:4].tolist()
+        vf = jf0 * v0 + jf1 * v1
+        vu = ju0 * v0 + ju1 * v1
+        delta = pf - self.wall_forward_m + env[0] + env[6]
         f_n = df_n = df_t = 0.0
         if delta > 0.0:
             f_n = c.k_N_m * delta + c.b_Ns_m * (vf + env[2] + env[7])
@@ -273,7 +277,7 @@ class CoupledArm:
                 f_n = 0.0
             else:
                 df_n = c.k_N_m * (env[2] + env[7]) + c.b_Ns_m * (env[4] + env[8])
-        up = pos[2] + env[1]  # pad height in the world (relative to the standing mount)
+        up = pu + env[1]  # pad height in the world (relative to the standing mount)
         f_t = 0.0
         if f_n > 0.0 and c.sticks:
             rate = vu + env[3]
@@ -288,18 +292,20 @@ class CoupledArm:
             anchor_m = up
         return f_n, f_t, delta, J6, anchor_m, df_n, df_t
 
-    def acceleration(self, z: np.ndarray, tau_lines: np.ndarray, env: np.ndarray, f_n: float, f_t: float, J6) -> tuple:
+    def acceleration(self, z: np.ndarray, tau_lines, env, f_n: float, f_t: float, J) -> tuple:
         """Joint accelerations [rad/s²] (Pinocchio, mount acceleration as gravity), as two floats.
 
         Also sets ``self._M`` (the mass matrix at ``q``) for :meth:`_solve`.
         """
-        self._gravity.linear = np.array([-env[4], 0.0, -self.g - env[5]])
+        g = self._gravity_buffer
+        g[0], g[2] = -env[4], -self.g - env[5]
+        self._gravity.linear = g
         q, v = z[0:2], z[2:4]
-        h = pin.nonLinearEffects(self.model, self.data, q, v)
-        M = pin.crba(self.model, self.data, q)
-        r0 = tau_lines[0] - h[0] - J6[0, 0] * f_n - J6[2, 0] * f_t
-        r1 = tau_lines[1] - h[1] - J6[0, 1] * f_n - J6[2, 1] * f_t
-        self._M = (M[0, 0], M[0, 1], M[1, 1])
+        h0, h1 = pin.nonLinearEffects(self.model, self.data, q, v).tolist()
+        (m00, m01), (_, m11) = pin.crba(self.model, self.data, q).tolist()
+        r0 = tau_lines[0] - h0 - J[0] * f_n - J[2] * f_t
+        r1 = tau_lines[1] - h1 - J[1] * f_n - J[3] * f_t
+        self._M = (m00, m01, m11)
         return self._solve(r0, r1)
 
     def _solve(self, r0: float, r1: float) -> tuple[float, float]:
@@ -319,20 +325,24 @@ class CoupledArm:
         :meth:`contact_forces` of ``z`` (already computed for the measurement).
         Returns ``(z_next, anchor_m)``.
         """
-        u = np.empty(8)
-        u[0:4] = command_N
+        n = self.n
+        w = self._w
+        w[n : n + 4] = command_N
         forces = first
+        ideal = self.ideal
         for m in range(self.options.substeps):
             env = env_rows[m]
             if m > 0:
                 forces = self.contact_forces(z, env, anchor_m)
-            f_n, f_t, delta, J6, anchor_m, df_n, df_t = forces
-            tau = self.B @ command_N if self.ideal else self.T @ z
-            a0, a1 = self.acceleration(z, tau, env, f_n, f_t, J6)
-            Phi, G, Av = self._step_matrices(z[0:2], delta > 0.0)
-            lin = Av @ z
-            u[4] = a0 - lin[0]
-            u[5] = a1 - lin[1]
-            u[6], u[7] = self._solve(-J6[0, 0] * df_n - J6[2, 0] * df_t, -J6[0, 1] * df_n - J6[2, 1] * df_t)
-            z = Phi @ z + G @ u
+            f_n, f_t, delta, J, anchor_m, df_n, df_t = forces
+            step, TAv = self._step_matrices(z, delta > 0.0)
+            t0, t1, l0, l1 = (TAv @ z).tolist()  # line torques and the linear part of the accelerations
+            if ideal:
+                t0, t1 = (self.B @ command_N).tolist()
+            a0, a1 = self.acceleration(z, (t0, t1), env, f_n, f_t, J)
+            w[:n] = z
+            w[n + 4] = a0 - l0
+            w[n + 5] = a1 - l1
+            w[n + 6], w[n + 7] = self._solve(-J[0] * df_n - J[2] * df_t, -J[1] * df_n - J[3] * df_t)
+            z = step @ w
         return z, anchor_m

@@ -166,13 +166,15 @@ def simulate(
         raise ValueError(f"env must have shape {(n, plant.options.substeps, 9)}, got {env.shape}")
     env = np.array(env)
     env.setflags(write=False)
+    env_list = env.tolist()
     fast = TickAllocator(allocator or Allocator(plant.params, dt_s=plant.dt_s))
     start = fast.allocate(float(reference.tau_Nm[0, 0]), float(reference.tau_Nm[0, 1]))
     z = plant.initial_state(reference.q[0], reference.v[0], np.array(start))
     pos, _ = plant.kinematics(z[0:2])
     anchor = float(pos[1] + env[0, 0, 1])
-    Q, V, F = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
-    P, TAU, ALLOC, CMD, LINE = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4))
+    F = np.zeros(n)
+    P, TAU, ALLOC, CMD = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 4)), np.zeros((n, 4))
+    Z = np.zeros((n, plant.n))
     controller.reset()
     line_loop = getattr(controller, "clutch_force_command_N", None)
     t = reference.t_s
@@ -180,14 +182,13 @@ def simulate(
     diverged = False
     last = n
     for k in range(n):
-        rows = env[k]
+        rows = env_list[k]
         forces = plant.contact_forces(z, rows[0], anchor)
         f_n = forces[0]
-        Q[k], V[k], F[k] = z[0:2], z[2:4], f_n
+        Z[k], F[k] = z, f_n
         P[k] = plant.pressure_Pa(z, command)
-        LINE[k] = plant.line_force_N(z, command)
-        row = rows[0]
-        m = Measurement(float(t[k]), Q[k], V[k], f_n, P[k], row[0:2], row[2:4], row[4:6])
+        row = env[k, 0]
+        m = Measurement(float(t[k]), Z[k, 0:2], Z[k, 2:4], f_n, P[k], row[0:2], row[2:4], row[4:6])
         tau = controller.joint_torque_demand(m)
         TAU[k] = tau
         alloc = fast.allocate(float(tau[0]), float(tau[1]))
@@ -195,9 +196,11 @@ def simulate(
         command = np.asarray(line_loop(m, ALLOC[k]) if line_loop is not None else ALLOC[k], dtype=float)
         CMD[k] = command
         z, anchor = plant.advance(z, command, rows, anchor, forces)
-        if not (abs(f_n) < DIVERGED_N and np.all(np.isfinite(z[0:4]))):
+        if not (abs(f_n) < DIVERGED_N and math.isfinite(z[0] + z[1] + z[2] + z[3])):
             diverged, last = True, k + 1
             break
+    LINE = Z @ plant.K2.T if not plant.ideal else CMD.copy()
+    Q, V = Z[:, 0:2].copy(), Z[:, 2:4].copy()
     if diverged:
         for a in (Q, V, P, TAU, ALLOC, CMD, LINE):
             a[last:] = np.nan
