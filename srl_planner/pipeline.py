@@ -29,7 +29,7 @@ from .params import SrlParams
 from .planning import MountMotion, Phase, PhaseKind, Planner, PlanningProblem
 from .planning.trajectory import Trajectory
 from .tasks import PhaseKindName, Task, load_task
-from .tracking import DrillingVibration, tracking_report
+from .wearer.tracking import DrillingVibration, tracking_report
 from .wearer_load import SupportModel, trajectory_wearer_load
 
 __all__ = ["Pipeline", "PlanResult", "plan_task", "problem_from_task", "trajectory_peaks"]
@@ -218,7 +218,13 @@ class Pipeline:
             if any(p.kind is not PhaseKindName.REACH for p in task.phases):
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 extras["tracking"] = tracking_report(
-                    self.arm, traj, params=self.params, drilling=drilling, selected=task.controller
+                    self.arm,
+                    traj,
+                    params=self.params,
+                    drilling=drilling,
+                    selected=task.controller,
+                    mount_motion=problem.mount_motion,
+                    friction=task.contact.friction,
                 )
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.

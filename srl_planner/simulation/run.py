@@ -25,8 +25,9 @@ from .controllers import ForceController, Measurement
 from .plant import CoupledArm
 from .reference import ContactReference
 
-__all__ = ["TickAllocator", "Run", "simulate", "DIVERGED_N"]
+__all__ = ["TickAllocator", "Run", "simulate", "DIVERGED_N", "CONTACT_MADE_N"]
 
+CONTACT_MADE_N = 1.0  # [N] contact counts as made once the load cell first reads this much
 DIVERGED_N = 1e4  # [N] a normal force this large ends the run as diverged
 _GROWTH = 3.0  # RMS error of the last quarter of the hold over its second quarter that marks divergence
 
@@ -116,12 +117,12 @@ class Run:
 
     @property
     def contact_lost_s(self) -> float | None:
-        """First task time [s] the normal force drops to zero after contact was made while the plan pushes, or ``None``."""
+        """First task time [s] the force drops to zero after it first reached :data:`CONTACT_MADE_N`, while the plan pushes at least that much, or ``None``."""
         f, ref = self.force_N, self.reference.force_N
-        made = np.flatnonzero(f > 0.0)
+        made = np.flatnonzero(f >= CONTACT_MADE_N)
         if made.size == 0:
             return None
-        lost = np.flatnonzero((f[made[0] :] <= 0.0) & (ref[made[0] :] > 0.0))
+        lost = np.flatnonzero((f[made[0] :] <= 0.0) & (ref[made[0] :] >= CONTACT_MADE_N))
         return None if lost.size == 0 else float(self.reference.t_s[made[0] + lost[0]])
 
     @property

@@ -1,0 +1,203 @@
+"""The coupled arm linearised in contact: loop gains, stability margins, gain limits.
+
+At a configuration ``q_ref`` in contact, the plant of :mod:`~srl_planner.simulation.plant`
+without its remainder (gravity stiffness, Coriolis terms and the mount's pseudo-force are
+second order at rest) is ``z' = A z + E_F F_cmd``. The allocation is linearised at the planned
+torques: at preload without co-contraction the closed form gives the driving cylinder of
+each joint ``dF = d tau / r`` and its antagonist nothing (``allocation_gain``). Discretised
+by zero-order hold at the controller period, with the PI of the controllers
+``C(z) = kp + ki dt z / (z - 1)`` (``s_k = s_{k-1} + e_k dt``, as the simulation runs it):
+
+* load-cell PI: SISO loop from the normal-force correction ``u`` [N] (through ``J^T n``, the
+  allocation and the lines) to the load-cell force ``f_n = k_n J_f q + b_n J_f v`` [N];
+* pressure PI: four loops from clutch commands to the master-side forces ``k1 (x1 - x2)``;
+  each line's loop is broken at its input with the other three closed.
+
+Margins by python-control (``stability_margins`` on the frequency response up to Nyquist);
+the gain limit by the closed-loop eigenvalues (both PI gains times a common factor, first
+factor that puts an eigenvalue on the unit circle), as on the bench
+(:func:`~srl_planner.actuation.force_control.max_stable_gain`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy import linalg, optimize
+
+from ..actuation.force_control import PIGains
+from .plant import CoupledArm
+
+__all__ = ["LoopMargins", "ArmLoops", "allocation_gain"]
+
+
+def allocation_gain(plant: CoupledArm, tau_Nm: np.ndarray) -> np.ndarray:
+    """(4, 2) cylinder force change per joint torque change [N/(N·m)] at the planned torques.
+
+    The driving cylinder of joint ``j`` (``+`` for ``tau_j >= 0``) takes ``1 / r_j``.
+    """
+    G = np.zeros((4, 2))
+    for j in (0, 1):
+        i = 2 * j if tau_Nm[j] >= 0.0 else 2 * j + 1
+        G[i, j] = (1.0 if i % 2 == 0 else -1.0) / plant.radius[j]
+    return G
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins of one loop (discrete, 1.5 kHz).
+
+    Attributes:
+        gain_margin_dB: python-control gain margin [dB] (inf if the phase never crosses -180°).
+        phase_margin_deg: phase margin [deg].
+        crossover_Hz: gain-crossover frequency [Hz].
+        max_gain_factor: factor on both PI gains at which a closed-loop eigenvalue reaches the
+            unit circle (inf: none up to 1e4).
+
+    """
+
+    gain_margin_dB: float
+    phase_margin_deg: float
+    crossover_Hz: float
+    max_gain_factor: float
+
+    @property
+    def eigen_gain_margin_dB(self) -> float:
+        """``20 log10(max_gain_factor)`` [dB]."""
+        return 20.0 * math.log10(self.max_gain_factor) if math.isfinite(self.max_gain_factor) else math.inf
+
+    def to_json(self) -> dict:
+        """JSON-ready dict."""
+
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        return {
+            "gain_margin_dB": num(self.gain_margin_dB),
+            "phase_margin_deg": num(self.phase_margin_deg),
+            "crossover_Hz": num(self.crossover_Hz),
+            "eigen_gain_margin_dB": num(self.eigen_gain_margin_dB),
+        }
+
+
+class ArmLoops:
+    """Discrete linear loops of the arm at ``q_ref`` and the planned torques ``tau_Nm``."""
+
+    def __init__(self, plant: CoupledArm, q_ref: np.ndarray, tau_Nm: np.ndarray):
+        if plant.ideal:
+            raise ValueError("the loop analysis needs the line dynamics (ideal_lines=False)")
+        self.plant = plant
+        q_ref = np.asarray(q_ref, dtype=float)
+        A = plant.linear_matrix(q_ref, True)
+        E = plant.input_matrix()[:, 0:4]
+        n = plant.n
+        aug = np.zeros((n + 4, n + 4))
+        aug[:n, :n], aug[:n, n:] = A, E
+        X = linalg.expm(aug * plant.dt_s)
+        self.Ad, self.Bd = X[:n, :n], X[:n, n:]
+        self.dt = plant.dt_s
+        _, J = plant.kinematics(q_ref)
+        c = plant.contact
+        self.C_force = np.zeros(n)
+        self.C_force[0:2] = c.k_N_m * J[0]
+        self.C_force[2:4] = c.b_Ns_m * J[0]
+        self.B_force = self.Bd @ allocation_gain(plant, tau_Nm) @ J[0]  # per newton of normal correction
+        self.C_pressure = plant.P * plant.slave_area_m2  # (4, n): k1 (x1 - x2)
+
+    # -- load-cell PI ------------------------------------------------------------
+    def force_plant(self) -> control.StateSpace:
+        """Discrete SISO plant: normal-force correction [N] -> load-cell force [N]."""
+        return control.ss(self.Ad, self.B_force[:, None], self.C_force[None, :], 0.0, self.dt)
+
+    def _pi(self, gains: PIGains) -> control.TransferFunction:
+        kp, ki, dt = gains.kp, gains.ki_per_s, self.dt
+        return control.tf([kp + ki * dt, -kp], [1.0, -1.0], dt)
+
+    def _closed_force(self, gains: PIGains) -> np.ndarray:
+        """Closed-loop state matrix of the load-cell PI (state: plant, integrator s_{k-1})."""
+        n = self.Ad.shape[0]
+        K, ki, dt = gains.kp + gains.ki_per_s * self.dt, gains.ki_per_s, self.dt
+        b, c = self.B_force, self.C_force
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = self.Ad - K * np.outer(b, c)
+        M[:n, n] = ki * b
+        M[n, :n] = -dt * c
+        M[n, n] = 1.0
+        return M
+
+    def _closed_pressure(self, gains: PIGains) -> np.ndarray:
+        n = self.Ad.shape[0]
+        K, ki, dt = gains.kp + gains.ki_per_s * self.dt, gains.ki_per_s, self.dt
+        Bd, C = self.Bd, self.C_pressure
+        M = np.zeros((n + 4, n + 4))
+        M[:n, :n] = self.Ad - K * Bd @ C
+        M[:n, n:] = ki * Bd
+        M[n:, :n] = -dt * C
+        M[n:, n:] = np.eye(4)
+        return M
+
+    def _response(self, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(omega [rad/s], z, C (zI - Ad)^-1 B) on the frequency grid up to Nyquist."""
+        omega = self._omega()
+        z = np.exp(1j * omega * self.dt)
+        n = self.Ad.shape[0]
+        X = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - self.Ad[None], np.broadcast_to(B, (z.size, *B.shape)))
+        return omega, z, C[None] @ X
+
+    def force_margins(self, gains: PIGains) -> LoopMargins:
+        """Margins of the load-cell PI loop."""
+        omega, z, P = self._response(self.B_force[:, None], self.C_force[None, :])
+        L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P[:, 0, 0]
+        return self._margins(control.frd(L, omega), lambda g: self._closed_force(gains.scaled(g)))
+
+    def pressure_margins(self, gains: PIGains) -> LoopMargins:
+        """Worst margins over the four pressure loops, each broken at its line's input, the others closed.
+
+        ``L_i = c (P_ii - P_io c (I + c P_oo)^-1 P_oi)`` on the frequency grid (``c`` the PI).
+        """
+        omega, z, P = self._response(self.Bd, self.C_pressure)  # P: (F, 4, 4)
+        c = gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)
+        factor = self._max_factor(lambda g: self._closed_pressure(gains.scaled(g)))
+        worst: LoopMargins | None = None
+        for i in range(4):
+            o = [j for j in range(4) if j != i]
+            Poo = P[:, o][:, :, o]
+            inner = np.linalg.solve(np.eye(3)[None] + c[:, None, None] * Poo, P[:, o, i][..., None])[..., 0]
+            L = c * (P[:, i, i] - c * np.einsum("fj,fj->f", P[:, i, o], inner))
+            m = self._margins(control.frd(L, omega), None, factor)
+            if worst is None or (m.gain_margin_dB, m.phase_margin_deg) < (worst.gain_margin_dB, worst.phase_margin_deg):
+                worst = m
+        return worst  # type: ignore[return-value]
+
+    # -- helpers -----------------------------------------------------------------
+    def _omega(self) -> np.ndarray:
+        return np.logspace(-1.0, math.log10(math.pi / self.dt * 0.999), 3000)
+
+    def _margins(self, L, closed, factor: float | None = None) -> LoopMargins:
+        frd = L if isinstance(L, control.FrequencyResponseData) else control.frd(L, self._omega())
+        gm, pm, _, _, wgc, _ = control.stability_margins(frd)
+        gm_db = 20.0 * math.log10(gm) if gm is not None and np.isfinite(gm) and gm > 0 else math.inf
+        if factor is None:
+            factor = self._max_factor(closed)
+        return LoopMargins(
+            gain_margin_dB=float(gm_db),
+            phase_margin_deg=float(pm) if pm is not None and np.isfinite(pm) else math.inf,
+            crossover_Hz=float(wgc) / (2.0 * math.pi) if wgc is not None and np.isfinite(wgc) else math.nan,
+            max_gain_factor=float(factor),
+        )
+
+    @staticmethod
+    def _max_factor(closed) -> float:
+        def radius(g: float) -> float:
+            return float(np.max(np.abs(np.linalg.eigvals(closed(g))))) - 1.0
+
+        grid = np.logspace(-3.0, 4.0, 141)
+        if radius(grid[0]) >= 0.0:
+            return float(grid[0])
+        for lo, hi in zip(grid[:-1], grid[1:], strict=True):
+            if radius(hi) >= 0.0:
+                return float(optimize.brentq(radius, lo, hi, xtol=1e-10, rtol=1e-10))
+        return math.inf

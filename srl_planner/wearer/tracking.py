@@ -1,0 +1,283 @@
+"""Force tracking under the wearer's motion: the contact force the coupled arm delivers.
+
+The contact segment of a planned trajectory is simulated at 1.5 kHz on the coupled arm
+(:mod:`srl_planner.simulation`: both joints free, Pinocchio dynamics with the mount's
+acceleration, four Table-1 lines with their clutch lags, the four-clutch allocation every tick,
+a unilateral wall) under each controller, with the task's sway and, optionally, drilling.
+
+**Gains.** The bench tuning (:func:`~srl_planner.actuation.force_control.tune_pi` on the
+paper's one-DOF line with its compliant load) is kept where it transfers: a controller whose
+bench gains keep a gain margin of at least ``GAIN_MARGIN_DB`` (6 dB) on the coupled
+linearisation of the arm in contact (:class:`~srl_planner.simulation.linear.ArmLoops`,
+closed-loop eigenvalues, cross-checked with python-control's ``stability_margins``) keeps
+them; otherwise both gains are scaled by one factor to bring that margin to 6 dB (the PI's
+zero stays where the bench put it). The linearisation is taken at the first sample of the
+measured window.
+
+**Numbers** (:meth:`TrackingReport.to_json`), per controller, over the measured window (the
+holds after ``SETTLE_S``, :mod:`~srl_planner.simulation.reference`): ``band_N`` = [below,
+above] = min and max of force minus reference, ``rms_N``, ``min_force_N``; over the whole
+contact: ``contact_lost_s`` (first time the force drops to zero after it first reached
+``CONTACT_MADE_N`` while the plan pushes; ``null`` if never) and ``transient_band_N``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..actuation.force_control import Controller, PIGains, tune_pi
+from ..actuation.hydraulics import HydraulicChain
+from ..actuation.line_model import LineModel
+from ..errors import InputError
+from ..model.arm import Arm
+from ..params import SrlParams
+from ..planning.problem import MountMotion
+from ..simulation.contact import DrillingVibration, WallContact
+from ..simulation.controllers import ForceController, LoadCellPI, OpenLoop, PressurePI
+from ..simulation.linear import ArmLoops, LoopMargins
+from ..simulation.plant import CoupledArm, PlantOptions
+from ..simulation.reference import SETTLE_S, ContactReference, environment
+from ..simulation.run import CONTACT_MADE_N, Run, simulate
+
+__all__ = [
+    "GAIN_MARGIN_DB",
+    "CONTACT_MADE_N",
+    "ControllerResult",
+    "TrackingReport",
+    "TrackingSetup",
+    "arm_gains",
+    "tracking_report",
+    "DrillingVibration",
+]
+
+GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the bench)
+
+
+def arm_gains(loops: ArmLoops, params: SrlParams) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
+    """Bench gains, kept or scaled to ``GAIN_MARGIN_DB`` on the arm (module docstring).
+
+    Returns per PI controller ``(bench gains, arm gains, arm margins, how)``.
+    """
+    bench = LineModel.from_params(params)
+    out = {}
+    for controller, margins_of in (
+        (Controller.FORCE_PI, loops.force_margins),
+        (Controller.PRESSURE_PI, loops.pressure_margins),
+    ):
+        base = tune_pi(bench, controller).gains
+        m = margins_of(base)
+        target = 10.0 ** (GAIN_MARGIN_DB / 20.0)
+        if m.max_gain_factor >= target:
+            out[controller] = (base, base, m, "bench gains (margin on the arm >= 6 dB)")
+        else:
+            factor = m.max_gain_factor / target
+            gains = base.scaled(factor)
+            out[controller] = (base, gains, margins_of(gains), f"bench gains x {factor:.3f} (6 dB on the arm)")
+    return out
+
+
+@dataclass(frozen=True)
+class ControllerResult:
+    """One controller's run and its figures."""
+
+    name: str
+    run: Run
+    gains: PIGains | None
+    bench_gains: PIGains | None
+    margins: LoopMargins | None
+    tuning: str
+
+    def to_json(self) -> dict:
+        """Figures of the measured window (module docstring)."""
+        r = self.run
+        lo, hi = r.band_N()
+        every = np.isfinite(r.force_N)
+        tlo, thi = r.band_N(every)
+        rms = r.rms_N()
+
+        def gains(g: PIGains | None) -> dict | None:
+            return None if g is None else {"kp": g.kp, "ki_per_s": g.ki_per_s}
+
+        return {
+            "band_N": [lo, hi],
+            "rms_N": rms,
+            "rms_error_N": rms,
+            "min_force_N": r.min_force_N(),
+            "contact_lost_s": r.contact_lost_s,
+            "transient_band_N": [tlo, thi],
+            "stable": bool(r.stable),
+            "gains": gains(self.gains),
+            "bench_gains": gains(self.bench_gains),
+            "tuning": self.tuning,
+            "margins": None if self.margins is None else self.margins.to_json(),
+        }
+
+
+@dataclass(frozen=True)
+class TrackingReport:
+    """Tracking under each controller, with the disturbances and the contact that were applied."""
+
+    results: tuple[ControllerResult, ...]
+    drilling: DrillingVibration | None
+    contact: WallContact
+    selected: Controller | None = None
+
+    def result(self, controller: Controller | str) -> ControllerResult:
+        """The result of one controller."""
+        name = Controller(controller).value
+        for r in self.results:
+            if r.name == name:
+                return r
+        raise InputError(f"controller {name} was not simulated; have {[r.name for r in self.results]}")
+
+    def to_json(self) -> dict:
+        """JSON-ready dict for ``"tracking": {...}``."""
+        ref = self.results[0].run.reference
+        window = ref.t_s[ref.window] if np.any(ref.window) else ref.t_s
+        return {
+            "model": "coupled",
+            "selected": None if self.selected is None else self.selected.value,
+            "drilling": None if self.drilling is None else self.drilling.to_json(),
+            "contact": self.contact.to_json(),
+            "window": {
+                "rule": f"hold phases from {SETTLE_S:g} s after each hold begins",
+                "start_s": float(window[0]),
+                "end_s": float(window[-1]),
+            },
+            "controllers": {r.name: r.to_json() for r in self.results},
+        }
+
+    def plot(self, path: str | Path) -> Path:
+        """Figure: force vs reference per controller, with the paper's ±2 N band."""
+        from .tracking_plot import plot_tracking
+
+        return plot_tracking(self, path)
+
+
+@dataclass
+class TrackingSetup:
+    """What the runs of one trajectory share: plant (with its cached step matrices), reference, loops, gains."""
+
+    arm: Arm
+    params: SrlParams
+    plant: CoupledArm
+    reference: ContactReference
+    loops: ArmLoops
+    gains: dict
+
+    @classmethod
+    def build(
+        cls,
+        arm: Arm,
+        trajectory,
+        *,
+        params: SrlParams | None = None,
+        contact: WallContact | None = None,
+        mount_motion: MountMotion | None = None,
+        options: PlantOptions | None = None,
+    ) -> TrackingSetup:
+        """Plant and reference for ``trajectory`` (the wall where the plan touches it)."""
+        params = params or arm.params
+        dt = 1.0 / params.line.controller_rate_Hz
+        reference = ContactReference.from_trajectory(trajectory, dt)
+        t0 = float(reference.t_s[0])
+        # the wall: where the planned pad is at the start, in the world (mount offset added back)
+        pos = arm.forward_kinematics(reference.q[0])
+        offset = mount_motion.position(t0)[0] if mount_motion is not None else float(
+            np.interp(t0, trajectory.t, np.asarray(trajectory.mount_offset)[:, 0])
+        )
+        plant = CoupledArm(
+            arm, params=params, contact=contact, wall_forward_m=float(pos[0] + offset), options=options
+        )
+        k = int(np.flatnonzero(reference.window)[0]) if np.any(reference.window) else len(reference) - 1
+        loops = ArmLoops(plant, reference.q[k], reference.tau_Nm[k])
+        return cls(arm, params, plant, reference, loops, arm_gains(loops, params))
+
+    def controller(self, controller: Controller | str) -> ForceController:
+        """A fresh controller with the arm's gains."""
+        c = Controller(controller)
+        if c is Controller.OPEN_LOOP:
+            return OpenLoop(self.reference)
+        gains = self.gains[c][1]
+        if c is Controller.FORCE_PI:
+            return LoadCellPI(self.reference, self.arm, gains)
+        chain = HydraulicChain.from_params(self.params)
+        return PressurePI(self.reference, gains, chain.slave_area_m2, chain.force_max_clutch_N)
+
+    def run(self, controller, env: np.ndarray) -> Run:
+        """Simulate one controller (instance or name) in the environment ``env``."""
+        c = controller if hasattr(controller, "joint_torque_demand") else self.controller(controller)
+        return simulate(self.plant, c, self.reference, env)
+
+    def environment(self, *, mount_motion=None, trajectory=None, drilling=None, sway: bool = True) -> np.ndarray:
+        """Environment rows for this plant's sub-steps."""
+        return environment(
+            self.reference,
+            self.plant.options.substeps,
+            mount_motion=mount_motion,
+            trajectory=trajectory,
+            drilling=drilling,
+            sway=sway,
+        )
+
+
+def tracking_report(
+    arm: Arm,
+    trajectory,
+    *,
+    params: SrlParams | None = None,
+    drilling: DrillingVibration | None = None,
+    controllers: tuple[Controller, ...] = tuple(Controller),
+    selected: Controller | str | None = None,
+    mount_motion: MountMotion | None = None,
+    contact: WallContact | None = None,
+    friction: float = 0.5,
+    sway: bool = True,
+) -> TrackingReport:
+    """Simulate the contact of ``trajectory`` under each controller on the coupled arm (module docstring).
+
+    Args:
+        arm: the arm. params: the design (default ``arm.params``).
+        trajectory: a planned trajectory with a contact phase.
+        drilling: the drilling vibration during holds, or ``None``.
+        controllers: which controllers to run.
+        selected: the task's controller (reported).
+        mount_motion: the task's sway; ``None``: the trajectory's mount samples.
+        contact: the wall (default: the paper's compliant load as the panel, ``friction``).
+        sway: apply the mount motion.
+
+    Raises:
+        InputError: no contact phase in ``trajectory``.
+
+    """
+    params = params or arm.params
+    if contact is None:
+        if not (math.isfinite(friction) and friction >= 0.0):
+            raise InputError(f"friction = {friction!r} must be finite and >= 0")
+        contact = WallContact.from_params(params, friction=friction)
+    setup = TrackingSetup.build(arm, trajectory, params=params, contact=contact, mount_motion=mount_motion)
+    env = setup.environment(mount_motion=mount_motion, trajectory=trajectory, drilling=drilling, sway=sway)
+    results = []
+    for c in controllers:
+        c = Controller(c)
+        tuned = setup.gains.get(c)
+        results.append(
+            ControllerResult(
+                name=c.value,
+                run=setup.run(c, env),
+                gains=None if tuned is None else tuned[1],
+                bench_gains=None if tuned is None else tuned[0],
+                margins=None if tuned is None else tuned[2],
+                tuning="planned torques through the allocation" if tuned is None else tuned[3],
+            )
+        )
+    return TrackingReport(
+        results=tuple(results),
+        drilling=drilling,
+        contact=contact,
+        selected=None if selected is None else Controller(selected),
+    )
