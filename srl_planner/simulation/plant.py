@@ -65,7 +65,7 @@ ENV_COLUMNS = (
     "drilling_m_s",
     "drilling_m_s2",
 )
-"""Columns of an environment row: mount offset, velocity, acceleration (forward, up), panel displacement, rate, acceleration."""
+"""Environment row: mount offset, velocity, acceleration (forward, up); panel displacement, rate, acceleration."""
 
 
 @dataclass(frozen=True)
@@ -188,8 +188,17 @@ class CoupledArm:
             for i in range(4):
                 j, s, r, o = JOINT_OF[i], SIGN[i], self.radius[JOINT_OF[i]], 4 + 5 * i
                 A[o, o + 2] = A[o + 1, o + 3] = 1.0
-                A[o + 2, [o, o + 1, o + 2, o + 4]] = [-p.k1_N_m / p.m1_kg, p.k1_N_m / p.m1_kg, -p.b1_Ns_m / p.m1_kg, 1.0 / p.m1_kg]
-                A[o + 3, [o, o + 1, o + 3]] = [p.k1_N_m / p.m2_kg, -(p.k1_N_m + p.k2_N_m) / p.m2_kg, -p.b2_Ns_m / p.m2_kg]
+                A[o + 2, [o, o + 1, o + 2, o + 4]] = [
+                    -p.k1_N_m / p.m1_kg,
+                    p.k1_N_m / p.m1_kg,
+                    -p.b1_Ns_m / p.m1_kg,
+                    1.0 / p.m1_kg,
+                ]
+                A[o + 3, [o, o + 1, o + 3]] = [
+                    p.k1_N_m / p.m2_kg,
+                    -(p.k1_N_m + p.k2_N_m) / p.m2_kg,
+                    -p.b2_Ns_m / p.m2_kg,
+                ]
                 if self.options.attached[i]:
                     A[o + 3, j] = p.k2_N_m * s * r / p.m2_kg
                 A[o + 4, o + 4] = -1.0 / p.clutch_time_constant_s
@@ -206,7 +215,7 @@ class CoupledArm:
         return E
 
     def _step_matrices(self, q: np.ndarray, in_contact: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``([Phi, G], [T; A_v])`` at the reference nearest ``q`` on a grid of ``relinearise_rad`` (cached per plant)."""
+        """``([Phi, G], [T; A_v])`` at the grid point nearest ``q`` (pitch ``relinearise_rad``, cached)."""
         step = self.options.relinearise_rad
         q0, q1 = q[0:2].tolist()
         key = (math.floor(q0 / step + 0.5), math.floor(q1 / step + 0.5), in_contact)

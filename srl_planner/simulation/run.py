@@ -117,7 +117,10 @@ class Run:
 
     @property
     def contact_lost_s(self) -> float | None:
-        """First task time [s] the force drops to zero after it first reached :data:`CONTACT_MADE_N`, while the plan pushes at least that much, or ``None``."""
+        """First time [s] the force drops to zero after reaching :data:`CONTACT_MADE_N`, or ``None``.
+
+        Counted while the plan pushes at least :data:`CONTACT_MADE_N` (not at the end of a release).
+        """
         f, ref = self.force_N, self.reference.force_N
         made = np.flatnonzero(f >= CONTACT_MADE_N)
         if made.size == 0:

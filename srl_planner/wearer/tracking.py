@@ -187,12 +187,12 @@ class TrackingSetup:
         t0 = float(reference.t_s[0])
         # the wall: where the planned pad is at the start, in the world (mount offset added back)
         pos = arm.forward_kinematics(reference.q[0])
-        offset = mount_motion.position(t0)[0] if mount_motion is not None else float(
-            np.interp(t0, trajectory.t, np.asarray(trajectory.mount_offset)[:, 0])
+        offset = (
+            mount_motion.position(t0)[0]
+            if mount_motion is not None
+            else float(np.interp(t0, trajectory.t, np.asarray(trajectory.mount_offset)[:, 0]))
         )
-        plant = CoupledArm(
-            arm, params=params, contact=contact, wall_forward_m=float(pos[0] + offset), options=options
-        )
+        plant = CoupledArm(arm, params=params, contact=contact, wall_forward_m=float(pos[0] + offset), options=options)
         k = int(np.flatnonzero(reference.window)[0]) if np.any(reference.window) else len(reference) - 1
         loops = ArmLoops(plant, reference.q[k], reference.tau_Nm[k])
         return cls(arm, params, plant, reference, loops, arm_gains(loops, params))
@@ -241,13 +241,15 @@ def tracking_report(
     """Simulate the contact of ``trajectory`` under each controller on the coupled arm (module docstring).
 
     Args:
-        arm: the arm. params: the design (default ``arm.params``).
+        arm: the arm.
+        params: the design (default ``arm.params``).
         trajectory: a planned trajectory with a contact phase.
         drilling: the drilling vibration during holds, or ``None``.
         controllers: which controllers to run.
         selected: the task's controller (reported).
         mount_motion: the task's sway; ``None``: the trajectory's mount samples.
-        contact: the wall (default: the paper's compliant load as the panel, ``friction``).
+        contact: the wall (default: the paper's compliant load as the panel, with ``friction``).
+        friction: the pad's Coulomb coefficient on the panel (the task's ``contact.friction``).
         sway: apply the mount motion.
 
     Raises:

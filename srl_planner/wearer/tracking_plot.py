@@ -24,7 +24,11 @@ def plot_tracking(report, path: str | Path) -> Path:
     for ax, r in zip(axes[:, 0], results, strict=True):
         run, ref = r.run, r.run.reference
         ax.fill_between(
-            ref.t_s, ref.force_N - PAPER_BAND_N, ref.force_N + PAPER_BAND_N, color="0.85", lw=0,
+            ref.t_s,
+            ref.force_N - PAPER_BAND_N,
+            ref.force_N + PAPER_BAND_N,
+            color="0.85",
+            lw=0,
             label=f"paper's ±{PAPER_BAND_N:g} N",
         )
         ax.plot(ref.t_s, ref.force_N, "k--", lw=1.0, label="reference")

@@ -1,0 +1,314 @@
+"""Force tracking on the coupled arm: exactness, a one-line cross-check, the contact, margins, the panel task."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from srl_planner.actuation.allocation import Allocator
+from srl_planner.actuation.force_control import Controller
+from srl_planner.actuation.line_model import LineModel, LoadImpedance, Signal
+from srl_planner.model.arm import Arm
+from srl_planner.pipeline import Pipeline, problem_from_task
+from srl_planner.planning.trajectory import Trajectory
+from srl_planner.resources import tasks_dir
+from srl_planner.simulation.contact import DrillingVibration, WallContact, normal_force
+from srl_planner.simulation.controllers import ForceController, LineLoopController, LoadCellPI, Measurement
+from srl_planner.simulation.linear import ArmLoops
+from srl_planner.simulation.plant import CoupledArm, PlantOptions
+from srl_planner.simulation.reference import ContactReference
+from srl_planner.simulation.run import TickAllocator, simulate
+from srl_planner.tasks import load_task
+from srl_planner.wearer.tracking import TrackingSetup, arm_gains, tracking_report
+
+FORCE_N = 23.0  # [N] the paper's panel holding force
+PAPER_BAND_TEST_N = 2.5  # [N] issue 12: the load-cell loop's drilling band within ±2.5 N
+RELIN = 0.0001
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return Arm.default()
+
+
+@pytest.fixture(scope="module")
+def q_panel(arm):
+    return arm.inverse_kinematics((0.43, 0.144))[0].q
+
+
+def _hold(arm, q, force_N, duration_s=0.6, dt=0.01):
+    """A still hold at ``q`` pushing ``force_N`` into the wall: static torques, no sway."""
+    t = np.arange(0.0, duration_s + 0.5 * dt, dt)
+    n = t.size
+    f = np.array([force_N, 0.0])
+    return Trajectory(
+        t=t,
+        q=np.tile(q, (n, 1)),
+        v=np.zeros((n, 2)),
+        a=np.zeros((n, 2)),
+        tau=np.tile(arm.static_torques(q, f), (n, 1)),
+        force_on_env=np.tile(f, (n, 1)),
+        phase=np.array(["hold"] * n, dtype=object),
+        mount_offset=np.zeros((n, 2)),
+        mount_acceleration=np.zeros((n, 2)),
+    )
+
+
+@pytest.fixture(scope="module")
+def hold_gains(arm, q_panel):
+    """The arm's PI gains at the panel posture (bench gains, scaled to 6 dB on the arm where needed)."""
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    plant = CoupledArm(arm, wall_forward_m=pad[0])
+    return arm_gains(ArmLoops(plant, q_panel, arm.static_torques(q_panel, (FORCE_N, 0.0))), arm.params)
+
+
+@pytest.mark.parametrize("ideal", [True, False])
+@pytest.mark.parametrize("controller", list(Controller))
+def test_still_hold_delivers_the_reference_exactly(arm, q_panel, hold_gains, controller, ideal):
+    """From equilibrium on the wall, without disturbance, every controller holds 23 N to 1e-6 N."""
+    contact = WallContact()
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    # the wall where the pad sits FORCE_N / k deep
+    plant = CoupledArm(
+        arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m, options=PlantOptions(ideal_lines=ideal)
+    )
+    traj = _hold(arm, q_panel, FORCE_N)
+    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    run = setup.run(controller, setup.environment())
+    assert np.max(np.abs(run.force_N - FORCE_N)) < 1e-6
+    assert run.contact_lost_s is None and run.stable
+
+
+def test_elbow_locked_reproduces_the_one_line_model(arm, q_panel):
+    """Elbow locked, one shoulder line attached, no gravity: the coupled plant is the Table-1 line with the
+    shoulder's reflected inertia as m3 and the wall reflected through the pulley (LineModel, built independently)."""
+    p = arm.params
+    contact = WallContact(friction=0.0)
+    probe = CoupledArm(arm, wall_forward_m=0.0)
+    pad, J = probe.kinematics(q_panel)
+    M = probe.mass_matrix(q_panel)
+    r = p.joint_pulley_radius_m[0]
+    # the shoulder cylinder that pushes the pad into the wall
+    cyl = 0 if J[0, 0] > 0 else 1
+    attached = tuple(i == cyl for i in range(4))
+    f0 = 0.2  # small preload: its geometric stiffness f0 dJ/dq (absent from a one-line model) stays < 0.1 %
+    plant = CoupledArm(
+        arm,
+        contact=contact,
+        wall_forward_m=pad[0] - f0 / contact.k_N_m,
+        options=PlantOptions(locked=(False, True), attached=attached),
+    )
+    env = np.zeros((1, 9))
+    env[0, 5] = -plant.g  # mount in free fall: no gravity, so the one-line model (no gravity) applies
+    F0 = f0 * abs(J[0, 0]) / r  # line force that holds f0 on the wall
+    forces = np.full(4, 0.0)
+    forces[cyl] = F0
+    z = plant.initial_state(q_panel, np.zeros(2), forces)
+    step_N = 0.5  # small: the linear regime of the wall (the one-line model is linear)
+    command = forces.copy()
+    command[cyl] += step_N
+    n = 450  # 0.3 s
+    coupled = np.empty(n)
+    anchor = 0.0
+    for k in range(n):
+        first = plant.contact_forces(z, env[0], anchor)
+        coupled[k] = first[0] - f0
+        z, anchor = plant.advance(z, command, env, anchor, first)
+    # the one-line model, from line_model.py
+    g = abs(J[0, 0]) / r
+    load = LoadImpedance(
+        m3_kg=M[0, 0] / r**2,
+        b3_Ns_m=contact.b_Ns_m * g * g,
+        k3_N_m=contact.k_N_m * g * g,
+        mass_before_load_cell_kg=M[0, 0] / r**2,
+    )
+    line = LineModel.from_params(p).with_load(load)
+    ss = line.discrete()
+    c, _ = ss.output_row(Signal.LOAD_CELL_FORCE)
+    x = np.zeros(ss.A.shape[0])
+    one_line = np.empty(n)
+    for k in range(n):
+        one_line[k] = (c @ x) / g  # load-cell force of the line = g x contact force
+        x = ss.A @ x + ss.B[:, 0] * step_N
+    peak = np.max(np.abs(one_line))
+    assert peak > 0.3 * step_N / g  # a real response, not two zeros
+    np.testing.assert_allclose(coupled, one_line, atol=5e-3 * peak)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    delta=st.floats(-0.05, 0.05),
+    rate=st.floats(-5.0, 5.0),
+    k=st.floats(1.0, 1e6),
+    b=st.floats(0.0, 1e4),
+)
+def test_the_contact_law_never_pulls(delta, rate, k, b):
+    f = normal_force(k, b, delta, rate)
+    assert f >= 0.0
+    if delta <= 0.0:
+        assert f == 0.0
+    elif k * delta + b * rate > 0.0:
+        assert f == pytest.approx(k * delta + b * rate)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    dq=st.tuples(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05)),
+    v=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+    mount=st.tuples(st.floats(-0.02, 0.02), st.floats(-0.5, 0.5)),
+)
+def test_the_plant_never_pulls_on_the_wall(dq, v, mount):
+    arm = Arm.default()
+    q = arm.inverse_kinematics((0.43, 0.144))[0].q + np.array(dq)
+    plant = CoupledArm(arm, wall_forward_m=0.43)
+    z = plant.initial_state(q, np.array(v), np.full(4, 40.0))
+    env = np.zeros(9)
+    env[0], env[2] = mount
+    f_n, f_t, delta, _, _, _, _ = plant.contact_forces(z, env, 0.144)
+    assert f_n >= 0.0
+    assert abs(f_t) <= plant.contact.friction * f_n + 1e-12
+    if delta <= 0.0:
+        assert f_n == 0.0 and f_t == 0.0
+
+
+def test_tick_allocator_is_the_allocator(arm):
+    """The float fast path returns the Allocator's forces tick by tick (rate limit and motor budget included)."""
+    rng = np.random.default_rng(3)
+    slow, fast = Allocator(arm.params), TickAllocator(Allocator(arm.params))
+    coupled_ticks = 0
+    for tau in np.cumsum(rng.normal(0.0, 4.0, (600, 2)), axis=0):
+        a = slow.allocate(tau)
+        f = fast.allocate(float(tau[0]), float(tau[1]))
+        np.testing.assert_allclose(f, a.force_N, atol=1e-9)
+        coupled_ticks += a.method.value == "active_set"
+    assert fast.coupled_ticks == coupled_ticks
+
+
+# -- the panel task ------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def panel():
+    task = load_task(tasks_dir() / "panel_hold_drilling.toml")
+    pipeline = Pipeline()
+    result = pipeline.plan(task)
+    assert result.feasible
+    problem = problem_from_task(task, pipeline.wearer)
+    return pipeline.arm, result, problem.mount_motion, task
+
+
+@pytest.fixture(scope="module")
+def panel_setup(panel):
+    arm, result, motion, task = panel
+    return TrackingSetup.build(
+        arm, result.trajectory, contact=WallContact(friction=task.contact.friction), mount_motion=motion
+    )
+
+
+def test_controllers_follow_the_interface(panel_setup):
+    for c in Controller:
+        controller = panel_setup.controller(c)
+        assert isinstance(controller, ForceController) and controller.name == c.value
+    assert isinstance(panel_setup.controller(Controller.PRESSURE_PI), LineLoopController)
+    assert not isinstance(panel_setup.controller(Controller.FORCE_PI), LineLoopController)
+    assert set(Measurement.__dataclass_fields__) >= {
+        "t_s", "q", "v", "force_N", "pressure_Pa", "mount_offset_m", "mount_velocity_m_s", "mount_acceleration_m_s2"
+    }  # fmt: skip
+
+
+def test_margins_agree_with_the_eigenvalues_and_the_tuned_loops_keep_6_dB(panel_setup):
+    for c in (Controller.FORCE_PI, Controller.PRESSURE_PI):
+        _, gains, margins, _ = panel_setup.gains[c]
+        # python-control's margin on the frequency response vs the closed-loop eigenvalues
+        assert margins.gain_margin_dB == pytest.approx(margins.eigen_gain_margin_dB, abs=0.1)
+        assert margins.eigen_gain_margin_dB >= 6.0 - 1e-6
+        assert margins.phase_margin_deg >= 45.0
+
+
+def test_integrator_converges(panel, panel_setup):
+    """Halving the integration step changes the band by less than 0.03 N with drilling (0.005 N sway only)."""
+    arm, result, motion, task = panel
+    fine = TrackingSetup.build(
+        arm,
+        result.trajectory,
+        contact=WallContact(friction=task.contact.friction),
+        mount_motion=motion,
+        options=PlantOptions(substeps=2),
+    )
+    for drilling, tol in ((None, 0.005), (DrillingVibration(), 0.03)):
+        coarse_run = panel_setup.run(
+            Controller.OPEN_LOOP, panel_setup.environment(mount_motion=motion, drilling=drilling)
+        )
+        fine_run = fine.run(Controller.OPEN_LOOP, fine.environment(mount_motion=motion, drilling=drilling))
+        np.testing.assert_allclose(coarse_run.band_N(), fine_run.band_N(), atol=tol)
+        assert abs(coarse_run.rms_N() - fine_run.rms_N()) < tol
+
+
+def test_a_gain_beyond_the_margin_is_unstable_in_simulation(panel, panel_setup):
+    arm, result, motion, task = panel
+    _, gains, margins, _ = panel_setup.gains[Controller.FORCE_PI]
+    env = panel_setup.environment(mount_motion=motion)
+    limit = margins.max_gain_factor
+    inside = simulate(
+        panel_setup.plant, LoadCellPI(panel_setup.reference, arm, gains.scaled(0.8 * limit)), panel_setup.reference, env
+    )
+    beyond = simulate(
+        panel_setup.plant, LoadCellPI(panel_setup.reference, arm, gains.scaled(1.3 * limit)), panel_setup.reference, env
+    )
+    assert inside.stable
+    assert not beyond.stable
+
+
+@pytest.fixture(scope="module")
+def panel_reports(panel):
+    arm, result, motion, task = panel
+    drilled = result.extras["tracking"]
+    sway_only = tracking_report(
+        arm, result.trajectory, drilling=None, mount_motion=motion, friction=task.contact.friction
+    )
+    return drilled, sway_only
+
+
+def test_panel_task_json(panel, panel_reports, tmp_path):
+    drilled, _ = panel_reports
+    doc = json.loads(json.dumps(drilled.to_json()))
+    assert doc["model"] == "coupled"
+    assert set(doc["controllers"]) == {"open_loop", "force_pi", "pressure_pi"}
+    for c in doc["controllers"].values():
+        lo, hi = c["band_N"]
+        assert lo <= 0.0 <= hi
+        assert c["rms_N"] >= 0.0 and math.isfinite(c["min_force_N"])
+        assert c["contact_lost_s"] is None or c["contact_lost_s"] > 0.0
+    assert drilled.plot(tmp_path / "tracking.png").stat().st_size > 1000
+
+
+def test_sway_alone_load_cell_band_no_wider_than_open_loop(panel_reports):
+    _, sway = panel_reports
+    lo_f, hi_f = sway.result(Controller.FORCE_PI).run.band_N()
+    lo_o, hi_o = sway.result(Controller.OPEN_LOOP).run.band_N()
+    assert hi_f - lo_f <= hi_o - lo_o
+    assert max(abs(lo_f), abs(hi_f)) <= max(abs(lo_o), abs(hi_o))
+
+
+def test_drilling_load_cell_band_no_wider_than_open_loop(panel_reports):
+    drilled, _ = panel_reports
+    lo_f, hi_f = drilled.result(Controller.FORCE_PI).run.band_N()
+    lo_o, hi_o = drilled.result(Controller.OPEN_LOOP).run.band_N()
+    assert hi_f - lo_f <= hi_o - lo_o
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12 asks for ±2.5 N; the coupled model gives about ±3.8 N with the project's drilling source "
+    "(0.2 mm at 40 Hz), which sits on the pad's contact resonance (0.17 kg on 12 kN/m, 42 Hz) far above any "
+    "force loop's bandwidth; see the closing note of issue 12 part B",
+)
+def test_drilling_load_cell_band_within_the_paper(panel_reports):
+    drilled, _ = panel_reports
+    lo, hi = drilled.result(Controller.FORCE_PI).run.band_N()
+    assert -PAPER_BAND_TEST_N <= lo and hi <= PAPER_BAND_TEST_N
