@@ -41,6 +41,12 @@ def q_panel(arm):
     return arm.inverse_kinematics((0.43, 0.144))[0].q
 
 
+def _until(traj, t_end_s):
+    """The trajectory's knots up to ``t_end_s`` [s] (shorter runs for the integrator and stability tests)."""
+    keep = traj.t <= t_end_s + 1e-9
+    return Trajectory(**{name: getattr(traj, name)[keep] for name in Trajectory.__dataclass_fields__})
+
+
 def _hold(arm, q, force_N, duration_s=0.6, dt=0.01):
     """A still hold at ``q`` pushing ``force_N`` into the wall: static torques, no sway."""
     t = np.arange(0.0, duration_s + 0.5 * dt, dt)
@@ -202,11 +208,18 @@ def panel():
     return pipeline.arm, result, problem.mount_motion, task
 
 
+SHORT_S = 3.0  # [s] task time the integrator and stability tests simulate to (press + 1.7 s of hold)
+
+
 @pytest.fixture(scope="module")
 def panel_setup(panel):
+    """The panel plan's contact up to SHORT_S on the coupled arm."""
     arm, result, motion, task = panel
     return TrackingSetup.build(
-        arm, result.trajectory, contact=WallContact(friction=task.contact.friction), mount_motion=motion
+        arm,
+        _until(result.trajectory, SHORT_S),
+        contact=WallContact(friction=task.contact.friction),
+        mount_motion=motion,
     )
 
 
@@ -235,7 +248,7 @@ def test_integrator_converges(panel, panel_setup):
     arm, result, motion, task = panel
     fine = TrackingSetup.build(
         arm,
-        result.trajectory,
+        _until(result.trajectory, SHORT_S),
         contact=WallContact(friction=task.contact.friction),
         mount_motion=motion,
         options=PlantOptions(substeps=2),

@@ -147,20 +147,24 @@ class ArmLoops:
         X = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - self.Ad[None], np.broadcast_to(B, (z.size, *B.shape)))
         return omega, z, C[None] @ X
 
-    def force_margins(self, gains: PIGains) -> LoopMargins:
-        """Margins of the load-cell PI loop."""
+    def force_margins(self, gains: PIGains, max_gain_factor: float | None = None) -> LoopMargins:
+        """Margins of the load-cell PI loop (``max_gain_factor`` if already known, e.g. of scaled gains)."""
         omega, z, P = self._response(self.B_force[:, None], self.C_force[None, :])
         L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P[:, 0, 0]
-        return self._margins(control.frd(L, omega), lambda g: self._closed_force(gains.scaled(g)))
+        if max_gain_factor is None:
+            max_gain_factor = self._max_factor(lambda g: self._closed_force(gains.scaled(g)))
+        return self._margins(control.frd(L, omega), None, max_gain_factor)
 
-    def pressure_margins(self, gains: PIGains) -> LoopMargins:
+    def pressure_margins(self, gains: PIGains, max_gain_factor: float | None = None) -> LoopMargins:
         """Worst margins over the four pressure loops, each broken at its line's input, the others closed.
 
         ``L_i = c (P_ii - P_io c (I + c P_oo)^-1 P_oi)`` on the frequency grid (``c`` the PI).
         """
         omega, z, P = self._response(self.Bd, self.C_pressure)  # P: (F, 4, 4)
         c = gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)
-        factor = self._max_factor(lambda g: self._closed_pressure(gains.scaled(g)))
+        factor = max_gain_factor
+        if factor is None:
+            factor = self._max_factor(lambda g: self._closed_pressure(gains.scaled(g)))
         worst: LoopMargins | None = None
         for i in range(4):
             o = [j for j in range(4) if j != i]
@@ -174,7 +178,7 @@ class ArmLoops:
 
     # -- helpers -----------------------------------------------------------------
     def _omega(self) -> np.ndarray:
-        return np.logspace(-1.0, math.log10(math.pi / self.dt * 0.999), 3000)
+        return np.logspace(-1.0, math.log10(math.pi / self.dt * 0.999), 600)
 
     def _margins(self, L, closed, factor: float | None = None) -> LoopMargins:
         frd = L if isinstance(L, control.FrequencyResponseData) else control.frd(L, self._omega())
@@ -194,7 +198,7 @@ class ArmLoops:
         def radius(g: float) -> float:
             return float(np.max(np.abs(np.linalg.eigvals(closed(g))))) - 1.0
 
-        grid = np.logspace(-3.0, 4.0, 141)
+        grid = np.logspace(-2.0, 4.0, 25)  # four points a decade, then bisection of the first crossing
         if radius(grid[0]) >= 0.0:
             return float(grid[0])
         for lo, hi in zip(grid[:-1], grid[1:], strict=True):

@@ -76,7 +76,8 @@ def arm_gains(loops: ArmLoops, params: SrlParams) -> dict[Controller, tuple[PIGa
         else:
             factor = m.max_gain_factor / target
             gains = base.scaled(factor)
-            out[controller] = (base, gains, margins_of(gains), f"bench gains x {factor:.3f} (6 dB on the arm)")
+            scaled = margins_of(gains, m.max_gain_factor / factor)  # the eigenvalue limit scales exactly
+            out[controller] = (base, gains, scaled, f"bench gains x {factor:.3f} (6 dB on the arm)")
     return out
 
 
