@@ -7,7 +7,9 @@ controllers' runs over the plan's contact segment with the task's sway and the d
   per grid point of the arm's configuration and contact mode, included), median over repeats;
 * ``setup_s``: building the plant, the reference and the arm's gains (bench tuning, loop
   margins on the coupled linearisation), median;
-* ``per_tick_us``: ``simulate_s`` / (3 x ticks).
+* ``simulate_cpu_s``: the same in process CPU time (``time.process_time``: the time on one
+  core, without the waits of a machine shared with other jobs), median;
+* ``per_tick_us``: ``simulate_s`` / (3 x ticks); ``per_tick_cpu_us`` likewise.
 
 One core: BLAS threads are limited to one before numpy loads (small matrices; the machine is shared).
 
@@ -46,7 +48,7 @@ def main() -> None:
     result = pipeline.plan(task)
     motion = problem_from_task(task, pipeline.wearer).mount_motion
     contact = WallContact(friction=task.contact.friction)
-    setup_s, simulate_s = [], []
+    setup_s, simulate_s, simulate_cpu_s = [], [], []
     ticks = 0
     for _ in range(args.repeats):
         start = time.perf_counter()
@@ -57,12 +59,14 @@ def main() -> None:
             pipeline.arm, contact=contact, wall_forward_m=setup.plant.wall_forward_m, options=setup.plant.options
         )
         env = setup.environment(mount_motion=motion, drilling=DrillingVibration())
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         runs = [setup.run(c, env) for c in Controller]
         simulate_s.append(time.perf_counter() - start)
+        simulate_cpu_s.append(time.process_time() - cpu)
         ticks = len(setup.reference)
         assert all(r.stable for r in runs)
     median = float(np.median(simulate_s))
+    median_cpu = float(np.median(simulate_cpu_s))
     print(
         json.dumps(
             {
@@ -72,7 +76,10 @@ def main() -> None:
                 "ticks_per_controller": ticks,
                 "simulate_s": median,
                 "simulate_s_all": [round(x, 4) for x in simulate_s],
+                "simulate_cpu_s": median_cpu,
                 "per_tick_us": 1e6 * median / (3 * ticks),
+                "per_tick_cpu_us": 1e6 * median_cpu / (3 * ticks),
+                "load_average_1min": os.getloadavg()[0],
                 "setup_s": float(np.median(setup_s)),
                 "repeats": args.repeats,
             }

@@ -149,6 +149,11 @@ class CoupledArm:
                 if self.options.attached[i]:
                     self.K2[i, o + 1], self.K2[i, j] = p.k2_N_m, -p.k2_N_m * s * r
         self.T = self.B @ self.K2
+        # Pad position from the shoulder column of the Jacobian: for a revolute joint about -y at the
+        # origin, J_1 = (-y) x p, i.e. forward = dup/dq1 and up = -dforward/dq1 (checked here).
+        q_probe = np.array([0.3, 0.7])
+        pos, J = self.kinematics(q_probe)
+        self._position_from_jacobian = bool(np.allclose(pos, [J[1, 0], -J[0, 0]], atol=1e-12, rtol=0.0))
         self._gravity = self.model.gravity  # held reference: its linear part is set every step (g - a_mount)
         self._steps: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._gravity_buffer = np.zeros(3)
@@ -272,8 +277,11 @@ class CoupledArm:
         """
         c = self.contact
         J6 = pin.computeFrameJacobian(self.model, self.data, z[0:2], self.ee, pin.LOCAL_WORLD_ALIGNED)
-        pf, _, pu = self.data.oMf[self.ee].translation.tolist()
         (jf0, jf1), _, (ju0, ju1) = J6[0:3].tolist()
+        if self._position_from_jacobian:
+            pf, pu = ju0, -jf0
+        else:
+            pf, _, pu = self.data.oMf[self.ee].translation.tolist()
         J6 = (jf0, jf1, ju0, ju1)
         v0, v1 = z[2:4].tolist()
         vf = jf0 * v0 + jf1 * v1

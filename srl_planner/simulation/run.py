@@ -181,7 +181,12 @@ def simulate(
     Z = np.zeros((n, plant.n))
     controller.reset()
     line_loop = getattr(controller, "clutch_force_command_N", None)
-    t = reference.t_s
+    t = reference.t_s.tolist()
+    mount = [np.ascontiguousarray(env[:, 0, c : c + 2]) for c in (0, 2, 4)]  # offset, velocity, acceleration
+    offset, velocity, acceleration = mount
+    for a in mount:
+        a.setflags(write=False)
+    Pm = plant.P
     command = np.array(start)
     diverged = False
     last = n
@@ -190,17 +195,18 @@ def simulate(
         forces = plant.contact_forces(z, rows[0], anchor)
         f_n = forces[0]
         Z[k], F[k] = z, f_n
-        P[k] = plant.pressure_Pa(z, command)
-        row = env[k, 0]
-        m = Measurement(float(t[k]), Z[k, 0:2], Z[k, 2:4], f_n, P[k], row[0:2], row[2:4], row[4:6])
+        P[k] = plant.pressure_Pa(z, command) if plant.ideal else Pm @ z
+        m = Measurement(t[k], Z[k, 0:2], Z[k, 2:4], f_n, P[k], offset[k], velocity[k], acceleration[k])
         tau = controller.joint_torque_demand(m)
         TAU[k] = tau
-        alloc = fast.allocate(float(tau[0]), float(tau[1]))
-        ALLOC[k] = alloc
-        command = np.asarray(line_loop(m, ALLOC[k]) if line_loop is not None else ALLOC[k], dtype=float)
-        CMD[k] = command
+        ALLOC[k] = fast.allocate(float(tau[0]), float(tau[1]))
+        if line_loop is not None:
+            CMD[k] = line_loop(m, ALLOC[k])
+        else:
+            CMD[k] = ALLOC[k]
+        command = CMD[k]
         z, anchor = plant.advance(z, command, rows, anchor, forces)
-        if not (abs(f_n) < DIVERGED_N and math.isfinite(z[0] + z[1] + z[2] + z[3])):
+        if not abs(f_n) < DIVERGED_N or (k % 64 == 0 and not np.all(np.isfinite(z))):
             diverged, last = True, k + 1
             break
     LINE = Z @ plant.K2.T if not plant.ideal else CMD.copy()
