@@ -9,6 +9,10 @@ controller with an inner line loop also implements the optional
 (reflected to the output) from the allocation's forces; without it the clutch command is the
 allocated force itself (the static chain: current = force / current gain).
 
+A controller gets the plan on the controller grid from a
+:class:`~srl_planner.simulation.reference.ContactReference` (``t_s``, ``tau_Nm``, ``force_N``, ...)
+at construction and finds its sample from ``measurement.t_s``.
+
 Controllers (the paper's Fig. 8, on the arm):
 
 * :class:`OpenLoop`: the planned joint torques, allocated.
@@ -39,7 +43,7 @@ __all__ = ["Measurement", "ForceController", "LineLoopController", "OpenLoop", "
 
 @dataclass(frozen=True)
 class Measurement:
-    """What the controller reads at one tick (the arrays are read-only views; copy to keep).
+    """What the controller reads at one tick (the arrays are views into the run's logs: do not modify, copy to keep).
 
     Attributes:
         t_s: time [s] (task clock).

@@ -108,14 +108,6 @@ class ArmLoops:
         self.C_pressure = plant.P * plant.slave_area_m2  # (4, n): k1 (x1 - x2)
 
     # -- load-cell PI ------------------------------------------------------------
-    def force_plant(self) -> control.StateSpace:
-        """Discrete SISO plant: normal-force correction [N] -> load-cell force [N]."""
-        return control.ss(self.Ad, self.B_force[:, None], self.C_force[None, :], 0.0, self.dt)
-
-    def _pi(self, gains: PIGains) -> control.TransferFunction:
-        kp, ki, dt = gains.kp, gains.ki_per_s, self.dt
-        return control.tf([kp + ki * dt, -kp], [1.0, -1.0], dt)
-
     def _closed_force(self, gains: PIGains) -> np.ndarray:
         """Closed-loop state matrix of the load-cell PI (state: plant, integrator s_{k-1})."""
         n = self.Ad.shape[0]

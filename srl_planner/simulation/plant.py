@@ -23,15 +23,19 @@ accelerating with the pelvis: in the mount frame the base acceleration ``a_m`` e
 gravity, ``g_eff = g - a_m`` (the sway is a translation). ``M = pin.crba``, ``nle =
 pin.nonLinearEffects`` with ``model.gravity = g_eff``, evaluated at the current state.
 
-**Integrator** (exponential Euler, exact for the linear part). ``z' = A z + E_F F_cmd + E_N N(z, t)``
+**Integrator** (exponential integrator, exact for the linear part). ``z' = A z + E_F F_cmd + E_N N(z, t)``
 with ``A`` the system linearised at a reference configuration ``q_ref`` (lines, link inertia
 ``M(q_ref)``, the wall's spring and damper when in contact) and ``N = a(z, t) - A_v z`` the
 exact remainder of the joint accelerations (Pinocchio dynamics, unilateral contact, friction,
-gravity, sway, drilling, the mass matrix at ``q``), held over the step. The step matrices
-``[Phi, G] = expm([[A, E] , [0, 0]] h)`` are computed once per reference and contact mode, so
-the stiff line modes (k1, k2 of Table 1) are integrated exactly whatever ``h``; ``q_ref``
-follows the arm when it has moved more than ``relinearise_rad``. ``substeps`` divides the
-1.5 kHz tick (the controller and allocation still run once a tick, zero-order hold).
+gravity, sway, drilling, the mass matrix at ``q``). Over a step ``N`` is taken as
+``N0 + N1 t``: ``N0`` evaluated at the step's start, ``N1`` the rate at which the mount's and
+the panel's motion change it (first-order hold of the disturbances). The step matrices come
+from one matrix exponential of the augmented system ``[z, F_cmd, N0, N1]`` per reference and
+contact mode, so the stiff line modes (k1, k2 of Table 1) are integrated exactly whatever the
+step. ``q_ref`` is the point nearest ``q`` on a grid of pitch ``relinearise_rad`` (the matrices
+are cached on the plant and shared by every run on it). ``substeps`` divides the 1.5 kHz tick
+(the controller and allocation still run once a tick, zero-order hold); halving the step
+changes the panel task's band by < 0.02 N (``tests/test_tracking.py``).
 """
 
 from __future__ import annotations
