@@ -90,6 +90,23 @@ def test_still_hold_delivers_the_reference_exactly(arm, q_panel, hold_gains, con
     assert run.contact_lost_s is None and run.stable
 
 
+def test_contact_loss_is_detected_with_its_time(arm, q_panel, hold_gains):
+    """The wall jumps 5 mm away at 0.2 s: the pad, pushing 23 N (1.9 mm deep), leaves it there."""
+    contact = WallContact()
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
+    traj = _hold(arm, q_panel, FORCE_N)
+    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    env = np.array(setup.environment())
+    jump = setup.reference.t_s >= 0.2
+    env[jump, :, 0] = -5e-3  # the mount 5 mm back: the wall 5 mm further from the shoulder
+    for controller in Controller:
+        run = setup.run(controller, env)
+        first = float(setup.reference.t_s[jump][0])
+        assert run.contact_lost_s == pytest.approx(first, abs=1.5 * plant.dt_s)
+        assert np.all(run.force_N >= 0.0)
+
+
 def test_elbow_locked_reproduces_the_one_line_model(arm, q_panel):
     """Elbow locked, one shoulder line attached, no gravity: the coupled plant is the Table-1 line with the
     shoulder's reflected inertia as m3 and the wall reflected through the pulley (LineModel, built independently)."""
