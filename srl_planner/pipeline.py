@@ -28,8 +28,8 @@ from .model.wearer import Wearer
 from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
 from .tasks import Task, load_task
-from .tracking import DrillingVibration, TrackingReport, tracking_report
 from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
+from .wearer.tracking import DrillingVibration, TrackingReport, tracking_report
 
 __all__ = ["Pipeline", "PlanResult", "plan_task", "problem_from_task", "trajectory_peaks"]
 
@@ -194,7 +194,13 @@ class Pipeline:
             if any(p.kind is not PhaseKind.REACH for p in task.phases):
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 report = tracking_report(
-                    self.arm, traj, params=self.params, drilling=drilling, selected=task.controller
+                    self.arm,
+                    traj,
+                    params=self.params,
+                    drilling=drilling,
+                    selected=task.controller,
+                    mount_motion=problem.mount_motion,
+                    friction=task.contact.friction,
                 )
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.

@@ -19,10 +19,10 @@ from srl_planner.actuation.allocation import (
     rate_limit_fraction,
 )
 from srl_planner.actuation.hydraulics import HydraulicChain
-from srl_planner.report.actuation_plots import plot_allocation
 from srl_planner.errors import InputError, ParameterError
 from srl_planner.feasibility import Limit, Violation
 from srl_planner.params import SrlParams
+from srl_planner.report.actuation_plots import plot_allocation
 
 PARAMS = SrlParams.default()
 TOL_N = 1e-9  # feasibility slack allowed on forces [N] (round-off on ~1e3 N)

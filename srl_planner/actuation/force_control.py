@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.controllers import Controller
 from ..errors import InputError
 from .line_model import Input, LineModel, Signal, StateSpace, modal_run
-from ..core.controllers import Controller
 
 _ELSEWHERE = {
     "loop_analysis": (

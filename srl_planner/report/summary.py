@@ -48,9 +48,9 @@ def summary(result: PlanResult) -> str:
         selected = None if tracking.selected is None else tracking.selected.value
         lines.append(f"  force tracking in contact ({drill}; task controller {selected}):")
         for r in tracking.results:
-            lo, hi = r.band_N
+            lo, hi = r.run.band_N()
             lines.append(
-                f"    {r.controller.value:<12} band {lo:+.2f} / {hi:+.2f} N, RMS {r.rms_error_N:.2f} N"
-                f"{'' if r.stable else ', UNSTABLE'}"
+                f"    {r.name:<12} band {lo:+.2f} / {hi:+.2f} N, RMS {r.run.rms_N():.2f} N"
+                f"{'' if r.run.stable else ', UNSTABLE'}"
             )
     return "\n".join(lines)

@@ -35,7 +35,9 @@ def write_report(result: PlanResult, out_dir: str | Path, *, scene: bool = True)
     if result.wearer_load is not None:
         written["wearer_load"] = plot_wearer_load(result.wearer_load, out / "wearer_load.png")
     if result.tracking is not None:
-        written["tracking"] = Path(result.tracking.plot(out / "tracking.png"))
+        from .tracking_plot import plot_force_tracking
+
+        written["tracking"] = plot_force_tracking(result.tracking, out / "tracking.png")
     return written
 
 

@@ -1,1 +1,1 @@
-"""The wearer in the loop: the load the arm puts on the body (:mod:`.load`)."""
+"""The wearer in the loop: body load (:mod:`.load`) and force tracking (:mod:`.tracking`)."""

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 from .batch import BatchAllocation, allocate_batch
 from .closed_form import closed_form_forces, coupled_forces
+from .float_tick import TickAllocator
 from .osqp_backend import OsqpTick
 from .problem import REACH_TOLERANCE_NM, AllocationProblem, Backend, Method, rate_limit_fraction
 from .tick import Allocation, Allocator
@@ -67,6 +68,7 @@ __all__ = [
     "Allocation",
     "BatchAllocation",
     "Allocator",
+    "TickAllocator",
     "AllocationProblem",
     "OsqpTick",
     "allocate_batch",

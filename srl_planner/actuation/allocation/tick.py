@@ -144,6 +144,11 @@ class Allocator:
         self._previous: np.ndarray | None = None
 
     @property
+    def problem(self) -> AllocationProblem:
+        """The allocation's constants (chain, force box, co-contraction, motor budget)."""
+        return self._problem
+
+    @property
     def backend(self) -> Backend:
         """The solver in use."""
         return self._solver.backend
