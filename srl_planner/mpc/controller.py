@@ -1,0 +1,265 @@
+"""Receding-horizon force controller on OSQP, inside the 1.5 kHz loop.
+
+:class:`MpcModel` is built once per plan (the linearised plan and the QP structure, shared
+by every run); :class:`MpcController` is one run's controller: it implements the
+``ForceController`` protocol of ``srl_planner.simulation.controllers``
+(``name``, ``reset()``, ``joint_torque_demand(measurement)``) and reads the measurement's
+``t_s``, ``q``, ``v``, ``force_N``, ``pressure_Pa``, ``mount_offset_m``,
+``mount_velocity_m_s``, ``mount_acceleration_m_s2``.
+
+Every tick it updates the estimate of the normal-force bias (measured load-cell force
+minus the model's force at the measured state, low-passed). At ``rate_Hz`` it re-solves:
+the unplanned mount motion (measured minus planned) is extrapolated over the horizon,
+the QP of the window is written into the OSQP workspace set up once (``update`` of
+``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
+solution shifted by the knots elapsed. Between solves the input of the current knot is
+held (the model's zero-order hold). A solve that is not ``solved`` (infeasible, iteration
+cap, numerical trouble) falls back to the previous solution's inputs, shifted; before any
+solution, to the planned allocation. The torque returned is always ``B F`` of forces
+inside the static box and the motor budget, clipped to the joint torque limits.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+
+from ..actuation.hydraulics import HydraulicChain
+from ..model.arm import Arm
+from ..params import SrlParams
+from .linearise import ND, LinearisedPlan
+from .options import ContactModel, MpcOptions
+from .problem import MpcProblem
+
+__all__ = ["MpcModel", "MpcController", "MpcReport", "MpcSolve"]
+
+
+@dataclass(frozen=True)
+class MpcSolve:
+    """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back."""
+
+    t_s: float
+    status: str
+    iterations: int
+    solve_time_s: float
+    fallback: bool
+
+
+@dataclass(frozen=True)
+class MpcReport:
+    """What the controller did over one run.
+
+    Attributes:
+        solves: every re-solve, in time order.
+        fallbacks: how many solves fell back to the previous plan's shifted input.
+        fallback_times_s: when [s].
+    """
+
+    solves: tuple[MpcSolve, ...]
+
+    @property
+    def fallbacks(self) -> int:
+        return sum(s.fallback for s in self.solves)
+
+    @property
+    def fallback_times_s(self) -> tuple[float, ...]:
+        return tuple(s.t_s for s in self.solves if s.fallback)
+
+    def to_json(self) -> dict:
+        times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
+        iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
+        return {
+            "solves": len(self.solves),
+            "fallbacks": self.fallbacks,
+            "fallback_times_s": list(self.fallback_times_s),
+            "solve_median_s": float(np.median(times)),
+            "solve_p99_s": float(np.percentile(times, 99)),
+            "osqp_iterations_median": float(np.median(iters)),
+        }
+
+
+class MpcModel:
+    """The plan linearised on the MPC grid and the QP structure: built once, shared by runs.
+
+    Args:
+        arm: the arm (its limits are the QP's hard limits).
+        trajectory: the planned :class:`~srl_planner.planning.trajectory.Trajectory`.
+        options: horizon, knots, rate, weights.
+        params: the design (default ``arm.params``): hydraulic chain and clutch lag.
+        contact: the contact the MPC predicts with (default: ``ContactModel.from_params``).
+        friction: the task's Coulomb coefficient (used when ``contact`` is not given).
+        span_s: (start, end) [s] of the plan the controller will run over (default: all of it;
+            the linearisation costs about a millisecond a knot).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        trajectory,
+        options: MpcOptions = MpcOptions(),
+        *,
+        params: SrlParams | None = None,
+        contact: ContactModel | None = None,
+        friction: float = 0.5,
+        span_s: tuple[float, float] | None = None,
+    ):
+        params = params or arm.params
+        self.arm, self.options, self.params = arm, options, params
+        self.contact = contact or ContactModel.from_params(params, friction)
+        self.chain = HydraulicChain.from_params(params)
+        self.plan = LinearisedPlan(arm, trajectory, self.contact, options.dt_s, tail_s=options.horizon_s, span_s=span_s)
+        self.problem = MpcProblem(self.plan, self.chain, arm, options, params.line.clutch_time_constant_s)
+        p = self.plan
+        # every reference quantity the ticks interpolate, side by side: (K, 16)
+        self._reference = np.hstack([p.q, p.v, p.force, p.mount_offset, p.mount_velocity, p.mount_acceleration, p.tau])
+
+    def reference(self, t_s: float) -> np.ndarray:
+        """(16,) plan at ``t_s`` [s]: q, v, force, mount offset, velocity, acceleration, tau (linear)."""
+        p = self.plan
+        x = (min(max(t_s, p.t[0]), p.t[-1]) - p.t[0]) / p.dt_s
+        i = min(int(x), len(p) - 2)
+        frac = x - i
+        return self._reference[i] + frac * (self._reference[i + 1] - self._reference[i])
+
+
+class MpcController:
+    """One run's receding-horizon controller (module docstring). ``name = "mpc"``."""
+
+    name = "mpc"
+
+    def __init__(self, model: MpcModel):
+        self.model = model
+        self.options = model.options
+        problem = model.problem
+        self._dt = model.plan.dt_s
+        self._period = 1.0 / self.options.rate_Hz
+        self._area = model.chain.slave_area_m2
+        first = problem.values(0, np.zeros(4), np.zeros((problem.N + 1, ND)), model.problem.force_ref[0], 0.0)
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            first.P,
+            first.q,
+            first.A,
+            first.l,
+            first.u,
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            eps_abs=self.options.eps_abs,
+            eps_rel=self.options.eps_rel,
+            max_iter=self.options.max_iter,
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous run: warm start, bias estimate, schedule and report."""
+        self._bias_N = 0.0
+        self._last_t: float | None = None
+        self._next_solve_t = -np.inf
+        self._solve_t = 0.0
+        self._inputs: np.ndarray | None = None
+        self._x: np.ndarray | None = None
+        self._y: np.ndarray | None = None
+        self._solves: list[MpcSolve] = []
+
+    def report(self) -> MpcReport:
+        """The re-solves of this run so far."""
+        return MpcReport(solves=tuple(self._solves))
+
+    @property
+    def force_bias_N(self) -> float:
+        """Current estimate of measured minus modelled normal force [N]."""
+        return self._bias_N
+
+    # -- the tick ---------------------------------------------------------------------------
+    def joint_torque_demand(self, measurement) -> np.ndarray:
+        """(2,) joint torque demand [N·m] for this tick."""
+        t = float(measurement.t_s)
+        ref = self.model.reference(t)
+        dx0 = np.r_[np.asarray(measurement.q, dtype=float) - ref[0:2], np.asarray(measurement.v, dtype=float) - ref[2:4]]
+        dm = np.asarray(measurement.mount_offset_m, dtype=float) - ref[6:8]
+        dmd = np.asarray(measurement.mount_velocity_m_s, dtype=float) - ref[8:10]
+        dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]
+        self._update_bias(t, float(measurement.force_N), ref, dx0, dm, dmd)
+        if t >= self._next_solve_t - 1e-12:
+            force_now = np.asarray(measurement.pressure_Pa, dtype=float) * self._area
+            self._solve(t, dx0, dm, dmd, dma, force_now)
+            self._next_solve_t = t + self._period
+        k = min(int((t - self._solve_t) / self._dt + 1e-9), self.options.knots - 1)
+        return self._safe_torque(self._inputs[k])
+
+    def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
+        tc = self.options.force_bias_time_constant_s
+        plan = self.model.plan
+        j = plan.index(t)
+        if tc <= 0.0 or not plan.in_contact[j]:
+            self._last_t = t
+            return
+        modelled = ref[4] + plan.force_x[j, 0] @ dx0 + plan.force_d[j, 0, :4] @ np.r_[dm, dmd]
+        step = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
+        gain = 1.0 if self._last_t is None else -np.expm1(-step / tc)
+        self._bias_N += gain * ((force_N - modelled) - self._bias_N)
+        self._last_t = t
+
+    def _disturbance(self, dm, dmd, dma) -> np.ndarray:
+        N = self.options.knots
+        tau = self._dt * np.arange(N + 1)[:, None]
+        d = np.zeros((N + 1, ND))
+        if self.options.predict_acceleration:
+            d[:, 0:2] = dm + dmd * tau + 0.5 * dma * tau**2
+            d[:, 2:4] = dmd + dma * tau
+            d[:, 4:6] = dma
+        else:
+            d[:, 0:2] = dm + dmd * tau
+            d[:, 2:4] = dmd
+            d[0, 4:6] = dma
+        d[:, 6] = self._bias_N
+        return d
+
+    def _solve(self, t, dx0, dm, dmd, dma, force_now) -> None:
+        model, problem = self.model, self.model.problem
+        start = model.plan.index(t)
+        steps = int(round((t - self._solve_t) / self._dt)) if self._inputs is not None else 0
+        values = problem.values(start, dx0, self._disturbance(dm, dmd, dma), force_now, model.contact.friction)
+        solver = self._solver
+        began = time.perf_counter()
+        solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
+        if self._x is not None:
+            layout = problem.layout
+            solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
+        result = solver.solve(raise_error=False)
+        elapsed = time.perf_counter() - began
+        status = result.info.status_val
+        ok = status == osqp.SolverStatus.OSQP_SOLVED and result.x is not None and np.all(np.isfinite(result.x))
+        if ok:
+            self._x, self._y = np.array(result.x), np.array(result.y)
+            self._inputs = problem.unscale(self._x)[0]
+        elif self._inputs is not None:
+            source = np.minimum(np.arange(problem.N) + max(steps, 0), problem.N - 1)
+            self._inputs = self._inputs[source]
+        else:
+            self._inputs = problem.force_ref[problem.window(start)[:-1]].copy()
+        self._solve_t = t
+        self._solves.append(
+            MpcSolve(
+                t_s=t,
+                status=str(result.info.status),
+                iterations=int(result.info.iter),
+                solve_time_s=elapsed,
+                fallback=not ok,
+            )
+        )
+
+    def _safe_torque(self, force_N: np.ndarray) -> np.ndarray:
+        """``B F`` of ``force_N`` pulled into the static box and the motor budget, then clipped to the limits."""
+        chain = self.model.chain
+        lo, hi = chain.force_min_N, chain.force_max_N
+        force = np.clip(force_N, lo, hi)
+        total = force.sum()
+        if total > chain.motor_force_budget_N:
+            force = lo + (force - lo) * (chain.motor_force_budget_N - 4.0 * lo) / (total - 4.0 * lo)
+        limit = self.model.arm.torque_limit
+        return np.clip(chain.B @ force, -limit, limit)

@@ -1,0 +1,253 @@
+"""The arm in contact, linearised around the plan with Pinocchio's derivatives and discretised exactly.
+
+Math block (symbols are local to this module): state ``x = (q, v)`` [rad, rad/s], input
+the joint torques ``tau`` [N·m], disturbance ``d = (m, mdot, mddot, b)``: the unplanned
+mount offset, velocity, acceleration (forward, up) [m, m/s, m/s²] and a normal-force bias
+``b`` [N] (measured minus modelled contact force). Arm in the mount frame, wall fixed in
+the world::
+
+    M(q) a + n(q, v) = tau + tau_m(q, mddot) - J(q)^T f
+    tau_m(q, mddot) = -(sum_i m_i J_ci(q))^T mddot          (the mount's pseudo-force)
+    f = f* + K (J dq + dm) + D (J dv + d(J v)/dq dq + dmdot) + (b, 0)
+
+with ``f`` the force the end effector exerts on the wall (forward, up), ``K = diag(k_n, k_t)``,
+``D = diag(b_n, b_t)`` the contact (:class:`~srl_planner.mpc.options.ContactModel`). This is
+the planner's inverse dynamics (``tau = rnea(q, v, a; gravity - a_mount) + J^T f``,
+:func:`srl_planner.planning.dynamics.rnea_with_base_acceleration`) solved for ``a``. Around a
+reference ``(q*, v*, tau*, f*, mddot*)`` the forward dynamics' derivatives are
+``d a / d(q, v) = -M^-1 d ID / d(q, v)`` at ``a* = FD(q*, v*, tau*)`` (Pinocchio's
+``computeRNEADerivatives``), plus the contact and pseudo-force terms, whose geometric parts
+(``d(J^T f)/dq`` at constant ``f``, ``d(J v)/dq``, ``d(J_com^T)/dq``) come from central
+differences of Pinocchio's frame and centre-of-mass Jacobians. The continuous model
+``dx' = Ac dx + Bc dtau + Ec d`` is discretised exactly (matrix exponential; the 40 Hz contact
+mode makes explicit Euler unusable at 10 ms), the input held, the disturbance linear over each
+interval (:func:`discretise`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import expm
+
+from ..errors import InputError
+from ..model.arm import Arm
+from .options import ContactModel
+
+__all__ = ["KnotLinearisation", "LinearisedPlan", "linearise_knot", "NX", "ND"]
+
+NX = 4  # state: q (2), v (2)
+ND = 7  # disturbance: mount offset (2), velocity (2), acceleration (2), normal-force bias (1)
+_FD_STEP_RAD = 1e-6  # [rad] central-difference step of the geometric Jacobian derivatives
+_PLANE = [0, 2]  # arm-plane rows (forward, up) of a 3-D world vector
+
+
+@dataclass(frozen=True)
+class KnotLinearisation:
+    """Continuous linear model at one reference point (module docstring).
+
+    Attributes:
+        A: (4, 4) d xdot / d x.
+        B: (4, 2) d xdot / d tau [1/(kg·m²)].
+        E: (4, 7) d xdot / d d.
+        force_x: (2, 4) d f / d x (forward, up) [N/rad, N·s/rad].
+        force_d: (2, 7) d f / d d.
+        jacobian: (2, 2) end-effector Jacobian [m/rad].
+        acceleration: (2,) reference joint acceleration ``FD(q*, v*, tau*)`` [rad/s²].
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    force_x: np.ndarray
+    force_d: np.ndarray
+    jacobian: np.ndarray
+    acceleration: np.ndarray
+
+
+def _ee_jacobian(arm: Arm, q: np.ndarray) -> np.ndarray:
+    J6 = pin.computeFrameJacobian(arm.model, arm.data, q, arm.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return J6[_PLANE, :]
+
+
+def _mass_weighted_com_jacobian(arm: Arm, q: np.ndarray) -> np.ndarray:
+    """(2, 2) ``sum_i m_i J_ci`` in the arm plane [kg·m/rad]."""
+    Jcom = pin.jacobianCenterOfMass(arm.model, arm.data, q)
+    return arm.data.mass[0] * Jcom[_PLANE, :]
+
+
+def _central_difference(function, q: np.ndarray) -> np.ndarray:
+    """(m, 2) derivative of ``function(q) -> (m,)`` by central differences."""
+    columns = []
+    for i in range(q.size):
+        step = np.zeros_like(q)
+        step[i] = _FD_STEP_RAD
+        columns.append((function(q + step) - function(q - step)) / (2.0 * _FD_STEP_RAD))
+    return np.column_stack(columns)
+
+
+def linearise_knot(
+    arm: Arm,
+    contact: ContactModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    tau: np.ndarray,
+    force_on_env: np.ndarray,
+    mount_acceleration: np.ndarray,
+    in_contact: bool = True,
+) -> KnotLinearisation:
+    """Linearise the arm in contact at one reference point (module docstring).
+
+    With ``in_contact`` false (a reference point the plan has off the wall) the contact
+    terms are left out: the free arm, ``f = 0`` whatever the state.
+
+    Args:
+        q, v: reference joint angles [rad] and velocities [rad/s].
+        tau: reference joint torques [N·m].
+        force_on_env: reference force on the wall (forward, up) [N].
+        mount_acceleration: reference mount acceleration (forward, up) [m/s²].
+    """
+    q, v, tau, f, acc = (np.asarray(x, dtype=float) for x in (q, v, tau, force_on_env, mount_acceleration))
+    model, data = arm.model, arm.data
+    J = _ee_jacobian(arm, q)
+    Jm = _mass_weighted_com_jacobian(arm, q)
+    drive = tau - J.T @ f - Jm.T @ acc  # joint torques besides the arm's own dynamics [N·m]
+    a = pin.aba(model, data, q, v, drive).copy()
+    pin.computeRNEADerivatives(model, data, q, v, a)
+    dID_dq, dID_dv = data.dtau_dq.copy(), data.dtau_dv.copy()
+    M = data.M.copy()
+    M = np.triu(M) + np.triu(M, 1).T
+    Minv = np.linalg.inv(M)
+    on = 1.0 if in_contact else 0.0
+    K = on * np.diag([contact.normal_stiffness_N_m, contact.tangential_stiffness_N_m])
+    D = on * np.diag([contact.normal_damping_Ns_m, contact.tangential_damping_Ns_m])
+    dJTf_dq = _central_difference(lambda x: _ee_jacobian(arm, x).T @ f, q)  # at constant f
+    dJv_dq = _central_difference(lambda x: _ee_jacobian(arm, x) @ v, q)
+    dJmTa_dq = _central_difference(lambda x: _mass_weighted_com_jacobian(arm, x).T @ acc, q)
+    # contact force deviation: df = Fx dx + Fd dd
+    Fx = np.hstack([K @ J + D @ dJv_dq, D @ J])
+    Fd = np.hstack([K, D, np.zeros((2, 2)), np.array([[on], [0.0]])])
+    # generalised force deviation besides tau: -d(J^T f) - d(Jm^T acc) - dID
+    gq = -dID_dq - dJTf_dq - dJmTa_dq - J.T @ Fx[:, :2]
+    gv = -dID_dv - J.T @ Fx[:, 2:]
+    gd = -J.T @ Fd
+    gd[:, 4:6] -= Jm.T
+    A = np.zeros((4, 4))
+    A[0:2, 2:4] = np.eye(2)
+    A[2:4, 0:2] = Minv @ gq
+    A[2:4, 2:4] = Minv @ gv
+    B = np.vstack([np.zeros((2, 2)), Minv])
+    E = np.vstack([np.zeros((2, ND)), Minv @ gd])
+    return KnotLinearisation(A=A, B=B, E=E, force_x=Fx, force_d=Fd, jacobian=J, acceleration=a)
+
+
+def discretise(lin: KnotLinearisation, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretisation over ``dt_s`` [s]: zero-order hold on ``dtau``, first-order hold on ``d``.
+
+    ``dx+ = Ad dx + Bd dtau + Ed0 d_k + Ed1 (d_{k+1} - d_k)``: the disturbance runs linearly
+    from ``d_k`` to ``d_{k+1}`` over the interval (a mount offset that grows with its velocity
+    is then exact, where a held midpoint value is not: the 40 Hz contact mode sees the ramp).
+    From ``expm`` of the block matrix ``[[A, B, E, 0], [0, 0, 0, 0], [0, 0, 0, I/dt], [0, 0, 0, 0]]``.
+    """
+    n = NX
+    size = n + 2 + 2 * ND
+    block = np.zeros((size, size))
+    block[:n, :n] = lin.A
+    block[:n, n : n + 2] = lin.B
+    block[:n, n + 2 : n + 2 + ND] = lin.E
+    block[n + 2 : n + 2 + ND, n + 2 + ND :] = np.eye(ND) / dt_s
+    phi = expm(block * dt_s)
+    return phi[:n, :n], phi[:n, n : n + 2], phi[:n, n + 2 : n + 2 + ND], phi[:n, n + 2 + ND :]
+
+
+def _interpolate(t_query: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.interp(t_query, t, values[:, j]) for j in range(values.shape[1])])
+
+
+class LinearisedPlan:
+    """The plan on the MPC's knot grid, with the discrete model at every knot (built once per plan).
+
+    The grid covers ``span_s`` (default: the whole plan), spaced ``dt_s`` [s], and runs past
+    its end by ``tail_s`` (past the plan's end, its last state held) so a horizon never runs
+    off it.
+    The reference is the plan interpolated linearly at the grid times; the model at a grid
+    point is the linearisation there (:func:`linearise_knot`), discretised over ``dt_s``.
+
+    Attributes (arrays over the grid, first axis the knot):
+        t: (K,) [s]; q, v: (K, 2); tau: (K, 2); force: (K, 2) force on the wall (forward, up);
+        mount_offset, mount_velocity, mount_acceleration: (K, 2) the plan's mount motion;
+        Ad (K, 4, 4), Bd (K, 4, 2), Ed (K, 4, 7), Ed1 (K, 4, 7) (:func:`discretise`);
+        force_x (K, 2, 4), force_d (K, 2, 7);
+        jacobian (K, 2, 2); in_contact (K,) the plan pushes on the wall there (normal force > 0).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        trajectory,
+        contact: ContactModel,
+        dt_s: float,
+        tail_s: float = 0.0,
+        span_s: tuple[float, float] | None = None,
+    ):
+        t_plan = np.asarray(trajectory.t, dtype=float)
+        if t_plan.size < 2:
+            raise InputError("the plan needs at least 2 knots for the MPC")
+        if not (np.isfinite(dt_s) and dt_s > 0.0):
+            raise InputError(f"dt_s = {dt_s!r} must be finite and > 0 [s]")
+        self.arm = arm
+        self.contact = contact
+        self.dt_s = float(dt_s)
+        first, last = (t_plan[0], t_plan[-1]) if span_s is None else (float(span_s[0]), float(span_s[1]))
+        if not (t_plan[0] <= first < last):
+            raise InputError(f"span_s = {span_s!r} must start inside the plan [{t_plan[0]:g}, {t_plan[-1]:g}] s")
+        count = int(np.floor((last + tail_s - first) / dt_s + 1e-9)) + 1
+        self.t = first + dt_s * np.arange(count)
+        t_clip = np.minimum(self.t, t_plan[-1])
+        self.q = _interpolate(t_clip, t_plan, trajectory.q)
+        self.v = _interpolate(t_clip, t_plan, trajectory.v) * (self.t <= t_plan[-1])[:, None]
+        self.tau = _interpolate(t_clip, t_plan, trajectory.tau)
+        self.force = _interpolate(t_clip, t_plan, trajectory.force_on_env)
+        self.mount_offset = _interpolate(t_clip, t_plan, trajectory.mount_offset)
+        self.mount_acceleration = _interpolate(t_clip, t_plan, trajectory.mount_acceleration)
+        self.mount_velocity = _interpolate(t_clip, t_plan, np.gradient(trajectory.mount_offset, t_plan, axis=0))
+        self.Ad = np.empty((count, NX, NX))
+        self.Bd = np.empty((count, NX, 2))
+        self.Ed = np.empty((count, NX, ND))
+        self.Ed1 = np.empty((count, NX, ND))
+        self.force_x = np.empty((count, 2, NX))
+        self.force_d = np.empty((count, 2, ND))
+        self.jacobian = np.empty((count, 2, 2))
+        self.in_contact = self.force[:, 0] > 0.0
+        for k in range(count):
+            lin = linearise_knot(
+                arm,
+                contact,
+                self.q[k],
+                self.v[k],
+                self.tau[k],
+                self.force[k],
+                self.mount_acceleration[k],
+                in_contact=bool(self.in_contact[k]),
+            )
+            self.Ad[k], self.Bd[k], self.Ed[k], self.Ed1[k] = discretise(lin, dt_s)
+            self.force_x[k], self.force_d[k], self.jacobian[k] = lin.force_x, lin.force_d, lin.jacobian
+        for name in ("t", "q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration"):
+            getattr(self, name).setflags(write=False)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    def index(self, t_s: float) -> int:
+        """Grid index whose time is nearest ``t_s`` [s], clipped to the grid."""
+        return int(np.clip(np.rint((t_s - self.t[0]) / self.dt_s), 0, self.t.size - 1))
+
+    def reference_at(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
+        """The plan interpolated at times ``t_s`` [s] (clipped to the grid): q, v, tau, force, mount_*."""
+        t_s = np.clip(np.asarray(t_s, dtype=float), self.t[0], self.t[-1])
+        return {
+            name: _interpolate(np.atleast_1d(t_s), self.t, getattr(self, name))
+            for name in ("q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration")
+        }

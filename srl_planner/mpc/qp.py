@@ -1,0 +1,146 @@
+"""The MPC's quadratic program: one sparsity structure, values updated in place, solved by OSQP.
+
+Decision vector (before scaling), ``N`` knots::
+
+    z = [F_0 .. F_{N-1} (4 each) | dx_1 .. dx_N (4 each) | s_1 .. s_N (1 each)]
+
+``F_k`` the four cylinder forces [N] held over knot interval ``k`` (``tau = B F``, B from
+:class:`~srl_planner.actuation.hydraulics.HydraulicChain`), ``dx_k`` the state deviation from
+the plan [rad, rad/s], ``s_k >= 0`` the friction-cone slack [N]. Rows, each a group of ``N``
+blocks:
+
+=========  ======  ==========================================================================
+group      rows    constraint
+=========  ======  ==========================================================================
+dynamics   4       ``dx_{k+1} - Ad dx_k - Bd B F_k = Ed0 d_k + Ed1 (d_{k+1} - d_k) - Bd tau*_k``
+force      4       ``F_min <= F_k <= F_max`` (preload; pressure rating and clutch cap)
+motor      1       ``sum(F_k) <= T_motor / kappa``
+torque     2       ``|B F_k| <= tau_max`` (joint torque limits)
+rate       4       ``a F_min <= F_k - (1-a) F_{k-1} <= a F_max``, ``a = 1 - exp(-dt/tau_c)``
+                   (the clutch lag's exact reachable set; ``F_{-1}`` the measured forces)
+state      4       ``q_lo <= q*_k + dq_k <= q_hi``, ``|v*_k + dv_k| <= v_max``
+cone       2       ``|F_t| - mu F_n <= s_k`` (friction cone, soft)
+slack      1       ``s_k >= 0``
+=========  ======  ==========================================================================
+
+The variables are scaled (forces by ``F_max``, angles by 1 mrad, rates by 10 mrad/s) so
+OSQP's tolerances mean the same thing on every block. Every matrix entry that can ever be
+non-zero is stored, so a new window only changes the values (``update(Px=, Ax=)``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sparse
+
+__all__ = ["QpLayout", "QpValues", "SparseTemplate"]
+
+FORCE_SCALE_NOTE = "forces scaled by F_max"
+ANGLE_SCALE_RAD = 1e-3
+RATE_SCALE_RAD_S = 1e-2
+SLACK_SCALE_N = 1.0
+ROW_GROUPS = ("dynamics", "force", "motor", "torque", "rate", "state", "cone", "slack")
+ROWS_PER_KNOT = {"dynamics": 4, "force": 4, "motor": 1, "torque": 2, "rate": 4, "state": 4, "cone": 2, "slack": 1}
+
+
+class SparseTemplate:
+    """A sparse matrix of fixed pattern built from blocks; values are refilled in one pass.
+
+    Add blocks with :meth:`add` (index arrays of any shape, one entry each); :meth:`freeze`
+    fixes the CSC pattern; :meth:`csc_data` maps a flat vector of block values (in the
+    order the blocks were added) to OSQP's CSC data. The pattern has no duplicates.
+    """
+
+    def __init__(self, shape: tuple[int, int]):
+        self.shape = shape
+        self._rows: list[np.ndarray] = []
+        self._cols: list[np.ndarray] = []
+        self.sizes: list[int] = []
+
+    def add(self, rows: np.ndarray, cols: np.ndarray) -> int:
+        """Register one block (``rows``, ``cols`` broadcast to one shape); returns its index."""
+        rows, cols = np.broadcast_arrays(np.asarray(rows), np.asarray(cols))
+        self._rows.append(rows.ravel())
+        self._cols.append(cols.ravel())
+        self.sizes.append(rows.size)
+        return len(self.sizes) - 1
+
+    def freeze(self) -> None:
+        self.rows = np.concatenate(self._rows)
+        self.cols = np.concatenate(self._cols)
+        ids = np.arange(1, self.rows.size + 1, dtype=float)
+        pattern = sparse.csc_matrix((ids, (self.rows, self.cols)), shape=self.shape)
+        if pattern.nnz != self.rows.size:
+            raise RuntimeError("SparseTemplate: two blocks share an entry")
+        pattern.sort_indices()
+        self.permutation = pattern.data.astype(int) - 1
+        self.indices = pattern.indices.copy()
+        self.indptr = pattern.indptr.copy()
+
+    def csc_data(self, values: np.ndarray) -> np.ndarray:
+        return values[self.permutation]
+
+    def matrix(self, values: np.ndarray) -> sparse.csc_matrix:
+        return sparse.csc_matrix((self.csc_data(values), self.indices, self.indptr), shape=self.shape)
+
+
+@dataclass(frozen=True)
+class QpValues:
+    """One instance of the QP in scaled variables: ``min 1/2 z'Pz + q'z  s.t.  l <= A z <= u``."""
+
+    P: sparse.csc_matrix
+    q: np.ndarray
+    A: sparse.csc_matrix
+    l: np.ndarray
+    u: np.ndarray
+
+
+class QpLayout:
+    """Index bookkeeping of the QP for ``knots`` knots (module docstring)."""
+
+    def __init__(self, knots: int, force_scale_N: float):
+        N = knots
+        self.knots = N
+        self.n_force = 4 * N
+        self.n_state = 4 * N
+        self.n_var = 9 * N
+        self.force_cols = np.arange(4 * N).reshape(N, 4)
+        self.state_cols = 4 * N + np.arange(4 * N).reshape(N, 4)
+        self.slack_cols = 8 * N + np.arange(N)
+        self.scale = np.concatenate(
+            [
+                np.full(4 * N, force_scale_N),
+                np.tile([ANGLE_SCALE_RAD, ANGLE_SCALE_RAD, RATE_SCALE_RAD_S, RATE_SCALE_RAD_S], N),
+                np.full(N, SLACK_SCALE_N),
+            ]
+        )
+        self.row_start: dict[str, int] = {}
+        start = 0
+        for group in ROW_GROUPS:
+            self.row_start[group] = start
+            start += ROWS_PER_KNOT[group] * N
+        self.n_row = start
+
+    def rows(self, group: str) -> np.ndarray:
+        """(N, r) row indices of a group."""
+        r = ROWS_PER_KNOT[group]
+        return self.row_start[group] + np.arange(r * self.knots).reshape(self.knots, r)
+
+    def shift_variables(self, z: np.ndarray, steps: int) -> np.ndarray:
+        """``z`` moved ``steps`` knots earlier per block, the last knot repeated (warm start)."""
+        return self._shift(z, steps, [(0, 4), (4 * self.knots, 4), (8 * self.knots, 1)])
+
+    def shift_rows(self, y: np.ndarray, steps: int) -> np.ndarray:
+        """Dual vector moved ``steps`` knots earlier per row group, the last knot repeated."""
+        return self._shift(y, steps, [(self.row_start[g], ROWS_PER_KNOT[g]) for g in ROW_GROUPS])
+
+    def _shift(self, vector: np.ndarray, steps: int, blocks: list[tuple[int, int]]) -> np.ndarray:
+        out = np.array(vector, dtype=float, copy=True)
+        N = self.knots
+        source = np.minimum(np.arange(N) + max(int(steps), 0), N - 1)
+        for start, width in blocks:
+            block = vector[start : start + width * N].reshape(N, width)
+            out[start : start + width * N] = block[source].ravel()
+        return out
