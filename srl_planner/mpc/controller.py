@@ -30,7 +30,7 @@ import osqp
 from ..actuation.hydraulics import HydraulicChain
 from ..model.arm import Arm
 from ..params import SrlParams
-from .linearise import ND, LinearisedPlan
+from .linearise import ND, LinearisedPlan, nonlinear_residual
 from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
 
@@ -192,13 +192,17 @@ class MpcController:
         return self._safe_torque(self._inputs[k])
 
     def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
+        """Low-pass the measured minus the model's exact normal force at the measured state."""
         tc = self.options.force_bias_time_constant_s
         plan = self.model.plan
         j = plan.index(t)
         if tc <= 0.0 or not plan.in_contact[j]:
             self._last_t = t
             return
-        modelled = ref[4] + plan.force_x[j, 0] @ dx0 + plan.force_d[j, 0, :4] @ np.r_[dm, dmd]
+        d = np.zeros(ND)
+        d[0:4] = np.r_[dm, dmd]
+        _, force_residual = nonlinear_residual(plan, j, dx0, d)
+        modelled = ref[4] + plan.force_x[j, 0] @ dx0 + plan.force_d[j, 0, :4] @ np.r_[dm, dmd] + force_residual[0]
         step = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         gain = 1.0 if self._last_t is None else -np.expm1(-step / tc)
         self._bias_N += gain * ((force_N - modelled) - self._bias_N)
@@ -219,11 +223,21 @@ class MpcController:
         d[:, 6] = self._bias_N
         return d
 
+    def _with_residual(self, start: int, dx0: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Add the linearisation's residual at the measured state as constant channels (6: force, 7-8: acc)."""
+        plan = self.model.plan
+        acc_residual, force_residual = nonlinear_residual(plan, start, dx0, d[0])
+        d[:, 6] += force_residual[0]
+        # channel 6 also pushes on the arm; the exact residual already holds that push
+        d[:, 7:9] = acc_residual - plan.E[start, 2:, 6] * force_residual[0]
+        return d
+
     def _solve(self, t, dx0, dm, dmd, dma, force_now) -> None:
         model, problem = self.model, self.model.problem
         start = model.plan.index(t)
         steps = int(round((t - self._solve_t) / self._dt)) if self._inputs is not None else 0
-        values = problem.values(start, dx0, self._disturbance(dm, dmd, dma), force_now, model.contact.friction)
+        disturbance = self._with_residual(start, dx0, self._disturbance(dm, dmd, dma))
+        values = problem.values(start, dx0, disturbance, force_now, model.contact.friction)
         solver = self._solver
         began = time.perf_counter()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)

@@ -36,10 +36,11 @@ from ..errors import InputError
 from ..model.arm import Arm
 from .options import ContactModel
 
-__all__ = ["KnotLinearisation", "LinearisedPlan", "linearise_knot", "NX", "ND"]
+__all__ = ["KnotLinearisation", "LinearisedPlan", "linearise_knot", "nonlinear_residual", "NX", "ND"]
 
 NX = 4  # state: q (2), v (2)
-ND = 7  # disturbance: mount offset (2), velocity (2), acceleration (2), normal-force bias (1)
+ND = 9  # disturbance: mount offset (2), velocity (2), acceleration (2), normal-force bias (1),
+# and the linearisation's acceleration residual at the measured state (2)
 _FD_STEP_RAD = 1e-6  # [rad] central-difference step of the geometric Jacobian derivatives
 _PLANE = [0, 2]  # arm-plane rows (forward, up) of a 3-D world vector
 
@@ -128,12 +129,13 @@ def linearise_knot(
     dJmTa_dq = _central_difference(lambda x: _mass_weighted_com_jacobian(arm, x).T @ acc, q)
     # contact force deviation: df = Fx dx + Fd dd
     Fx = np.hstack([K @ J + D @ dJv_dq, D @ J])
-    Fd = np.hstack([K, D, np.zeros((2, 2)), np.array([[on], [0.0]])])
+    Fd = np.hstack([K, D, np.zeros((2, 2)), np.array([[on], [0.0]]), np.zeros((2, 2))])
     # generalised force deviation besides tau: -d(J^T f) - d(Jm^T acc) - dID
     gq = -dID_dq - dJTf_dq - dJmTa_dq - J.T @ Fx[:, :2]
     gv = -dID_dv - J.T @ Fx[:, 2:]
     gd = -J.T @ Fd
     gd[:, 4:6] -= Jm.T
+    gd[:, 7:9] = M  # the acceleration residual enters as M r (so that Minv gd gives r)
     A = np.zeros((4, 4))
     A[0:2, 2:4] = np.eye(2)
     A[2:4, 0:2] = Minv @ gq
@@ -220,6 +222,9 @@ class LinearisedPlan:
         self.force_x = np.empty((count, 2, NX))
         self.force_d = np.empty((count, 2, ND))
         self.jacobian = np.empty((count, 2, 2))
+        self.acceleration = np.empty((count, 2))
+        self.A = np.empty((count, NX, NX))
+        self.E = np.empty((count, NX, ND))
         self.in_contact = self.force[:, 0] > 0.0
         for k in range(count):
             lin = linearise_knot(
@@ -234,6 +239,7 @@ class LinearisedPlan:
             )
             self.Ad[k], self.Bd[k], self.Ed[k], self.Ed1[k] = discretise(lin, dt_s)
             self.force_x[k], self.force_d[k], self.jacobian[k] = lin.force_x, lin.force_d, lin.jacobian
+            self.acceleration[k], self.A[k], self.E[k] = lin.acceleration, lin.A, lin.E
         for name in ("t", "q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration"):
             getattr(self, name).setflags(write=False)
 
@@ -251,3 +257,33 @@ class LinearisedPlan:
             name: _interpolate(np.atleast_1d(t_s), self.t, getattr(self, name))
             for name in ("q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration")
         }
+
+
+def nonlinear_residual(plan: LinearisedPlan, index: int, dx: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What the linear model misses at a measured state: (acceleration [rad/s²], force [N]) residuals.
+
+    The exact arm-in-contact dynamics and contact force at ``x* + dx`` with disturbance ``d``
+    (the first 6 channels; the plan's torques), minus their linearisation at grid point
+    ``index``. Added to the prediction as constant channels, they make the QP exact at the
+    measured state (the plan's linearisation points can be 10 mrad away under the wearer's motion).
+    """
+    arm, contact = plan.arm, plan.contact
+    q_ref, v_ref = plan.q[index], plan.v[index]
+    q, v = q_ref + dx[:2], v_ref + dx[2:]
+    on = 1.0 if plan.in_contact[index] else 0.0
+    K = on * np.diag([contact.normal_stiffness_N_m, contact.tangential_stiffness_N_m])
+    D = on * np.diag([contact.normal_damping_Ns_m, contact.tangential_damping_Ns_m])
+    pin.framesForwardKinematics(arm.model, arm.data, q)
+    p = arm.data.oMf[arm.ee_frame_id].translation[_PLANE].copy()
+    J = _ee_jacobian(arm, q)
+    Jm = _mass_weighted_com_jacobian(arm, q)
+    pin.framesForwardKinematics(arm.model, arm.data, q_ref)
+    p_ref = arm.data.oMf[arm.ee_frame_id].translation[_PLANE].copy()
+    J_ref = _ee_jacobian(arm, q_ref)
+    force = plan.force[index] + K @ (p - p_ref + d[0:2]) + D @ (J @ v - J_ref @ v_ref + d[2:4])
+    drive = plan.tau[index] - J.T @ force - Jm.T @ (plan.mount_acceleration[index] + d[4:6])
+    acceleration = pin.aba(arm.model, arm.data, q, v, drive)
+    d_lin = np.r_[d[:6], 0.0, 0.0, 0.0]
+    linear_acc = plan.acceleration[index] + (plan.A[index] @ dx + plan.E[index] @ d_lin)[2:]
+    linear_force = plan.force[index] + plan.force_x[index] @ dx + plan.force_d[index] @ d_lin
+    return acceleration - linear_acc, force - linear_force

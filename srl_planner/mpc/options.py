@@ -48,8 +48,8 @@ class MpcWeights:
         terminal_factor: multiplier of the state weights at the last knot.
     """
 
-    force_per_N2: float = 1.0
-    tangential_position_per_m2: float = 1e5
+    force_per_N2: float = 10.0
+    tangential_position_per_m2: float = 1e2
     tangential_force_per_N2: float = 1e-3
     velocity_per_rad_s2: float = 1e-2
     angle_per_rad2: float = 100.0
@@ -87,9 +87,9 @@ class MpcOptions:
     knots: int = 20
     rate_Hz: float = 100.0
     weights: MpcWeights = MpcWeights()
-    max_iter: int = 200
-    eps_abs: float = 1e-6
-    eps_rel: float = 1e-6
+    max_iter: int = 1000
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-5
     force_bias_time_constant_s: float = 0.02
     predict_acceleration: bool = False
 
