@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from .actuation.allocation import BatchAllocation, allocate_batch
+from .actuation.force_control import Controller
 from .errors import SrlError
 from .feasibility import Limit, LimitPeak, Verdict, Violation
 from .model import JOINT_NAMES, Arm
@@ -178,6 +179,11 @@ class PlanResult:
 DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
 
 
+def _line_controller(task: Task):
+    """The task's controller if the tracking report simulates it (not yet the MPC: srl_planner.mpc)."""
+    return task.controller if task.controller in tuple(Controller) else None
+
+
 class Pipeline:
     """Arm, wearer, planner and allocator for one design, reused across tasks.
 
@@ -218,7 +224,7 @@ class Pipeline:
             if any(p.kind is not PhaseKindName.REACH for p in task.phases):
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 extras["tracking"] = tracking_report(
-                    self.arm, traj, params=self.params, drilling=drilling, selected=task.controller
+                    self.arm, traj, params=self.params, drilling=drilling, selected=_line_controller(task)
                 )
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.

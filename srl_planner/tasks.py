@@ -11,13 +11,19 @@ Schema (``?`` marks an optional key, with its default)::
 
     name = "panel_hold_drilling"            # [a-z0-9_-]+
     description = "..."                     # ? ""
-    controller = "force_pi"                 # ? "force_pi" | "open_loop" | "pressure_pi"
+    controller = "force_pi"                 # ? "force_pi" | "open_loop" | "pressure_pi" | "mpc"
+    [mpc]                                   # ? only with controller = "mpc" (defaults: MpcOptions)
+    horizon_s = 0.2                         # ? [0.02, 1]
+    knots = 20                              # ? integer [2, 60]
+    rate_Hz = 100.0                         # ? [1, 1500]
     [wearer]
     wall_distance_m = 0.55                  # (0.05, 3] horizontal pelvis frame -> wall
-    motion = "sway"                         # "still" | "sway"
-    sway_amplitude_m = 0.01                 # sway only: [0, 0.1] forward amplitude
-    sway_vertical_amplitude_m = 0.0         # ? 0, sway only: [0, 0.1] up amplitude
-    sway_frequency_Hz = 0.5                 # sway only: (0, 5]
+    motion = "sway"                         # "still" | "sway" | "random" (planned sway + unplanned motion)
+    sway_amplitude_m = 0.01                 # sway: [0, 0.1] forward amplitude (random: ? 0)
+    sway_vertical_amplitude_m = 0.0         # ? 0, sway/random: [0, 0.1] up amplitude
+    sway_frequency_Hz = 0.5                 # sway: (0, 5] (random: ? 0.5)
+    random_rms_m = [0.005, 0.002]           # ? this, random only: (forward, up) RMS [0, 0.05]
+    random_seed = 0                         # ? 0, random only: integer [0, 2**31)
     drilling = false                        # ? false: add the drilling vibration to tracking
     [contact]
     height_m = 1.20                         # (0, 2.5] above the ground
@@ -46,6 +52,7 @@ from typing import Any
 from .actuation.force_control import Controller
 from .errors import TaskError
 from .feasibility import Limit
+from .mpc.options import HORIZON_RANGE_S, KNOTS_RANGE, RATE_RANGE_HZ, MpcOptions
 
 __all__ = [
     "Task",
@@ -55,6 +62,7 @@ __all__ = [
     "ContactSpec",
     "Expectation",
     "Controller",
+    "ExtraController",
     "load_task",
     "parse_task",
     "task_files",
@@ -71,9 +79,23 @@ class PhaseKindName(enum.StrEnum):
     RELEASE = "release"
 
 
+class ExtraController(enum.StrEnum):
+    """Task controllers beyond the line's force controllers (:class:`Controller`)."""
+
+    MPC = "mpc"  # receding-horizon MPC on OSQP (srl_planner.mpc)
+
+
+DEFAULT_RANDOM_RMS_M = (0.005, 0.002)  # [m] (forward, up) unplanned motion, srl_planner.mpc.disturbance
+
+
 @dataclass(frozen=True)
 class WearerSpec:
-    """Where the wearer stands and how the pelvis moves [m, Hz]."""
+    """Where the wearer stands and how the pelvis moves [m, Hz].
+
+    ``motion = "random"``: the planned sway (possibly none) plus unplanned band-limited
+    random motion of RMS ``random_rms_m`` (forward, up) [m], seeded by ``random_seed``
+    (:class:`srl_planner.mpc.RandomPelvisMotion`); the planner sees only the sway.
+    """
 
     wall_distance_m: float
     motion: str
@@ -81,6 +103,8 @@ class WearerSpec:
     sway_vertical_amplitude_m: float = 0.0
     sway_frequency_Hz: float = 0.0
     drilling: bool = False
+    random_rms_m: tuple[float, float] = (0.0, 0.0)
+    random_seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -120,8 +144,9 @@ class Task:
     contact: ContactSpec
     phases: tuple[PhaseSpec, ...]
     expect: Expectation
-    controller: Controller = Controller.FORCE_PI
+    controller: Controller | ExtraController = Controller.FORCE_PI
     file: str | None = None
+    mpc: MpcOptions | None = None
 
     @property
     def duration_s(self) -> float:
@@ -221,6 +246,36 @@ class _Reader:
             raise self.error(f"unknown key; allowed here: {allowed}", extra[0])
 
 
+def _integer(r: _Reader, name: str, lo: int, hi: int, default: int) -> int:
+    value = r._get(name, False)
+    if value is None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise r.error(f"expected an integer in [{lo}, {hi}], got {_type_name(value)} {value!r}", name)
+    return int(value)
+
+
+def _mpc_options(raw: Any, file: str | None) -> MpcOptions:
+    r = _Reader({} if raw is None else raw, file, "mpc")
+    defaults = MpcOptions()
+    horizon = r.number("horizon_s", *HORIZON_RANGE_S, default=defaults.horizon_s)
+    knots = _integer(r, "knots", *KNOTS_RANGE, default=defaults.knots)
+    rate = r.number("rate_Hz", *RATE_RANGE_HZ, default=defaults.rate_Hz)
+    r.finish()
+    return MpcOptions(horizon_s=horizon, knots=knots, rate_Hz=rate)
+
+
+def _random_rms(w: _Reader) -> tuple[float, float]:
+    value = w._get("random_rms_m", False)
+    if value is None:
+        return DEFAULT_RANDOM_RMS_M
+    ok = isinstance(value, list) and len(value) == 2
+    ok = ok and all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) for x in value)
+    if not ok or not all(0.0 <= x <= 0.05 for x in value):
+        raise w.error(f"expected two numbers (forward, up) in [0, 0.05] m, got {value!r}", "random_rms_m")
+    return (float(value[0]), float(value[1]))
+
+
 def _type_name(value: Any) -> str:
     return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}.get(
         type(value), type(value).__name__
@@ -308,18 +363,35 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     top = _Reader(data, file, "")
     name = top.string("name", pattern=r"[a-z0-9_-]{1,64}")
     description = top.string("description", default="")
-    controller = Controller(top.string("controller", choices=tuple(c.value for c in Controller), default="force_pi"))
+    choices = tuple(c.value for c in Controller) + tuple(c.value for c in ExtraController)
+    name_of_controller = top.string("controller", choices=choices, default="force_pi")
+    controller = ExtraController.MPC if name_of_controller == "mpc" else Controller(name_of_controller)
+    mpc = None
+    if controller is ExtraController.MPC:
+        mpc = _mpc_options(top._get("mpc", False), file)
+    else:
+        top.forbid("mpc", 'unless controller = "mpc"')
     w = _Reader(top._get("wearer", True), file, "wearer")
     wall = w.number("wall_distance_m", 0.05, 3.0, lo_open=True)
-    motion = w.string("motion", choices=("still", "sway"))
+    motion = w.string("motion", choices=("still", "sway", "random"))
+    random_rms, random_seed = (0.0, 0.0), 0
     if motion == "sway":
         amp = w.number("sway_amplitude_m", 0.0, 0.1)
         vert = w.number("sway_vertical_amplitude_m", 0.0, 0.1, default=0.0)
         freq = w.number("sway_frequency_Hz", 0.0, 5.0, lo_open=True)
+    elif motion == "random":
+        amp = w.number("sway_amplitude_m", 0.0, 0.1, default=0.0)
+        vert = w.number("sway_vertical_amplitude_m", 0.0, 0.1, default=0.0)
+        freq = w.number("sway_frequency_Hz", 0.0, 5.0, lo_open=True, default=0.5)
+        random_rms = _random_rms(w)
+        random_seed = _integer(w, "random_seed", 0, 2**31 - 1, default=0)
     else:
         for key in ("sway_amplitude_m", "sway_vertical_amplitude_m", "sway_frequency_Hz"):
             w.forbid(key, 'with motion = "still"')
         amp = vert = freq = 0.0
+    if motion != "random":
+        for key in ("random_rms_m", "random_seed"):
+            w.forbid(key, 'unless motion = "random"')
     drilling = w.boolean("drilling", default=False)
     w.finish()
     c = _Reader(top._get("contact", True), file, "contact")
@@ -339,12 +411,13 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     return Task(
         name=name,
         description=description,
-        wearer=WearerSpec(wall, motion, amp, vert, freq, drilling),
+        wearer=WearerSpec(wall, motion, amp, vert, freq, drilling, random_rms, random_seed),
         contact=contact,
         phases=phases,
         expect=expect,
         controller=controller,
         file=file,
+        mpc=mpc,
     )
 
 
