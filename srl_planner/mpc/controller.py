@@ -201,7 +201,7 @@ class MpcController:
             return
         d = np.zeros(ND)
         d[0:4] = np.r_[dm, dmd]
-        _, force_residual = nonlinear_residual(plan, j, dx0, d)
+        _, force_residual = nonlinear_residual(plan, j, dx0, d, force_only=True)
         modelled = ref[4] + plan.force_x[j, 0] @ dx0 + plan.force_d[j, 0, :4] @ np.r_[dm, dmd] + force_residual[0]
         step = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         gain = 1.0 if self._last_t is None else -np.expm1(-step / tc)
@@ -241,9 +241,13 @@ class MpcController:
         solver = self._solver
         began = time.perf_counter()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
+        layout = problem.layout
         if self._x is not None:
-            layout = problem.layout
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
+        else:  # first solve of a run: from the plan (its allocation, no deviation)
+            plan_guess = np.zeros(layout.n_var)
+            plan_guess[layout.force_cols] = problem.force_ref[problem.window(start)[:-1]]
+            solver.warm_start(x=plan_guess / layout.scale, y=np.zeros(layout.n_row))
         result = solver.solve(raise_error=False)
         elapsed = time.perf_counter() - began
         status = result.info.status_val

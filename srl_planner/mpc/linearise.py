@@ -259,13 +259,16 @@ class LinearisedPlan:
         }
 
 
-def nonlinear_residual(plan: LinearisedPlan, index: int, dx: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def nonlinear_residual(
+    plan: LinearisedPlan, index: int, dx: np.ndarray, d: np.ndarray, *, force_only: bool = False
+) -> tuple[np.ndarray | None, np.ndarray]:
     """What the linear model misses at a measured state: (acceleration [rad/s²], force [N]) residuals.
 
     The exact arm-in-contact dynamics and contact force at ``x* + dx`` with disturbance ``d``
     (the first 6 channels; the plan's torques), minus their linearisation at grid point
     ``index``. Added to the prediction as constant channels, they make the QP exact at the
     measured state (the plan's linearisation points can be 10 mrad away under the wearer's motion).
+    ``force_only``: skip the dynamics (the acceleration residual is ``None``).
     """
     arm, contact = plan.arm, plan.contact
     q_ref, v_ref = plan.q[index], plan.v[index]
@@ -276,14 +279,16 @@ def nonlinear_residual(plan: LinearisedPlan, index: int, dx: np.ndarray, d: np.n
     pin.framesForwardKinematics(arm.model, arm.data, q)
     p = arm.data.oMf[arm.ee_frame_id].translation[_PLANE].copy()
     J = _ee_jacobian(arm, q)
-    Jm = _mass_weighted_com_jacobian(arm, q)
     pin.framesForwardKinematics(arm.model, arm.data, q_ref)
     p_ref = arm.data.oMf[arm.ee_frame_id].translation[_PLANE].copy()
     J_ref = _ee_jacobian(arm, q_ref)
     force = plan.force[index] + K @ (p - p_ref + d[0:2]) + D @ (J @ v - J_ref @ v_ref + d[2:4])
+    d_lin = np.r_[d[:6], 0.0, 0.0, 0.0]
+    linear_force = plan.force[index] + plan.force_x[index] @ dx + plan.force_d[index] @ d_lin
+    if force_only:
+        return None, force - linear_force
+    Jm = _mass_weighted_com_jacobian(arm, q)
     drive = plan.tau[index] - J.T @ force - Jm.T @ (plan.mount_acceleration[index] + d[4:6])
     acceleration = pin.aba(arm.model, arm.data, q, v, drive)
-    d_lin = np.r_[d[:6], 0.0, 0.0, 0.0]
     linear_acc = plan.acceleration[index] + (plan.A[index] @ dx + plan.E[index] @ d_lin)[2:]
-    linear_force = plan.force[index] + plan.force_x[index] @ dx + plan.force_d[index] @ d_lin
     return acceleration - linear_acc, force - linear_force
