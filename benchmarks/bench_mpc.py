@@ -30,7 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from mpc_plant import Plant, PlanForcePi, PlanOpenLoop, hold_setup, planned_forces, planned_mount  # noqa: E402
+from mpc_plant import PlanForcePi, PlanOpenLoop, Plant, hold_setup, planned_forces, planned_mount  # noqa: E402
 
 from srl_planner.actuation.hydraulics import HydraulicChain  # noqa: E402
 from srl_planner.mpc import MpcController, MpcModel, MpcOptions, RandomPelvisMotion  # noqa: E402
@@ -68,8 +68,10 @@ def main() -> None:
         "force_pi": PlanForcePi(trajectory, arm),
         "mpc": MpcController(model),
     }
-    stats = {name: {"low": [], "high": [], "rms": [], "min": [], "lost": 0, "pressure": 0.0, "exceeded": 0}
-             for name in controllers}
+    stats = {
+        name: {"low": [], "high": [], "rms": [], "min": [], "lost": 0, "pressure": 0.0, "exceeded": 0}
+        for name in controllers
+    }
     solve_times, iterations, fallbacks, steady_times = [], [], 0, []
     sim_s = dict.fromkeys(controllers, 0.0)
     for seed in range(args.runs):

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mpc_plant import Measurement, Plant, PlanOpenLoop, hold_setup, planned_forces, planned_mount
+from mpc_plant import Measurement, PlanOpenLoop, Plant, hold_setup, planned_forces, planned_mount
 
 from srl_planner.actuation.allocation import Allocator
 from srl_planner.errors import InputError
@@ -80,7 +80,9 @@ def test_linearisation_matches_finite_differences(arm):
         return lambda e: (column(h * e) - column(-h * e)) / (2 * h)
 
     args = (arm, contact, q, v, tau, f, acc)
-    A = np.column_stack([fd(lambda s: _forward_dynamics(*args, x0 + s, np.zeros(2), np.zeros(ND)))(e) for e in np.eye(4)])
+    A = np.column_stack(
+        [fd(lambda s: _forward_dynamics(*args, x0 + s, np.zeros(2), np.zeros(ND)))(e) for e in np.eye(4)]
+    )
     B = np.column_stack([fd(lambda s: _forward_dynamics(*args, x0, s, np.zeros(ND)))(e) for e in np.eye(2)])
     E = np.column_stack([fd(lambda s: _forward_dynamics(*args, x0, np.zeros(2), s))(e) for e in np.eye(ND)[:7]])
     assert np.allclose(lin.A, A, rtol=1e-6, atol=1e-6 * np.abs(A).max())
@@ -118,8 +120,18 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     force_now = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
     values = problem.values(0, dx0, disturbance, force_now, 0.5)
     solver = osqp.OSQP()
-    solver.setup(values.P, values.q, values.A, values.l, values.u, verbose=False, eps_abs=1e-9, eps_rel=1e-9,
-                 max_iter=200000, polishing=True)
+    solver.setup(
+        values.P,
+        values.q,
+        values.A,
+        values.l,
+        values.u,
+        verbose=False,
+        eps_abs=1e-9,
+        eps_rel=1e-9,
+        max_iter=200000,
+        polishing=True,
+    )
     result = solver.solve(raise_error=False)
     assert result.info.status == "solved"
     P, q, A, lo, up = _dense_qp(values)

@@ -17,7 +17,10 @@ def test_seeded_and_reproducible():
 
 def test_rms_over_many_seeds_is_the_stated_one():
     rms = np.array(
-        [np.sqrt(np.mean(RandomPelvisMotion(seed=s).sample(20.0, from_zero=False).offset_m ** 2, axis=0)) for s in range(20)]
+        [
+            np.sqrt(np.mean(RandomPelvisMotion(seed=s).sample(20.0, from_zero=False).offset_m ** 2, axis=0))
+            for s in range(20)
+        ]
     )
     assert np.mean(rms, axis=0) == pytest.approx([0.005, 0.002], rel=0.1)
 

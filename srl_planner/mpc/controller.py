@@ -62,13 +62,16 @@ class MpcReport:
 
     @property
     def fallbacks(self) -> int:
+        """Number of solves that fell back."""
         return sum(s.fallback for s in self.solves)
 
     @property
     def fallback_times_s(self) -> tuple[float, ...]:
+        """Times [s] of the solves that fell back."""
         return tuple(s.t_s for s in self.solves if s.fallback)
 
     def to_json(self) -> dict:
+        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", ...}``."""
         times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
         iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
         return {
@@ -87,7 +90,7 @@ class MpcModel:
     Args:
         arm: the arm (its limits are the QP's hard limits).
         trajectory: the planned :class:`~srl_planner.planning.trajectory.Trajectory`.
-        options: horizon, knots, rate, weights.
+        options: horizon, knots, rate, weights (default ``MpcOptions()``).
         params: the design (default ``arm.params``): hydraulic chain and clutch lag.
         contact: the contact the MPC predicts with (default: ``ContactModel.from_params``).
         friction: the task's Coulomb coefficient (used when ``contact`` is not given).
@@ -99,7 +102,7 @@ class MpcModel:
         self,
         arm: Arm,
         trajectory,
-        options: MpcOptions = MpcOptions(),
+        options: MpcOptions | None = None,
         *,
         params: SrlParams | None = None,
         contact: ContactModel | None = None,
@@ -107,6 +110,7 @@ class MpcModel:
         span_s: tuple[float, float] | None = None,
     ):
         params = params or arm.params
+        options = MpcOptions() if options is None else options
         self.arm, self.options, self.params = arm, options, params
         self.contact = contact or ContactModel.from_params(params, friction)
         self.chain = HydraulicChain.from_params(params)
@@ -179,7 +183,9 @@ class MpcController:
         """(2,) joint torque demand [N·m] for this tick."""
         t = float(measurement.t_s)
         ref = self.model.reference(t)
-        dx0 = np.r_[np.asarray(measurement.q, dtype=float) - ref[0:2], np.asarray(measurement.v, dtype=float) - ref[2:4]]
+        dx0 = np.r_[
+            np.asarray(measurement.q, dtype=float) - ref[0:2], np.asarray(measurement.v, dtype=float) - ref[2:4]
+        ]
         dm = np.asarray(measurement.mount_offset_m, dtype=float) - ref[6:8]
         dmd = np.asarray(measurement.mount_velocity_m_s, dtype=float) - ref[8:10]
         dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]

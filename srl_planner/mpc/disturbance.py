@@ -53,7 +53,9 @@ class PelvisMotionSamples:
         x = min(max((t_s - t0) / dt, 0.0), self.t_s.size - 1.000001)
         i = int(x)
         frac = x - i
-        return tuple(a[i] + frac * (a[i + 1] - a[i]) for a in (self.offset_m, self.velocity_m_s, self.acceleration_m_s2))
+        return tuple(
+            a[i] + frac * (a[i + 1] - a[i]) for a in (self.offset_m, self.velocity_m_s, self.acceleration_m_s2)
+        )
 
 
 @dataclass(frozen=True)

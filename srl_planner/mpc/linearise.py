@@ -105,10 +105,14 @@ def linearise_knot(
     terms are left out: the free arm, ``f = 0`` whatever the state.
 
     Args:
-        q, v: reference joint angles [rad] and velocities [rad/s].
+        arm: the arm model.
+        contact: the contact law.
+        q: reference joint angles [rad].
+        v: reference joint velocities [rad/s].
         tau: reference joint torques [N·m].
         force_on_env: reference force on the wall (forward, up) [N].
         mount_acceleration: reference mount acceleration (forward, up) [m/s²].
+        in_contact: whether the plan pushes on the wall here.
     """
     q, v, tau, f, acc = (np.asarray(x, dtype=float) for x in (q, v, tau, force_on_env, mount_acceleration))
     model, data = arm.model, arm.data

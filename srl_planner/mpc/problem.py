@@ -46,7 +46,7 @@ class MpcProblem:
         self.plan, self.chain, self.options = plan, chain, options
         N = options.knots
         self.N = N
-        self.layout = layout = QpLayout(N, chain.force_max_N)
+        self.layout = QpLayout(N, chain.force_max_N)
         self.B = chain.B
         self.alpha = float(rate_limit_fraction(plan.dt_s, clutch_time_constant_s))
         self.torque_limit = np.asarray(arm.torque_limit, dtype=float)
@@ -202,4 +202,3 @@ class MpcProblem:
         z = z_scaled * self.layout.scale
         L = self.layout
         return z[L.force_cols], z[L.state_cols], z[L.slack_cols]
-

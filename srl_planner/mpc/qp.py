@@ -68,6 +68,7 @@ class SparseTemplate:
         return len(self.sizes) - 1
 
     def freeze(self) -> None:
+        """Fix the CSC pattern of the blocks added so far."""
         self.rows = np.concatenate(self._rows)
         self.cols = np.concatenate(self._cols)
         ids = np.arange(1, self.rows.size + 1, dtype=float)
@@ -80,9 +81,11 @@ class SparseTemplate:
         self.indptr = pattern.indptr.copy()
 
     def csc_data(self, values: np.ndarray) -> np.ndarray:
+        """OSQP's CSC data of block values given in the order the blocks were added."""
         return values[self.permutation]
 
     def matrix(self, values: np.ndarray) -> sparse.csc_matrix:
+        """The CSC matrix of block values."""
         return sparse.csc_matrix((self.csc_data(values), self.indices, self.indptr), shape=self.shape)
 
 
@@ -93,7 +96,7 @@ class QpValues:
     P: sparse.csc_matrix
     q: np.ndarray
     A: sparse.csc_matrix
-    l: np.ndarray
+    l: np.ndarray  # noqa: E741 (OSQP's name)
     u: np.ndarray
 
 
