@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .actuation.allocation import BatchAllocation, allocate_batch
+from .core.controllers import Controller
 from .core.errors import SrlError
 from .core.limits import Limit, LimitPeak, Verdict, Violation, trajectory_limit_table, violations_of
 from .core.params import SrlParams
@@ -153,6 +154,11 @@ class PlanResult:
 DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
 
 
+def _line_controller(task: Task):
+    """The task's controller if the tracking report simulates it (not yet the MPC: srl_planner.mpc)."""
+    return task.controller if task.controller in tuple(Controller) else None
+
+
 class Pipeline:
     """Arm, wearer, planner and allocator for one design, reused across tasks.
 
@@ -198,7 +204,7 @@ class Pipeline:
                     traj,
                     params=self.params,
                     drilling=drilling,
-                    selected=task.controller,
+                    selected=_line_controller(task),
                     mount_motion=problem.mount_motion,
                     friction=task.contact.friction,
                 )

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["Controller"]
+__all__ = ["Controller", "ExtraController"]
 
 
 class Controller(enum.StrEnum):
@@ -16,3 +16,9 @@ class Controller(enum.StrEnum):
     OPEN_LOOP = "open_loop"
     FORCE_PI = "force_pi"
     PRESSURE_PI = "pressure_pi"
+
+
+class ExtraController(enum.StrEnum):
+    """Task controllers beyond the line's force controllers (:class:`Controller`)."""
+
+    MPC = "mpc"  # receding-horizon MPC on OSQP (srl_planner.mpc)

@@ -77,4 +77,3 @@ __all__ = [
     "rate_limit_fraction",
     "REACH_TOLERANCE_NM",
 ]
-

@@ -1,0 +1,48 @@
+"""Receding-horizon force control on OSQP and the wearer's unplanned motion.
+
+A linear time-varying MPC around the planned trajectory: the arm in contact linearised
+with Pinocchio's derivatives at every knot (:mod:`.linearise`), the four cylinder forces
+as inputs with the allocation's limits written into the QP (:mod:`.qp`, :mod:`.problem`),
+solved by OSQP set up once and updated in place (:mod:`.controller`). The controller
+implements the coupled simulation's ``ForceController`` protocol. :mod:`.disturbance`
+makes the unplanned pelvis motion it is tested against.
+"""
+
+import importlib
+
+_LAZY = {
+    "ContactModel": "options",
+    "KnotLinearisation": "linearise",
+    "LinearisedPlan": "linearise",
+    "MpcController": "controller",
+    "MpcModel": "controller",
+    "MpcOptions": "options",
+    "MpcReport": "controller",
+    "MpcSolve": "controller",
+    "MpcWeights": "options",
+    "PelvisMotionSamples": "disturbance",
+    "RandomPelvisMotion": "disturbance",
+    "linearise_knot": "linearise",
+}
+
+__all__ = [
+    "ContactModel",
+    "KnotLinearisation",
+    "LinearisedPlan",
+    "MpcController",
+    "MpcModel",
+    "MpcOptions",
+    "MpcReport",
+    "MpcSolve",
+    "MpcWeights",
+    "PelvisMotionSamples",
+    "RandomPelvisMotion",
+    "linearise_knot",
+]
+
+
+def __getattr__(name: str):
+    """The package's names, imported on first use (loading a task file imports only :mod:`.options`)."""
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
