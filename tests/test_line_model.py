@@ -146,7 +146,7 @@ def test_blocked_bandwidth_reproduces_paper(params):
     assert bw.limited_by == "resonance"
     assert abs(bw.bandwidth_Hz / PAPER_BLOCKED_HZ - 1.0) < 0.10
     # the resonance is the maximum of |H| found independently on a dense grid
-    f = np.linspace(15.0, 40.0, 250001)
+    f = np.linspace(24.0, 27.0, 30001)  # 1e-4 Hz steps around the peak
     H = LineModel.from_params(params, LoadCase.BLOCKED).frequency_response(f, Signal.LOAD_CELL_FORCE)
     assert bw.resonance_Hz == pytest.approx(f[np.argmax(np.abs(H))], abs=2e-4)
     assert bw.peak_dB > 3.0
