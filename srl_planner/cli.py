@@ -5,7 +5,8 @@ which defines ``add_arguments(parser)`` and ``run(args) -> int``; modules are
 imported only when their command runs, so ``srl-plan --help`` stays fast.
 
 Exit codes: 0 success / feasible, 1 infeasible or a mismatch, 2 invalid input
-(one line on stderr, never a traceback).
+(one line on stderr, never a traceback: control characters in a message, e.g. a
+newline in a file name or a key, are escaped so that it stays one line).
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def _build_parser(selected: str | None) -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(text: str) -> str:
+    """``text`` with control characters (newlines, tabs, escapes) shown escaped, so it prints as one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``srl-plan``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -58,13 +64,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = _build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     module = importlib.import_module(COMMANDS[args.command][0])
+    prefix = f"srl-plan {args.command}"
     try:
         return int(module.run(args))
     except SrlError as exc:
-        print(f"srl-plan {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{prefix}: error: {one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # stdout closed early (e.g. piped into head): nothing more to say
+        return 1
+    except OSError as exc:  # the file system refused something srl-plan did not check first
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"{prefix}: error: {one_line(where + (exc.strerror or str(exc)))}", file=sys.stderr)
+        return 2
+    except (RecursionError, MemoryError) as exc:
+        print(f"{prefix}: error: input too large or nested too deeply ({type(exc).__name__})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"srl-plan {args.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
 
 

@@ -16,6 +16,7 @@ __all__ = [
     "ReachError",
     "JointRangeError",
     "SolverError",
+    "OutputError",
     "as_finite_vector",
 ]
 
@@ -63,6 +64,10 @@ class JointRangeError(SrlError, ValueError):
 
 class SolverError(SrlError, RuntimeError):
     """A numerical solver failed in a way that leaves no usable answer."""
+
+
+class OutputError(SrlError, OSError):
+    """An output file or folder cannot be written (a file where a folder is wanted, read-only, locked)."""
 
 
 def as_finite_vector(value, name: str, size: int):

@@ -241,7 +241,7 @@ def evaluate_design(overrides: dict, task_paths, evaluator: Evaluator = Evaluato
         try:
             task = load_task(path)
             name = task.name
-            exp = bool(task.expect.feasible)
+            exp = task.expect is not None and bool(task.expect.feasible)
             m, w = (margins, where_of) if exp else ({}, {})
             if evaluator is Evaluator.PIPELINE:
                 ok = _pipeline_task(pipeline.plan(task), m, w)
@@ -291,26 +291,24 @@ def grid_sweep(grid: dict) -> list[dict]:
 
 
 class _Progress:
-    """A one-line progress bar on stderr."""
+    """A tqdm progress bar with ETA on stderr, from 0/N designs."""
 
     def __init__(self, total: int, enabled: bool, stream=None):
-        self.total, self.done, self.enabled = total, 0, enabled
-        self.stream = stream or sys.stderr
-        self.start = time.perf_counter()
+        from tqdm import tqdm
+
+        self.bar = tqdm(
+            total=total,
+            file=stream or sys.stderr,
+            disable=not enabled,
+            desc="explore",
+            bar_format="{desc}: {percentage:3.0f}%|{bar:30}| {n_fmt}/{total_fmt} designs [{elapsed}<{remaining}]",
+        )
+        self.bar.refresh()  # 0/N at once, before the first design is done
 
     def step(self) -> None:
-        self.done += 1
-        if not self.enabled:
-            return
-        width = 30
-        filled = int(width * self.done / max(self.total, 1))
-        elapsed = time.perf_counter() - self.start
-        self.stream.write(
-            f"\rexplore [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} designs {elapsed:5.1f} s"
-        )
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
+        self.bar.update(1)
+        if self.bar.n >= self.bar.total:
+            self.bar.close()
 
 
 def run_sweep(

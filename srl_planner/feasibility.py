@@ -38,6 +38,7 @@ class Violation:
         bound: the limit it exceeds (same unit).
         time_s: time of the worst case [s] (``None`` for a static check).
         unit: the SI unit of ``value`` and ``bound``.
+        relaxed: found on the relaxed plan of an infeasible task (e.g. its allocation).
     """
 
     limit: Limit
@@ -46,21 +47,35 @@ class Violation:
     bound: float
     time_s: float | None = None
     unit: str = ""
+    relaxed: bool = False
+
+    @property
+    def exceedance(self) -> float:
+        """How far ``value`` exceeds ``bound``, relative to the bound: ``(value - bound) / |bound|``."""
+        if self.bound == 0.0:
+            return float("inf") if self.value > 0.0 else 0.0
+        return (self.value - self.bound) / abs(self.bound)
 
     def message(self) -> str:
-        """Readable sentence, e.g. "shoulder joint_torque would need 47.2 N·m at t = 1.31 s (limit 39)"."""
+        """Readable sentence, e.g. "shoulder joint_torque would need 47.2 N·m at t = 1.31 s (limit 39 N·m)"."""
         at = f" at t = {self.time_s:.2f} s" if self.time_s is not None else ""
         unit = f" {self.unit}" if self.unit else ""
-        return f"{self.where} {self.limit.value} would need {self.value:.4g}{unit}{at} (limit {self.bound:.4g})"
+        relaxed = " in the relaxed plan" if self.relaxed else ""
+        return (
+            f"{self.where} {self.limit.value} would need {self.value:.4g}{unit}{at}{relaxed}"
+            f" (limit {self.bound:.4g}{unit})"
+        )
 
     def to_json(self) -> dict:
-        """JSON-ready dict ``{"limit", "where", "value", "bound", "time_s"}``."""
+        """JSON-ready dict ``{"limit", "where", "value", "bound", "unit", "time_s", "relaxed"}``."""
         return {
             "limit": self.limit.value,
             "where": self.where,
             "value": float(self.value),
             "bound": float(self.bound),
+            "unit": self.unit,
             "time_s": None if self.time_s is None else float(self.time_s),
+            "relaxed": self.relaxed,
         }
 
 
@@ -101,6 +116,7 @@ class LimitPeak:
             "peak": float(self.peak),
             "bound": float(self.bound),
             "margin": float(self.margin),
+            "unit": self.unit,
             "time_s": float(self.time_s),
         }
 

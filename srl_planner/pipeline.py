@@ -14,7 +14,7 @@ the wearer model standing on the ground).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ from .model.wearer import Wearer
 from .params import SrlParams
 from .planning import MountMotion, Phase, PhaseKind, Planner, PlanningProblem
 from .planning.trajectory import Trajectory
-from .tasks import PhaseKindName, Task, load_task
+from .tasks import PhaseKindName, Task, check_task_for_design, check_task_size, load_task
 from .tracking import DrillingVibration, tracking_report
 from .wearer_load import SupportModel, trajectory_wearer_load
 
@@ -197,6 +197,8 @@ class Pipeline:
     def plan(self, task: Task) -> PlanResult:
         """Plan one task; never raises for an infeasible task (the verdict says why)."""
         start = time.perf_counter()
+        check_task_size(task, self.planner.knots_per_second)  # bounded work, before anything is built
+        check_task_for_design(task, self.params)
         problem = problem_from_task(task, self.wearer)
         outcome = self.planner.solve(problem)
         traj = outcome.trajectory
@@ -210,6 +212,9 @@ class Pipeline:
             peaks.extend(allocation.peaks())
             if outcome.feasible:
                 violations.extend(allocation.violations())
+            else:  # every limit the relaxed plan's actuation exceeds too, marked as such
+                violations.extend(replace(v, relaxed=True) for v in allocation.violations())
+        violations.sort(key=lambda v: v.exceedance, reverse=True)  # worst (relative to its bound) first
         feasible = bool(outcome.feasible) and not violations
         extras: dict[str, Any] = {}
         if feasible:

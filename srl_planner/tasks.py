@@ -13,7 +13,8 @@ Schema (``?`` marks an optional key, with its default)::
     description = "..."                     # ? ""
     controller = "force_pi"                 # ? "force_pi" | "open_loop" | "pressure_pi"
     [wearer]
-    wall_distance_m = 0.55                  # (0.05, 3] horizontal pelvis frame -> wall
+    wall_distance_m = 0.55                  # (0.05, 3] horizontal pelvis frame -> wall, and beyond the
+                                            # shoulder axis: > mount.forward_m + 0.001 (0.121 by default)
     motion = "sway"                         # "still" | "sway"
     sway_amplitude_m = 0.01                 # sway only: [0, 0.1] forward amplitude
     sway_vertical_amplitude_m = 0.0         # ? 0, sway only: [0, 0.1] up amplitude
@@ -28,17 +29,22 @@ Schema (``?`` marks an optional key, with its default)::
     duration_s = 1.0                        # [0.01, 60]
     force_N = 23.0                          # press, hold, stroke: (0, 500]
     to_height_m = 1.4                       # stroke only: (0, 2.5]
-    [expect]
+    [expect]                                # ? (plan, view, optimise); `check` calls a task without it unchecked
     feasible = true
     limits = ["joint_torque"]               # ? []: limits an infeasible task must report
+
+Size: a task file is at most 1 MiB, ``name`` at most 64 and ``description`` at most
+2000 characters; the planner's grid (``max(2, round(duration_s * knots_per_second))``
+intervals per phase, release split in two) may hold at most :data:`MAX_INTERVALS`
+intervals (:func:`check_task_size`, checked before anything is built).
 """
 
 from __future__ import annotations
 
+import difflib
 import enum
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +52,7 @@ from typing import Any
 from .actuation.force_control import Controller
 from .errors import TaskError
 from .feasibility import Limit
+from .inputs import MAX_INPUT_BYTES, load_toml_file, shorten
 
 __all__ = [
     "Task",
@@ -58,6 +65,12 @@ __all__ = [
     "load_task",
     "parse_task",
     "task_files",
+    "task_intervals",
+    "check_task_size",
+    "check_task_for_design",
+    "MAX_TASK_BYTES",
+    "MAX_INTERVALS",
+    "DEFAULT_KNOTS_PER_SECOND",
 ]
 
 
@@ -112,14 +125,14 @@ class Expectation:
 
 @dataclass(frozen=True)
 class Task:
-    """A validated task file."""
+    """A validated task file (``expect`` is ``None`` when the file has no ``[expect]`` table)."""
 
     name: str
     description: str
     wearer: WearerSpec
     contact: ContactSpec
     phases: tuple[PhaseSpec, ...]
-    expect: Expectation
+    expect: Expectation | None
     controller: Controller = Controller.FORCE_PI
     file: str | None = None
 
@@ -135,19 +148,72 @@ class Task:
 
 
 # -- validation helpers -----------------------------------------------------------------
-class _Reader:
-    """Reads one table, tracking the key path and the keys used."""
+MAX_DESCRIPTION_CHARS = 2000  # longest description accepted (the library's are < 200)
+MAX_NAME_CHARS = 64  # longest task name accepted
 
-    def __init__(self, table: Any, file: str | None, path: str):
+_UNITS = {"_m": "m", "_s": "s", "_N": "N", "_kg": "kg", "_Hz": "Hz"}
+
+# Keys of each table, in the order the schema above lists them.
+TOP_KEYS = ("name", "description", "controller", "wearer", "contact", "phase", "expect")
+WEARER_KEYS = (
+    "wall_distance_m",
+    "motion",
+    "sway_amplitude_m",
+    "sway_vertical_amplitude_m",
+    "sway_frequency_Hz",
+    "drilling",
+)
+CONTACT_KEYS = ("height_m", "friction", "panel_mass_kg")
+PHASE_KEYS = ("kind", "duration_s", "force_N", "to_height_m")
+EXPECT_KEYS = ("feasible", "limits")
+
+
+def _unit(name: str) -> str:
+    """The unit a key's name carries (``duration_s`` -> ``"s"``), or ``""``."""
+    return next((u for suffix, u in _UNITS.items() if name.endswith(suffix)), "")
+
+
+def _key_text(name: Any) -> str:
+    """A key as it may appear in a one-line message (quoted and shortened unless it is a bare key)."""
+    text = str(name)
+    if re.fullmatch(r"[A-Za-z0-9_-]{1,64}", text):
+        return text
+    return '"' + shorten(text, 40) + '"'
+
+
+def _show(value: Any) -> str:
+    """A value as it may appear in a one-line message."""
+    return shorten(repr(value), 40)
+
+
+def _num(value: int | float) -> str:
+    """``value`` formatted with ``:g``; integers too large for a float are shortened, not converted."""
+    if isinstance(value, int) and abs(value) > 10**15:
+        return shorten(str(value), 24)
+    return f"{float(value):g}"
+
+
+class _Reader:
+    """Reads one table, tracking the key path and the keys used.
+
+    ``known`` lists the keys the table may hold: any other key is reported at once as
+    unknown, with the closest known key when one is close (a misspelling).
+    """
+
+    def __init__(self, table: Any, file: str | None, path: str, known: tuple[str, ...] = ()):
         self.file = file
         self.path = path
         if not isinstance(table, dict):
             raise self.error(f"expected a table, got {_type_name(table)}")
         self.table = table
         self.used: set[str] = set()
+        if known:
+            for name in table:
+                if name not in known:
+                    raise self.error(_unknown_key_message(name, known), name)
 
     def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
+        return f"{self.path}.{_key_text(name)}" if self.path else _key_text(name)
 
     def error(self, message: str, name: str | None = None) -> TaskError:
         return TaskError(message, file=self.file, key=self.key(name) if name else (self.path or None))
@@ -171,15 +237,16 @@ class _Reader:
         required: bool = True,
     ) -> float:
         value = self._get(name, required and default is None)
-        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+        unit = _unit(name)
+        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]{' ' + unit if unit else ''}"
         if value is None:
             return default  # type: ignore[return-value]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f"expected a number in {allowed}, got {_type_name(value)} {value!r}", name)
-        if not math.isfinite(value):
+            raise self.error(f"expected a number in {allowed}, got {_type_name(value)} {_show(value)}", name)
+        if isinstance(value, float) and not math.isfinite(value):
             raise self.error(f"value {value!r} is not finite; allowed {allowed}", name)
         if value < lo or value > hi or (lo_open and value == lo):
-            raise self.error(f"value {value:g} is outside the allowed range {allowed}", name)
+            raise self.error(f"value {_num(value)} is outside the allowed range {allowed}", name)
         return float(value)
 
     def string(
@@ -189,16 +256,21 @@ class _Reader:
         choices: tuple[str, ...] | None = None,
         pattern: str | None = None,
         default: str | None = None,
+        max_chars: int = MAX_DESCRIPTION_CHARS,
     ) -> str:
         value = self._get(name, default is None)
         if value is None:
             return default  # type: ignore[return-value]
         if not isinstance(value, str):
-            raise self.error(f"expected a string, got {_type_name(value)} {value!r}", name)
+            raise self.error(f"expected a string, got {_type_name(value)} {_show(value)}", name)
         if choices is not None and value not in choices:
-            raise self.error(f"{value!r} is not one of {', '.join(map(repr, choices))}", name)
+            close = difflib.get_close_matches(value, choices, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise self.error(f"{_show(value)} is not one of {', '.join(map(repr, choices))}{hint}", name)
+        if len(value) > max_chars:
+            raise self.error(f"{len(value)} characters; at most {max_chars} allowed", name)
         if pattern is not None and not re.fullmatch(pattern, value):
-            raise self.error(f"{value!r} does not match {pattern}", name)
+            raise self.error(f"{_show(value)} does not match {pattern}", name)
         return value
 
     def boolean(self, name: str, *, default: bool | None = None) -> bool:
@@ -206,7 +278,7 @@ class _Reader:
         if value is None:
             return default  # type: ignore[return-value]
         if not isinstance(value, bool):
-            raise self.error(f"expected true or false, got {_type_name(value)} {value!r}", name)
+            raise self.error(f"expected true or false, got {_type_name(value)} {_show(value)}", name)
         return value
 
     def forbid(self, name: str, reason: str) -> None:
@@ -215,10 +287,16 @@ class _Reader:
         self.used.add(name)
 
     def finish(self) -> None:
-        extra = sorted(set(self.table) - self.used)
+        extra = [k for k in self.table if k not in self.used]
         if extra:
-            allowed = ", ".join(sorted(self.used))
-            raise self.error(f"unknown key; allowed here: {allowed}", extra[0])
+            raise self.error(_unknown_key_message(extra[0], tuple(sorted(self.used))), extra[0])
+
+
+def _unknown_key_message(name: Any, known: tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
+    if close:
+        return f"unknown key; did you mean {close[0]!r}?"
+    return f"unknown key; allowed here: {', '.join(sorted(known))}"
 
 
 def _type_name(value: Any) -> str:
@@ -231,6 +309,9 @@ _CONTACT_KINDS = (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.PRESS,
 MAX_FORCE_N = 500.0  # [N] input sanity bound, far above the arm's capability
 MIN_DURATION_S = 0.01  # [s] shortest phase
 MAX_PHASES = 20
+PHASE_RULE = (
+    "phases run: reach, press, then any number of hold or stroke at the press force, and optionally a release last"
+)
 
 
 def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
@@ -239,13 +320,13 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     if not isinstance(raw, list) or not raw:
         raise TaskError(f"expected an array of [[phase]] tables, got {_type_name(raw)}", file=file, key="phase")
     if len(raw) > MAX_PHASES:
-        raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed", file=file, key="phase")
+        raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed ({PHASE_RULE})", file=file, key="phase")
     phases: list[PhaseSpec] = []
     in_contact = False
     force = 0.0
     kinds = tuple(k.value for k in PhaseKindName)
     for i, table in enumerate(raw):
-        r = _Reader(table, file, f"phase[{i}]")
+        r = _Reader(table, file, f"phase[{i}]", PHASE_KEYS)
         kind = PhaseKindName(r.string("kind", choices=kinds))
         duration = r.number("duration_s", MIN_DURATION_S, 60.0)
         to_height = None
@@ -259,35 +340,39 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
         else:
             r.forbid("to_height_m", f"in a {kind.value} phase (only stroke moves along the wall)")
         r.finish()
-        # Sequence rules: reach -> press -> (hold | stroke | press)* -> release?
+        # Sequence rules: reach -> press -> (hold | stroke)* -> release?
         if i == 0 and kind is not PhaseKindName.REACH:
-            raise r.error(f"the first phase must be 'reach', got {kind.value!r}", "kind")
+            raise r.error(f"the first phase must be 'reach', got {kind.value!r} ({PHASE_RULE})", "kind")
         if i > 0 and kind is PhaseKindName.REACH:
-            raise r.error("'reach' is allowed only as the first phase", "kind")
+            raise r.error(f"'reach' is allowed only as the first phase ({PHASE_RULE})", "kind")
+        if i > 0 and phases[-1].kind is PhaseKindName.RELEASE:
+            raise r.error(f"no phase may follow 'release': it ends at rest off the wall ({PHASE_RULE})", "kind")
         if kind is PhaseKindName.PRESS and i != 1:
-            raise r.error("'press' is allowed only right after 'reach' (it ramps the force up from zero)", "kind")
+            raise r.error(
+                "'press' is allowed only right after 'reach', as the second phase: it ramps the force up from zero"
+                " once, and hold and stroke keep that force",
+                "kind",
+            )
         if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE, PhaseKindName.RELEASE) and not in_contact:
-            raise r.error(f"{kind.value!r} needs contact: put a 'press' phase before it", "kind")
+            raise r.error(f"{kind.value!r} needs contact: the second phase must be 'press' ({PHASE_RULE})", "kind")
         if kind in (PhaseKindName.HOLD, PhaseKindName.STROKE) and abs(new_force - force) > 1e-9:
             raise r.error(
-                f"{kind.value} keeps the contact force: {new_force:g} N must equal the current {force:g} N"
-                " (use a 'press' phase to change it)",
+                f"{kind.value} keeps the contact force: {new_force:g} N must equal the {force:g} N the press"
+                " ramped to (the force is set once, by the 'press' right after 'reach')",
                 "force_N",
             )
-        if i > 0 and phases[-1].kind is PhaseKindName.RELEASE:
-            raise r.error("no phase may follow 'release'", "kind")
         in_contact = kind in _CONTACT_KINDS and kind is not PhaseKindName.RELEASE
         force = new_force
         phases.append(PhaseSpec(kind=kind, duration_s=duration, force_N=new_force, to_height_m=to_height))
     if len(phases) < 2:
-        raise TaskError("a task needs at least 'reach' and 'press' phases", file=file, key="phase")
+        raise TaskError(f"a task needs at least 'reach' and 'press' phases ({PHASE_RULE})", file=file, key="phase")
     return tuple(phases)
 
 
-def _expectation(raw: Any, file: str | None) -> Expectation:
+def _expectation(raw: Any, file: str | None) -> Expectation | None:
     if raw is None:
-        raise TaskError("missing table [expect] (feasible = true|false)", file=file, key="expect")
-    r = _Reader(raw, file, "expect")
+        return None  # optional: `check` reports a task without [expect] as unchecked
+    r = _Reader(raw, file, "expect", EXPECT_KEYS)
     feasible = r.boolean("feasible")
     limits_raw = r.table.get("limits", [])
     r.used.add("limits")
@@ -296,7 +381,9 @@ def _expectation(raw: Any, file: str | None) -> Expectation:
         raise r.error(f"expected an array of limit names from {', '.join(names)}", "limits")
     for x in limits_raw:
         if x not in names:
-            raise r.error(f"{x!r} is not a limit name; allowed: {', '.join(names)}", "limits")
+            close = difflib.get_close_matches(x, names, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise r.error(f"{_show(x)} is not a limit name; {hint}allowed: {', '.join(names)}", "limits")
     if feasible and limits_raw:
         raise r.error("a feasible task reports no violated limits: remove 'limits' or set feasible = false", "limits")
     r.finish()
@@ -305,11 +392,11 @@ def _expectation(raw: Any, file: str | None) -> Expectation:
 
 def parse_task(data: dict, file: str | None = None) -> Task:
     """Validate a task given as a parsed TOML dict (``file`` names it in errors)."""
-    top = _Reader(data, file, "")
-    name = top.string("name", pattern=r"[a-z0-9_-]{1,64}")
-    description = top.string("description", default="")
+    top = _Reader(data, file, "", TOP_KEYS)
+    name = top.string("name", pattern=rf"[a-z0-9_-]{{1,{MAX_NAME_CHARS}}}", max_chars=MAX_NAME_CHARS)
+    description = top.string("description", default="", max_chars=MAX_DESCRIPTION_CHARS)
     controller = Controller(top.string("controller", choices=tuple(c.value for c in Controller), default="force_pi"))
-    w = _Reader(top._get("wearer", True), file, "wearer")
+    w = _Reader(top._get("wearer", True), file, "wearer", WEARER_KEYS)
     wall = w.number("wall_distance_m", 0.05, 3.0, lo_open=True)
     motion = w.string("motion", choices=("still", "sway"))
     if motion == "sway":
@@ -322,7 +409,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
         amp = vert = freq = 0.0
     drilling = w.boolean("drilling", default=False)
     w.finish()
-    c = _Reader(top._get("contact", True), file, "contact")
+    c = _Reader(top._get("contact", True), file, "contact", CONTACT_KEYS)
     contact = ContactSpec(
         height_m=c.number("height_m", 0.0, 2.5, lo_open=True),
         friction=c.number("friction", 0.0, 2.0),
@@ -334,7 +421,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
         raise TaskError(
             "must be 0 in a task with a stroke (a carried panel is not slid)", file=file, key="contact.panel_mass_kg"
         )
-    expect = _expectation(top._get("expect", True), file)
+    expect = _expectation(top._get("expect", False), file)
     top.finish()
     return Task(
         name=name,
@@ -351,25 +438,15 @@ def parse_task(data: dict, file: str | None = None) -> Task:
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file.
 
+    Only a regular file of at most :data:`MAX_TASK_BYTES` is read (a FIFO or a device is
+    refused at once); a UTF-8 byte-order mark is accepted; tables nested deeper than
+    :data:`~srl_planner.inputs.MAX_NESTING` are refused before parsing.
+
     Raises:
         TaskError: one line naming the file, the key path and the allowed values.
     """
-    path = Path(path)
     file = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise TaskError("file not found", file=file) from None
-    except IsADirectoryError:
-        raise TaskError("is a folder, not a task file", file=file) from None
-    except OSError as exc:
-        raise TaskError(f"cannot read ({exc.strerror})", file=file) from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise TaskError(f"not UTF-8 text (byte {exc.start}); task files are TOML", file=file) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskError(f"not valid TOML: {str(exc).splitlines()[0]}", file=file) from None
+    data = load_toml_file(path, what="task file", cap_bytes=MAX_TASK_BYTES, error_cls=TaskError)
     return parse_task(data, file)
 
 
@@ -384,3 +461,58 @@ def task_files(paths: list[str | Path] | None = None) -> list[Path]:
         else:
             found.append(p)
     return found
+
+
+# -- bounded work -----------------------------------------------------------------------
+MAX_TASK_BYTES = MAX_INPUT_BYTES  # [byte] largest task file read
+DEFAULT_KNOTS_PER_SECOND = 100.0  # [1/s] the planner's default grid density
+MAX_INTERVALS = 3000  # largest planner grid accepted (see check_task_size)
+
+
+def task_intervals(task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND) -> int:
+    """Number of planner grid intervals of ``task``: ``max(2, round(duration_s * knots_per_second))`` a phase.
+
+    The same count as :meth:`srl_planner.planning.Planner._intervals` (a test keeps them equal).
+    """
+    return sum(max(2, int(round(p.duration_s * knots_per_second))) for p in task.phases)
+
+
+def check_task_size(
+    task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND, max_intervals: int = MAX_INTERVALS
+) -> int:
+    """The task's interval count, or :class:`TaskError` when it exceeds ``max_intervals``.
+
+    Called before anything is built: the planner's memory and time grow with the grid,
+    and :data:`MAX_INTERVALS` is the largest grid measured to plan within 60 s and 2 GB
+    on two cores.
+    """
+    n = task_intervals(task, knots_per_second)
+    if n > max_intervals:
+        raise TaskError(
+            f"task needs {n} intervals ({task.duration_s:g} s at {knots_per_second:g} knots per second);"
+            f" at most {max_intervals}: shorten the phases or lower knots_per_second (--knots-per-second)",
+            file=task.file,
+            key="phase",
+        )
+    return n
+
+
+def check_task_for_design(task: Task, params) -> None:
+    """Checks of the task that depend on the design ``params`` (:class:`~srl_planner.params.SrlParams`).
+
+    The planner measures the wall from the shoulder axis, ``mount.forward_m`` in front of
+    the pelvis frame: a wall closer than that (plus 1 mm) is inside the arm's mount.
+
+    Raises:
+        TaskError: naming the file, ``wearer.wall_distance_m`` and the range for this design.
+    """
+    forward = float(params.mount.forward_m)
+    lo = max(0.05, forward + 1e-3)
+    wall = task.wearer.wall_distance_m
+    if wall <= lo:
+        raise TaskError(
+            f"value {wall:g} is outside the allowed range ({lo:g}, 3] m for this design: the wall must be beyond"
+            f" the shoulder axis, which is {forward:g} m in front of the pelvis (mount.forward_m)",
+            file=task.file,
+            key="wearer.wall_distance_m",
+        )

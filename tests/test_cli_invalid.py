@@ -27,8 +27,7 @@ REQUIRED = [
     ("contact", "height_m"),
     ("contact", "friction"),
     ("phase",),
-    ("expect",),
-    ("expect", "feasible"),
+    ("expect", "feasible"),  # [expect] itself is optional (plan, view, optimise); its verdict is not
     ("phase", 0, "kind"),
     ("phase", 1, "duration_s"),
     ("phase", 2, "force_N"),

@@ -1,7 +1,11 @@
 """``srl-plan check [PATHS...]``: plan every task and compare with its ``[expect]``.
 
-Exit 0 when every task matches, 1 on any mismatch, 2 when a file is invalid
-(the other files are still checked).
+A task without an ``[expect]`` table is planned and reported as *unchecked* (not a
+failure). An invalid file (unreadable, malformed, too large a grid) is reported in
+its row and the other files are still checked. On a terminal, a progress bar with
+ETA runs on stderr (``--quiet`` hides it; without a terminal one line per task).
+
+Exit 0 when every checked task matches, 1 on any mismatch, 2 when a file is invalid.
 """
 
 from __future__ import annotations
@@ -10,9 +14,9 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 
 from ..errors import SrlError
+from ._options import add_knots_per_second, add_quiet, knots_per_second, load_params_arg, planner_options
 
 
 @dataclass(frozen=True)
@@ -28,6 +32,16 @@ class CheckRow:
     error: str | None
     time_s: float
     peaks: dict | None = None
+    checked: bool = True
+
+    @property
+    def status(self) -> str:
+        """``ok``, ``unchecked`` (no ``[expect]``), ``MISMATCH`` or ``INVALID``."""
+        if self.error:
+            return "INVALID"
+        if not self.checked:
+            return "unchecked"
+        return "ok" if self.match else "MISMATCH"
 
     def to_json(self) -> dict:
         """JSON-ready dict of the row."""
@@ -38,6 +52,8 @@ class CheckRow:
             "got": self.got,
             "limits": list(self.limits),
             "match": self.match,
+            "checked": self.checked,
+            "status": self.status,
             "error": self.error,
             "time_s": self.time_s,
         }
@@ -52,52 +68,80 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--golden", metavar="FILE", help="compare the feasible tasks' peaks with FILE; moved values fail"
     )
+    add_knots_per_second(parser)
+    add_quiet(parser)
 
 
 def _verdict_text(feasible: bool, limits) -> str:
     return "feasible" if feasible else "infeasible(" + ",".join(limits) + ")"
 
 
-def check_tasks(paths, *, params=None, progress=None) -> list[CheckRow]:
-    """Plan each task file under ``paths`` and compare with its expectation."""
+def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | None = None) -> list[CheckRow]:
+    """Plan each task file under ``paths`` and compare with its expectation.
+
+    Args:
+        paths: task files or folders (default: the packaged library).
+        params: the design (default: ``robots/srl_2dof.toml``).
+        progress: called as ``progress(index, total, path)`` before each task and
+            ``progress(total, total, None)`` at the end.
+        knots_per_second: the planner's grid density [1/s] (default: the planner's).
+    """
     import time
 
-    from ..pipeline import Pipeline
     from ..report import limit_names
-    from ..tasks import load_task, task_files
+    from ..tasks import DEFAULT_KNOTS_PER_SECOND, check_task_size, load_task, task_files
 
+    kps = DEFAULT_KNOTS_PER_SECOND if knots_per_second is None else float(knots_per_second)
     files = task_files(list(paths) if paths else None)
     pipeline = None
     rows: list[CheckRow] = []
-    for i, path in enumerate(files, 1):
+    for i, path in enumerate(files):
         if progress:
-            progress(f"[{i}/{len(files)}] {path.name}")
+            progress(i, len(files), path)
         start = time.perf_counter()
         try:
             task = load_task(path)
+            check_task_size(task, kps)
         except SrlError as exc:
             rows.append(CheckRow(str(path), path.stem, "-", "invalid", (), False, str(exc), 0.0))
             continue
-        if pipeline is None:
-            pipeline = Pipeline(params)
-        result = pipeline.plan(task)
+        try:
+            if pipeline is None:
+                from ..pipeline import Pipeline
+
+                pipeline = Pipeline(params, planner_options=planner_options(kps))
+            result = pipeline.plan(task)
+        except SrlError as exc:
+            rows.append(CheckRow(str(path), task.name, "-", "invalid", (), False, str(exc), 0.0))
+            continue
         got = limit_names(result)
+        json_peaks = result.to_json()["peaks"]
+        elapsed = time.perf_counter() - start
+        got_text = _verdict_text(result.feasible, got)
+        if task.expect is None:
+            rows.append(
+                CheckRow(
+                    str(path), task.name, "unchecked", got_text, tuple(got), True, None, elapsed, json_peaks, False
+                )
+            )
+            continue
         expected = tuple(x.value for x in task.expect.limits)
         match = result.feasible == task.expect.feasible and set(expected) <= set(got)
-        json_peaks = result.to_json()["peaks"]
         rows.append(
             CheckRow(
                 str(path),
                 task.name,
                 _verdict_text(task.expect.feasible, expected),
-                _verdict_text(result.feasible, got),
+                got_text,
                 tuple(got),
                 match,
                 None,
-                time.perf_counter() - start,
+                elapsed,
                 json_peaks,
             )
         )
+    if progress:
+        progress(len(files), len(files), None)
     return rows
 
 
@@ -113,7 +157,7 @@ def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
     """
     problems: list[str] = []
     for r in rows:
-        if r.got != "feasible" or r.peaks is None:
+        if r.got != "feasible" or r.peaks is None or not r.checked:
             continue
         if r.task not in golden:
             problems.append(f"{r.task}: no golden values stored (srl-plan check --write-golden FILE)")
@@ -140,32 +184,73 @@ def table(rows: list[CheckRow]) -> str:
     width = max([len(r.task) for r in rows] + [4])
     lines = [f"{'task':<{width}}  {'expected':<28} {'got':<40} {'time':>6}  result"]
     for r in rows:
-        result = "ok" if r.match else ("INVALID" if r.error else "MISMATCH")
-        lines.append(f"{r.task:<{width}}  {r.expected:<28} {r.got:<40} {r.time_s:5.1f}s  {result}")
+        lines.append(f"{r.task:<{width}}  {r.expected:<28} {r.got:<40} {r.time_s:5.1f}s  {r.status}")
         if r.error:
             lines.append(f"{'':<{width}}  {r.error}")
-    ok = sum(r.match for r in rows)
-    lines.append(f"{ok}/{len(rows)} tasks match their expectation")
+    checked = [r for r in rows if r.checked]
+    ok = sum(r.match for r in checked)
+    unchecked = len(rows) - len(checked)
+    lines.append(
+        f"{ok}/{len(checked)} tasks match their expectation"
+        + (f"; {unchecked} unchecked (no [expect] table)" if unchecked else "")
+    )
     return "\n".join(lines)
+
+
+class _Progress:
+    """The progress of ``check``: a tqdm bar on a terminal, else one line per task; nothing with ``--quiet``."""
+
+    def __init__(self, quiet: bool):
+        from ..progress import stderr_is_tty
+
+        self.quiet = quiet
+        self.tty = stderr_is_tty()
+        self.bar = None
+
+    def __call__(self, index: int, total: int, path) -> None:
+        if self.quiet:
+            return
+        if not self.tty:
+            if path is not None:
+                print(f"[{index + 1}/{total}] {path.name}", file=sys.stderr, flush=True)
+            return
+        if self.bar is None:
+            from ..progress import progress_bar
+
+            self.bar = progress_bar(total, desc="check", unit="task")
+        self.bar.n = index
+        self.bar.set_postfix_str(path.name if path is not None else "")
+        self.bar.refresh()
+        if path is None:
+            self.bar.close()
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``check``; returns the exit code."""
-    from ..params import load_params
+    from ..inputs import read_regular_file
+    from ..outputs import write_file_atomic
 
-    params = load_params(args.params) if args.params else None
-    rows = check_tasks(args.paths, params=params, progress=lambda msg: print(msg, file=sys.stderr, flush=True))
+    kps = knots_per_second(args)
+    params = load_params_arg(args.params) if args.params else None
+    golden_in = None
+    if args.golden:  # read before the work: a bad file fails at once
+        try:
+            golden_in = json.loads(read_regular_file(args.golden, what="golden-values file"))
+        except ValueError as exc:
+            raise SrlError(f"{args.golden}: cannot read golden values (not JSON: {exc})") from None
+        if not isinstance(golden_in, dict):
+            raise SrlError(f"{args.golden}: golden values must be a JSON object of tasks")
+    rows = check_tasks(args.paths, params=params, progress=_Progress(args.quiet), knots_per_second=kps)
     if args.write_golden:
         golden = {r.task: r.peaks for r in rows if r.match and r.peaks is not None and r.got == "feasible"}
-        Path(args.write_golden).write_text(json.dumps(golden, indent=2, sort_keys=True) + "\n")
+        write_file_atomic(args.write_golden, json.dumps(golden, indent=2, sort_keys=True) + "\n")
         print(f"wrote {len(golden)} golden rows to {args.write_golden}", file=sys.stderr)
     moved: list[str] = []
-    if args.golden:
+    if golden_in is not None:
         try:
-            golden = json.loads(Path(args.golden).read_text())
-        except (OSError, ValueError) as exc:
-            raise SrlError(f"{args.golden}: cannot read golden values ({exc})") from None
-        moved = compare_with_golden(rows, golden)
+            moved = compare_with_golden(rows, golden_in)
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise SrlError(f"{args.golden}: golden values do not have the expected layout ({exc!r})") from None
     if args.json:
         print(
             json.dumps(

@@ -1,12 +1,20 @@
-"""``srl-plan explore [PATHS…]``: sweep design parameters over the task library."""
+"""``srl-plan explore [PATHS…]``: sweep design parameters over the task library.
+
+Default PATHS: the packaged task library (as ``check``). Exit 0 when every task of
+every design was judged, 2 on invalid input (a missing path, a bad ``--vary``, no
+Dask for ``--scheduler``) or when some task could not be judged (its error is in
+the table).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from ..errors import InputError
+from ._options import add_quiet
 
 __all__ = ["add_arguments", "run", "parse_vary"]
 
@@ -16,7 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..explore import DESIGN_VARIABLES, Evaluator
 
     defaults = "; ".join(f"{v.key} in {list(v.values)}" for v in DESIGN_VARIABLES)
-    parser.add_argument("paths", nargs="*", default=["tasks"], help="task files or folders (default: tasks/)")
+    parser.add_argument(
+        "paths", nargs="*", help="task files or folders (default: the packaged task library, as `check`)"
+    )
     parser.add_argument(
         "--vary",
         action="append",
@@ -30,12 +40,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="pipeline: plan every task (as `check`); statics: static contact feasibility only (fast)",
     )
     parser.add_argument(
-        "--scheduler", metavar="ADDRESS", help="run on a Dask distributed scheduler, e.g. tcp://host:8786"
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (needs: pip install 'srl-planner[dask]')",
     )
     parser.add_argument("--workers", type=int, default=None, help="local process-pool size (default: CPU count)")
     parser.add_argument("--out", metavar="DIR", help="write explore.json and coverage.png there")
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON object")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr (as --quiet)")
+    add_quiet(parser)
 
 
 def parse_vary(items: list[str]) -> dict[str, list[float]]:
@@ -52,42 +65,67 @@ def parse_vary(items: list[str]) -> dict[str, list[float]]:
     return grid
 
 
+def _require_dask() -> None:
+    """One clear line when ``--scheduler`` is used without the optional Dask dependency."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise InputError(
+            "--scheduler needs Dask distributed, an optional dependency: pip install 'srl-planner[dask]'"
+        ) from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and print the table; returns the exit code."""
     from ..explore import Evaluator, default_sweep, format_table, grid_sweep, plot_coverage, run_sweep
+    from ..outputs import OutputDir
     from ..params import SrlParams
+    from ..progress import Stages, stderr_is_tty
+    from ..resources import tasks_dir
     from ..tasks import task_files
 
-    paths = task_files([Path(p) for p in args.paths])
+    quiet = args.quiet or args.no_progress
+    stages = Stages("explore", quiet=quiet)
+    given = [Path(p) for p in args.paths] if args.paths else [tasks_dir()]
+    missing = [str(p) for p in given if not p.exists()]
+    if missing:
+        raise InputError(f"no such task file or folder: {', '.join(missing)}")
+    paths = task_files(given)
     if not paths:
-        raise InputError(f"no task files in {', '.join(args.paths)}")
+        raise InputError(f"no task files (*.toml) in {', '.join(map(str, given))}")
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: must be >= 1")
+    if args.scheduler:
+        _require_dask()
     designs = default_sweep() if not args.vary else [{}] + grid_sweep(parse_vary(args.vary))
     for d in designs:  # fail fast on a bad key or value, before any work is sent out
         SrlParams.default().with_overrides(d)
+    out = OutputDir(args.out, command="explore", on_wait=stages.note).prepare() if args.out else None
+    stages.start(f"{len(designs)} designs x {len(paths)} tasks, {args.evaluator} evaluator")
     rows = run_sweep(
         designs,
         paths,
         evaluator=Evaluator(args.evaluator),
         scheduler=args.scheduler,
         workers=args.workers,
-        progress=not args.no_progress,
+        progress=not quiet and stderr_is_tty(),
     )
+    stages.done()
     doc = {"evaluator": args.evaluator, "tasks": list(rows[0].tasks), "rows": [r.to_json() for r in rows]}
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "explore.json").write_text(json.dumps(doc, indent=2))
-        if any(r.overrides for r in rows):
-            plot_coverage(rows, out / "coverage.png")
+    coverage = any(r.overrides for r in rows)
+    if out is not None:
+        with out.writing() as staging:
+            staging.write("json", "explore.json", json.dumps(doc, indent=2) + "\n")
+            if coverage:
+                staging.produce("coverage", "coverage.png", lambda path: plot_coverage(rows, path))
     if args.json:
         print(json.dumps(doc))
     else:
         print(format_table(rows))
-        if args.out:
-            print(
-                f"wrote {Path(args.out) / 'explore.json'}"
-                + (" and coverage.png" if any(r.overrides for r in rows) else "")
-            )
+        if out is not None:
+            print(f"wrote {out.path / 'explore.json'}" + (" and coverage.png" if coverage else ""))
+    errors = sum(len(r.errors) for r in rows)
+    if errors:
+        print(f"srl-plan explore: {errors} task evaluations failed (see the table)", file=sys.stderr)
+        return 2
     return 0

@@ -7,6 +7,7 @@ import json
 import math
 
 from ..errors import InputError
+from ._options import add_quiet
 
 __all__ = ["add_arguments", "run", "format_recommendation"]
 
@@ -28,6 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also plan the task with the full pipeline at the default and recommended stance",
     )
+    add_quiet(parser)
 
 
 def _row(label: str, ev) -> str:
@@ -73,19 +75,28 @@ def run(args: argparse.Namespace) -> int:
         from ..tasks import load_task
     except ImportError as exc:  # the task module is part of the package; a broken install says so
         raise InputError(f"task files cannot be read: {exc}") from None
+    from ..progress import Stages
+    from ..tasks import check_task_size
+
+    stages = Stages("optimise", quiet=args.quiet)
     task = load_task(args.task)
+    if args.plan:
+        check_task_size(task)  # before any work: --plan runs the planner twice
     goal = goal_from_task(task)
     mounts = tuple(m for m in MOUNT_CANDIDATES if not args.mount or m.name in args.mount)
+    stages.start(f"searching {len(mounts)} mount places and both elbow branches")
     recommendation = optimise_stance(goal, mounts=mounts)
     planned = {}
     if args.plan:
         for label, stance in (("default", recommendation.default), ("recommended", recommendation.best)):
             if stance is not None:
+                stages.start(f"planning {task.name} at the {label} stance")
                 result = plan_stance(task, stance)
                 planned[label] = {
                     "feasible": bool(result.feasible),
                     "violations": [v.to_json() for v in result.verdict.violations],
                 }
+    stages.done()
     if args.json:
         doc = {"task": task.name, **recommendation.to_json()}
         if args.plan:

@@ -12,6 +12,7 @@ import math
 import time
 
 from ..errors import InputError
+from ._options import add_knots_per_second, add_quiet, knots_per_second, load_params_arg, planner_options
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +25,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration-s", type=float, default=None, help="serve for this many seconds, then exit")
     parser.add_argument("--params", metavar="FILE", help="parameter file (default: robots/srl_2dof.toml)")
     parser.add_argument("--paused", action="store_true", help="load the animation without playing it")
+    add_knots_per_second(parser)
+    add_quiet(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,17 +36,28 @@ def run(args: argparse.Namespace) -> int:
     if args.port is not None and not (1 <= args.port <= 65535):
         raise InputError(f"--port = {args.port!r} must be a TCP port in [1, 65535]")
 
-    from ..params import load_params
-    from ..pipeline import plan_task
-    from ..tasks import load_task
+    from ..params import SrlParams
+    from ..progress import Stages
+    from ..tasks import check_task_for_design, check_task_size, load_task
+
+    stages = Stages("view", quiet=args.quiet)
+    kps = knots_per_second(args)
+    task = load_task(args.task)
+    intervals = check_task_size(task, kps)
+    params = load_params_arg(args.params) if args.params else None
+    check_task_for_design(task, params or SrlParams.default())
+    stages.start("loading the arm, the wearer and the planner")
+    from ..pipeline import Pipeline
     from ..viz import show
 
-    task = load_task(args.task)
-    params = load_params(args.params) if args.params else None
-    result = plan_task(task, params=params)
+    pipeline = Pipeline(params, planner_options=planner_options(kps))
+    stages.start(f"planning {task.name} ({task.duration_s:g} s, {intervals} intervals)")
+    result = pipeline.plan(task)
+    stages.start("starting the meshcat server")
     verdict = "feasible" if result.feasible else "NOT feasible (showing the relaxed plan)"
     print(f"{task.name}: {verdict}")
     with show(result, port=args.port, open_browser=not args.no_browser, play=not args.paused) as view:
+        stages.done()
         try:
             if args.duration_s is None:
                 print("serving; press Ctrl-C to stop", flush=True)
