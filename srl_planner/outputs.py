@@ -188,6 +188,8 @@ class OutputDir:
         except FileNotFoundError:
             st = None
         except OSError as exc:
+            if exc.errno == errno.ENOTDIR:
+                raise OutputError(f"--out {p}: a parent is a file, not a folder") from None
             raise OutputError(f"--out {p}: cannot use this folder ({_strerror(exc)})") from None
         except ValueError:
             raise OutputError(f"--out {p!r}: not a valid path") from None

@@ -466,7 +466,7 @@ def task_files(paths: list[str | Path] | None = None) -> list[Path]:
 # -- bounded work -----------------------------------------------------------------------
 MAX_TASK_BYTES = MAX_INPUT_BYTES  # [byte] largest task file read
 DEFAULT_KNOTS_PER_SECOND = 100.0  # [1/s] the planner's default grid density
-MAX_INTERVALS = 3000  # largest planner grid accepted (see check_task_size)
+MAX_INTERVALS = 800  # largest planner grid accepted (see check_task_size and the measurements there)
 
 
 def task_intervals(task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND) -> int:

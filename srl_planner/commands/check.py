@@ -89,10 +89,12 @@ def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | 
     import time
 
     from ..report import limit_names
-    from ..tasks import DEFAULT_KNOTS_PER_SECOND, check_task_size, load_task, task_files
+    from ..params import SrlParams
+    from ..tasks import DEFAULT_KNOTS_PER_SECOND, check_task_for_design, check_task_size, load_task, task_files
 
     kps = DEFAULT_KNOTS_PER_SECOND if knots_per_second is None else float(knots_per_second)
     files = task_files(list(paths) if paths else None)
+    design = params or SrlParams.default()
     pipeline = None
     rows: list[CheckRow] = []
     for i, path in enumerate(files):
@@ -102,6 +104,7 @@ def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | 
         try:
             task = load_task(path)
             check_task_size(task, kps)
+            check_task_for_design(task, design)
         except SrlError as exc:
             rows.append(CheckRow(str(path), path.stem, "-", "invalid", (), False, str(exc), 0.0))
             continue
