@@ -46,3 +46,9 @@ def test_a_moved_peak_is_reported_with_task_and_number(rows):
     problems = compare_with_golden([replace(row, peaks=moved)], GOLDEN)
     assert len(problems) == 1
     assert problems[0].startswith("panel_hold_drilling: joint_torque_Nm.elbow = ")
+
+
+def test_an_infeasible_verdict_lists_every_limit_its_relaxed_plan_exceeds(rows):
+    # 120 N at chest height: the elbow torque, and on the relaxed plan the elbow- line's pressure
+    # (5.65 MPa vs 3.1), its clutch (28 vs 14 N·m) and the motor (33 vs 30 N·m).
+    assert {"joint_torque", "line_pressure", "clutch_torque", "motor_torque"} <= set(rows["too_much_force"].limits)
