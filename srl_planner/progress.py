@@ -42,7 +42,6 @@ class Stages:
         self.stream = stream
         self._name: str | None = None
         self._start = 0.0
-        self.started = time.perf_counter()
 
     def _print(self, text: str) -> None:
         if not self.quiet:
