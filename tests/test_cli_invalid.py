@@ -168,3 +168,44 @@ def test_unmutated_dump_is_a_valid_task():
     from srl_planner.tasks import parse_task
 
     assert parse_task(tomllib.loads(dump(BASE))).name == "panel_hold_drilling"
+
+
+KEYS = [(), ("wearer",), ("contact",), ("phase", 0), ("phase", 1), ("expect",)]
+
+
+@st.composite
+def misspelt_documents(draw):
+    """A valid document with one key misspelt by one edit (a swap, a drop, a doubled or changed letter)."""
+    doc = copy.deepcopy(BASE)
+    path = draw(st.sampled_from(KEYS))
+    node = doc
+    for p in path:
+        node = node[p]
+    key = draw(st.sampled_from(sorted(k for k in node if len(k) >= 4)))
+    i = draw(st.integers(1, len(key) - 2))
+    edit = draw(st.sampled_from(["swap", "drop", "double", "change"]))
+    if edit == "swap":
+        wrong = key[:i] + key[i + 1] + key[i] + key[i + 2 :]
+    elif edit == "drop":
+        wrong = key[:i] + key[i + 1 :]
+    elif edit == "double":
+        wrong = key[:i] + key[i] + key[i:]
+    else:
+        wrong = key[:i] + ("x" if key[i] != "x" else "y") + key[i + 1 :]
+    if wrong == key or wrong in node:
+        wrong = key + "x"
+    node[wrong] = node.pop(key)
+    where = f"phase[{path[1]}]" if path[:1] == ("phase",) else ".".join(path)
+    return dump(doc), (f"{where}.{wrong}" if where else wrong), key
+
+
+@settings(max_examples=120, deadline=None)
+@given(case=misspelt_documents())
+def test_a_misspelt_key_is_named_with_the_closest_valid_key(case):
+    from srl_planner.errors import TaskError
+    from srl_planner.tasks import parse_task
+
+    text, shown, key = case
+    with pytest.raises(TaskError) as info:
+        parse_task(tomllib.loads(text), file="t.toml")
+    assert str(info.value) == f"t.toml: {shown}: unknown key; did you mean {key!r}?"
