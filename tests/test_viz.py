@@ -351,10 +351,20 @@ def planned(monkeypatch, wearer, short_trajectory):
     """``plan_task`` / ``load_task`` replaced by the hand-made trajectory (the view command's wiring only)."""
     import srl_planner.pipeline  # noqa: F401  (imported first, so it keeps the real load_task)
 
-    task = SimpleNamespace(name="hand_made", wearer=SimpleNamespace(wall_distance_m=0.55))
+    task = SimpleNamespace(
+        name="hand_made", wearer=SimpleNamespace(wall_distance_m=0.55), phases=(), duration_s=0.0, file=None
+    )
     result = SimpleNamespace(trajectory=short_trajectory, wearer=wearer, task=task, feasible=True)
+
+    class FakePipeline:
+        def __init__(self, params=None, planner_options=None):
+            pass
+
+        def plan(self, task):
+            return result
+
     monkeypatch.setattr("srl_planner.tasks.load_task", lambda path: task)
-    monkeypatch.setattr("srl_planner.pipeline.plan_task", lambda task, params=None: result)
+    monkeypatch.setattr("srl_planner.pipeline.Pipeline", FakePipeline)
     return result
 
 
