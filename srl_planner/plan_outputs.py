@@ -97,8 +97,8 @@ def write_plan_outputs(
 ) -> dict[str, Path]:
     """Write the run's files into ``out`` (a prepared :class:`OutputDir`); returns the paths by role.
 
-    ``plan.json`` (:func:`plan_document`), ``trajectory.csv`` (when there is a trajectory,
-    relaxed or not), and the report's plots and ``scene.html``
+    ``plan.json`` (:func:`plan_document`), ``trajectory.csv`` and ``joint_motion.png`` (when
+    there is a trajectory, relaxed or not), and the report's plots and ``scene.html``
     (:func:`srl_planner.report.write_report`, drawn into the private staging folder).
     """
     from .report import write_report
@@ -110,5 +110,8 @@ def write_plan_outputs(
         document = plan_document(result, knots_per_second=knots_per_second, intervals=intervals)
         staging.write("json", "plan.json", json.dumps(document, indent=2) + "\n")
         if result.trajectory is not None:
+            from .motion_plot import plot_joint_motion
+
             staging.write("trajectory", "trajectory.csv", trajectory_csv(result.trajectory, result.allocation))
+            staging.produce("joint_motion", "joint_motion.png", lambda path: plot_joint_motion(result, path))
     return dict(out.written)

@@ -59,6 +59,7 @@ def test_plan_json_and_report_files(tmp_path):
     for name in (
         "plan.json",
         "trajectory.csv",
+        "joint_motion.png",
         "joint_torques.png",
         "contact_force.png",
         "allocation.png",
