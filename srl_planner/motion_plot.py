@@ -12,7 +12,7 @@ __all__ = ["plot_joint_motion"]
 
 
 def plot_joint_motion(result, path: str | Path) -> Path:
-    """q [deg] and v [rad/s] of both joints vs time, their limits dashed, the phases shaded and named (PNG).
+    """Joint angles q [deg] and velocities v [rad/s] vs time, their limits dashed, the phases shaded and named (PNG).
 
     Args:
         result: a :class:`~srl_planner.pipeline.PlanResult` with a trajectory.
