@@ -61,7 +61,7 @@ def cases(n: int) -> dict[str, str]:
     strokes = HEAD.format(name="strokes") + phase("reach", reach_s) + phase("press", 0.5, 20.0)
     for i in range(16):
         strokes += phase("stroke", 0.35, 20.0, 1.3 if i % 2 == 0 else 1.1)
-    out["feasible_strokes"] = strokes + phase("release", 0.5)
+    out["strokes_20_phases"] = strokes + phase("release", 0.5)
     return out
 
 
@@ -82,7 +82,7 @@ def run_once(path: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=1)
-    parser.add_argument("--cases", default="feasible_hold,feasible_strokes,infeasible_hold")
+    parser.add_argument("--cases", default="feasible_hold,strokes_20_phases,infeasible_hold")
     args = parser.parse_args()
     result = {"benchmark": "task_size", "max_intervals": MAX_INTERVALS, "runs": args.runs, "cases": {}}
     with tempfile.TemporaryDirectory() as tmp:
