@@ -488,9 +488,9 @@ def check_task_size(
 ) -> int:
     """The task's interval count, or :class:`TaskError` when it exceeds ``max_intervals``.
 
-    Called before anything is built: the planner's memory and time grow with the grid,
-    and :data:`MAX_INTERVALS` is the largest grid measured to plan within 60 s and 2 GB
-    on two cores.
+    Called before anything is built: the planner's memory and time grow with the grid.
+    :data:`MAX_INTERVALS` keeps the library and, in the measurements listed with it,
+    feasible plans well within 60 s and 2 GB; a relaxed (infeasible) solve can exceed that.
     """
     n = task_intervals(task, knots_per_second)
     if n > max_intervals:
