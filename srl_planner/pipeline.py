@@ -13,7 +13,7 @@ peaks and, for a verified plan, the verdict's violations.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .actuation.allocation import BatchAllocation, allocate_batch
@@ -28,7 +28,7 @@ from .model.geometry import MountMotion, arm_plane
 from .model.wearer import Wearer
 from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
-from .tasks import Task, load_task
+from .tasks import Task, check_task_for_design, check_task_size, load_task
 from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
 from .wearer.tracking import DrillingVibration, TrackingReport, tracking_report
 
@@ -178,6 +178,8 @@ class Pipeline:
     def plan(self, task: Task) -> PlanResult:
         """Plan one task; never raises for an infeasible task (the verdict says why)."""
         start = time.perf_counter()
+        check_task_size(task, self.planner.knots_per_second)  # bounded work, before anything is built
+        check_task_for_design(task, self.params)
         problem = problem_from_task(task, self.wearer)
         outcome = self.planner.solve(problem)
         traj = outcome.trajectory
@@ -192,6 +194,9 @@ class Pipeline:
             if outcome.feasible:
                 # A verified plan's violations are the limit table's exceeded rows.
                 violations.extend(violations_of(peaks))
+            else:  # every limit the relaxed plan's actuation exceeds too, marked as such
+                violations.extend(replace(v, relaxed=True) for v in violations_of(allocation.peaks()))
+        violations.sort(key=lambda v: v.exceedance, reverse=True)  # worst (relative to its bound) first
         feasible = bool(outcome.feasible) and not violations
         load = report = None
         if feasible:

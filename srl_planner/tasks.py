@@ -17,7 +17,8 @@ Schema (``?`` marks an optional key, with its default)::
     knots = 20                              # ? integer [2, 60]
     rate_Hz = 100.0                         # ? [1, 1500]
     [wearer]
-    wall_distance_m = 0.55                  # (0.05, 3] horizontal pelvis frame -> wall
+    wall_distance_m = 0.55                  # (0.05, 3] horizontal pelvis frame -> wall, and beyond the
+                                            # shoulder axis: > mount.forward_m + 0.001 (0.121 by default)
     motion = "sway"                         # "still" | "sway" | "random" (planned sway + unplanned motion)
     sway_amplitude_m = 0.01                 # sway: [0, 0.1] forward amplitude (random: ? 0)
     sway_vertical_amplitude_m = 0.0         # ? 0, sway/random: [0, 0.1] up amplitude
@@ -34,16 +35,21 @@ Schema (``?`` marks an optional key, with its default)::
     duration_s = 1.0                        # [0.01, 60]
     force_N = 23.0                          # press, hold, stroke: (0, 500]
     to_height_m = 1.4                       # stroke only: (0, 2.5]
-    [expect]
+    [expect]                                # ? (plan, view, optimise); `check` calls a task without it unchecked
     feasible = true
     limits = ["joint_torque"]               # ? []: limits an infeasible task must report
+
+Size: a task file is at most 1 MiB, ``name`` at most 64 and ``description`` at most
+2000 characters; the planner's grid (``max(2, round(duration_s * knots_per_second))``
+intervals per phase, release split in two) may hold at most :data:`MAX_INTERVALS`
+intervals (:func:`check_task_size`, checked before anything is built).
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,9 +63,11 @@ from .core.phases import (
     MAX_FORCE_N,
     MAX_PHASES,
     MIN_DURATION_S,
+    PHASE_RULE,
     PhaseKind,
     phase_sequence_problem,
 )
+from .inputs import MAX_INPUT_BYTES, load_toml_file, shorten
 from .mpc.options import HORIZON_RANGE_S, KNOTS_RANGE, RATE_RANGE_HZ, MpcOptions
 
 __all__ = [
@@ -74,6 +82,12 @@ __all__ = [
     "load_task",
     "parse_task",
     "task_files",
+    "task_intervals",
+    "check_task_size",
+    "check_task_for_design",
+    "MAX_TASK_BYTES",
+    "MAX_INTERVALS",
+    "DEFAULT_KNOTS_PER_SECOND",
 ]
 
 
@@ -128,14 +142,14 @@ class Expectation:
 
 @dataclass(frozen=True)
 class Task:
-    """A validated task file."""
+    """A validated task file (``expect`` is ``None`` when the file has no ``[expect]`` table)."""
 
     name: str
     description: str
     wearer: WearerSpec
     contact: ContactSpec
     phases: tuple[PhaseSpec, ...]
-    expect: Expectation
+    expect: Expectation | None
     controller: Controller | ExtraController = Controller.FORCE_PI
     file: str | None = None
     mpc: MpcOptions | None = None
@@ -152,19 +166,75 @@ class Task:
 
 
 # -- validation helpers -----------------------------------------------------------------
-class _Reader:
-    """Reads one table, tracking the key path and the keys used."""
+MAX_DESCRIPTION_CHARS = 2000  # longest description accepted (the library's are < 200)
+MAX_NAME_CHARS = 64  # longest task name accepted
 
-    def __init__(self, table: Any, file: str | None, path: str):
+_UNITS = {"_m": "m", "_s": "s", "_N": "N", "_kg": "kg", "_Hz": "Hz"}
+
+# Keys of each table, in the order the schema above lists them.
+TOP_KEYS = ("name", "description", "controller", "mpc", "wearer", "contact", "phase", "expect")
+WEARER_KEYS = (
+    "wall_distance_m",
+    "motion",
+    "sway_amplitude_m",
+    "sway_vertical_amplitude_m",
+    "sway_frequency_Hz",
+    "random_rms_m",
+    "random_seed",
+    "drilling",
+)
+CONTACT_KEYS = ("height_m", "friction", "panel_mass_kg")
+PHASE_KEYS = ("kind", "duration_s", "force_N", "to_height_m")
+EXPECT_KEYS = ("feasible", "limits")
+MPC_KEYS = ("horizon_s", "knots", "rate_Hz")
+
+
+def _unit(name: str) -> str:
+    """The unit a key's name carries (``duration_s`` -> ``"s"``), or ``""``."""
+    return next((u for suffix, u in _UNITS.items() if name.endswith(suffix)), "")
+
+
+def _key_text(name: Any) -> str:
+    """A key as it may appear in a one-line message (quoted and shortened unless it is a bare key)."""
+    text = str(name)
+    if re.fullmatch(r"[A-Za-z0-9_-]{1,64}", text):
+        return text
+    return '"' + shorten(text, 40) + '"'
+
+
+def _show(value: Any) -> str:
+    """A value as it may appear in a one-line message."""
+    return shorten(repr(value), 40)
+
+
+def _num(value: int | float) -> str:
+    """``value`` formatted with ``:g``; integers too large for a float are shortened, not converted."""
+    if isinstance(value, int) and abs(value) > 10**15:
+        return shorten(str(value), 24)
+    return f"{float(value):g}"
+
+
+class _Reader:
+    """Reads one table, tracking the key path and the keys used.
+
+    ``known`` lists the keys the table may hold: any other key is reported at once as
+    unknown, with the closest known key when one is close (a misspelling).
+    """
+
+    def __init__(self, table: Any, file: str | None, path: str, known: tuple[str, ...] = ()):
         self.file = file
         self.path = path
         if not isinstance(table, dict):
             raise self.error(f"expected a table, got {_type_name(table)}")
         self.table = table
         self.used: set[str] = set()
+        if known:
+            for name in table:
+                if name not in known:
+                    raise self.error(_unknown_key_message(name, known), name)
 
     def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
+        return f"{self.path}.{_key_text(name)}" if self.path else _key_text(name)
 
     def error(self, message: str, name: str | None = None) -> TaskError:
         return TaskError(message, file=self.file, key=self.key(name) if name else (self.path or None))
@@ -188,15 +258,16 @@ class _Reader:
         required: bool = True,
     ) -> float:
         value = self._get(name, required and default is None)
-        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+        unit = _unit(name)
+        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]{' ' + unit if unit else ''}"
         if value is None:
             return default  # type: ignore[return-value]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f"expected a number in {allowed}, got {_type_name(value)} {value!r}", name)
-        if not math.isfinite(value):
+            raise self.error(f"expected a number in {allowed}, got {_type_name(value)} {_show(value)}", name)
+        if isinstance(value, float) and not math.isfinite(value):
             raise self.error(f"value {value!r} is not finite; allowed {allowed}", name)
         if value < lo or value > hi or (lo_open and value == lo):
-            raise self.error(f"value {value:g} is outside the allowed range {allowed}", name)
+            raise self.error(f"value {_num(value)} is outside the allowed range {allowed}", name)
         return float(value)
 
     def string(
@@ -206,16 +277,21 @@ class _Reader:
         choices: tuple[str, ...] | None = None,
         pattern: str | None = None,
         default: str | None = None,
+        max_chars: int = MAX_DESCRIPTION_CHARS,
     ) -> str:
         value = self._get(name, default is None)
         if value is None:
             return default  # type: ignore[return-value]
         if not isinstance(value, str):
-            raise self.error(f"expected a string, got {_type_name(value)} {value!r}", name)
+            raise self.error(f"expected a string, got {_type_name(value)} {_show(value)}", name)
         if choices is not None and value not in choices:
-            raise self.error(f"{value!r} is not one of {', '.join(map(repr, choices))}", name)
+            close = difflib.get_close_matches(value, choices, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise self.error(f"{_show(value)} is not one of {', '.join(map(repr, choices))}{hint}", name)
+        if len(value) > max_chars:
+            raise self.error(f"{len(value)} characters; at most {max_chars} allowed", name)
         if pattern is not None and not re.fullmatch(pattern, value):
-            raise self.error(f"{value!r} does not match {pattern}", name)
+            raise self.error(f"{_show(value)} does not match {pattern}", name)
         return value
 
     def boolean(self, name: str, *, default: bool | None = None) -> bool:
@@ -223,7 +299,7 @@ class _Reader:
         if value is None:
             return default  # type: ignore[return-value]
         if not isinstance(value, bool):
-            raise self.error(f"expected true or false, got {_type_name(value)} {value!r}", name)
+            raise self.error(f"expected true or false, got {_type_name(value)} {_show(value)}", name)
         return value
 
     def forbid(self, name: str, reason: str) -> None:
@@ -232,10 +308,16 @@ class _Reader:
         self.used.add(name)
 
     def finish(self) -> None:
-        extra = sorted(set(self.table) - self.used)
+        extra = [k for k in self.table if k not in self.used]
         if extra:
-            allowed = ", ".join(sorted(self.used))
-            raise self.error(f"unknown key; allowed here: {allowed}", extra[0])
+            raise self.error(_unknown_key_message(extra[0], tuple(sorted(self.used))), extra[0])
+
+
+def _unknown_key_message(name: Any, known: tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
+    if close:
+        return f"unknown key; did you mean {close[0]!r}?"
+    return f"unknown key; allowed here: {', '.join(sorted(known))}"
 
 
 def _integer(r: _Reader, name: str, lo: int, hi: int, default: int) -> int:
@@ -248,7 +330,7 @@ def _integer(r: _Reader, name: str, lo: int, hi: int, default: int) -> int:
 
 
 def _mpc_options(raw: Any, file: str | None) -> MpcOptions:
-    r = _Reader({} if raw is None else raw, file, "mpc")
+    r = _Reader({} if raw is None else raw, file, "mpc", MPC_KEYS)
     defaults = MpcOptions()
     horizon = r.number("horizon_s", *HORIZON_RANGE_S, default=defaults.horizon_s)
     knots = _integer(r, "knots", *KNOTS_RANGE, default=defaults.knots)
@@ -280,11 +362,11 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     if not isinstance(raw, list) or not raw:
         raise TaskError(f"expected an array of [[phase]] tables, got {_type_name(raw)}", file=file, key="phase")
     if len(raw) > MAX_PHASES:
-        raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed", file=file, key="phase")
+        raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed ({PHASE_RULE})", file=file, key="phase")
     phases: list[PhaseSpec] = []
     kinds = tuple(k.value for k in PhaseKind)
     for i, table in enumerate(raw):
-        r = _Reader(table, file, f"phase[{i}]")
+        r = _Reader(table, file, f"phase[{i}]", PHASE_KEYS)
         kind = PhaseKind(r.string("kind", choices=kinds))
         duration = r.number("duration_s", MIN_DURATION_S, MAX_DURATION_S)
         to_height = None
@@ -309,10 +391,10 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     return tuple(phases)
 
 
-def _expectation(raw: Any, file: str | None) -> Expectation:
+def _expectation(raw: Any, file: str | None) -> Expectation | None:
     if raw is None:
-        raise TaskError("missing table [expect] (feasible = true|false)", file=file, key="expect")
-    r = _Reader(raw, file, "expect")
+        return None  # optional: `check` reports a task without [expect] as unchecked
+    r = _Reader(raw, file, "expect", EXPECT_KEYS)
     feasible = r.boolean("feasible")
     limits_raw = r.table.get("limits", [])
     r.used.add("limits")
@@ -321,7 +403,9 @@ def _expectation(raw: Any, file: str | None) -> Expectation:
         raise r.error(f"expected an array of limit names from {', '.join(names)}", "limits")
     for x in limits_raw:
         if x not in names:
-            raise r.error(f"{x!r} is not a limit name; allowed: {', '.join(names)}", "limits")
+            close = difflib.get_close_matches(x, names, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise r.error(f"{_show(x)} is not a limit name; {hint}allowed: {', '.join(names)}", "limits")
     if feasible and limits_raw:
         raise r.error("a feasible task reports no violated limits: remove 'limits' or set feasible = false", "limits")
     r.finish()
@@ -330,9 +414,9 @@ def _expectation(raw: Any, file: str | None) -> Expectation:
 
 def parse_task(data: dict, file: str | None = None) -> Task:
     """Validate a task given as a parsed TOML dict (``file`` names it in errors)."""
-    top = _Reader(data, file, "")
-    name = top.string("name", pattern=r"[a-z0-9_-]{1,64}")
-    description = top.string("description", default="")
+    top = _Reader(data, file, "", TOP_KEYS)
+    name = top.string("name", pattern=rf"[a-z0-9_-]{{1,{MAX_NAME_CHARS}}}", max_chars=MAX_NAME_CHARS)
+    description = top.string("description", default="", max_chars=MAX_DESCRIPTION_CHARS)
     choices = tuple(c.value for c in Controller) + tuple(c.value for c in ExtraController)
     name_of_controller = top.string("controller", choices=choices, default="force_pi")
     controller = ExtraController.MPC if name_of_controller == "mpc" else Controller(name_of_controller)
@@ -341,7 +425,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
         mpc = _mpc_options(top._get("mpc", False), file)
     else:
         top.forbid("mpc", 'unless controller = "mpc"')
-    w = _Reader(top._get("wearer", True), file, "wearer")
+    w = _Reader(top._get("wearer", True), file, "wearer", WEARER_KEYS)
     wall = w.number("wall_distance_m", 0.05, 3.0, lo_open=True)
     motion = w.string("motion", choices=("still", "sway", "random"))
     random_rms, random_seed = (0.0, 0.0), 0
@@ -364,7 +448,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
             w.forbid(key, 'unless motion = "random"')
     drilling = w.boolean("drilling", default=False)
     w.finish()
-    c = _Reader(top._get("contact", True), file, "contact")
+    c = _Reader(top._get("contact", True), file, "contact", CONTACT_KEYS)
     contact = ContactSpec(
         height_m=c.number("height_m", 0.0, 2.5, lo_open=True),
         friction=c.number("friction", 0.0, 2.0),
@@ -376,7 +460,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
         raise TaskError(
             "must be 0 in a task with a stroke (a carried panel is not slid)", file=file, key="contact.panel_mass_kg"
         )
-    expect = _expectation(top._get("expect", True), file)
+    expect = _expectation(top._get("expect", False), file)
     top.finish()
     return Task(
         name=name,
@@ -394,25 +478,15 @@ def parse_task(data: dict, file: str | None = None) -> Task:
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file.
 
+    Only a regular file of at most :data:`MAX_TASK_BYTES` is read (a FIFO or a device is
+    refused at once); a UTF-8 byte-order mark is accepted; tables nested deeper than
+    :data:`~srl_planner.inputs.MAX_NESTING` are refused before parsing.
+
     Raises:
         TaskError: one line naming the file, the key path and the allowed values.
     """
-    path = Path(path)
     file = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise TaskError("file not found", file=file) from None
-    except IsADirectoryError:
-        raise TaskError("is a folder, not a task file", file=file) from None
-    except OSError as exc:
-        raise TaskError(f"cannot read ({exc.strerror})", file=file) from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise TaskError(f"not UTF-8 text (byte {exc.start}); task files are TOML", file=file) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise TaskError(f"not valid TOML: {str(exc).splitlines()[0]}", file=file) from None
+    data = load_toml_file(path, what="task file", cap_bytes=MAX_TASK_BYTES, error_cls=TaskError)
     return parse_task(data, file)
 
 
@@ -427,3 +501,64 @@ def task_files(paths: list[str | Path] | None = None) -> list[Path]:
         else:
             found.append(p)
     return found
+
+
+# -- bounded work -----------------------------------------------------------------------
+MAX_TASK_BYTES = MAX_INPUT_BYTES  # [byte] largest task file read
+DEFAULT_KNOTS_PER_SECOND = 100.0  # [1/s] the planner's default grid density
+# Largest planner grid accepted. The library's largest task needs 730 (panel_hold_drilling).
+# Measured with `srl-plan plan` (IPOPT), CPU time and peak memory of the process, sway 0.5 Hz:
+#   feasible hold, 800 intervals: 8.8 s, 0.47 GB; 4000: 27.5 s, 1.2 GB
+#   infeasible 200 N hold (relaxed solve), 400: 23 s, 0.46 GB; 600: 40 s, 0.55 GB; 1030: 62 s, 0.74 GB;
+#   2030: 126 s, 1.2 GB; but one 800-interval case ran past 180 s and 2.2 GB (solver-dependent).
+# Raise it when the planner's cost is linear and bounded (benchmarks/bench_task_size.py re-measures).
+MAX_INTERVALS = 800
+
+
+def task_intervals(task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND) -> int:
+    """Number of planner grid intervals of ``task``: ``max(2, round(duration_s * knots_per_second))`` a phase.
+
+    The same count as :meth:`srl_planner.planning.Planner._intervals` (a test keeps them equal).
+    """
+    return sum(max(2, int(round(p.duration_s * knots_per_second))) for p in task.phases)
+
+
+def check_task_size(
+    task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND, max_intervals: int = MAX_INTERVALS
+) -> int:
+    """The task's interval count, or :class:`TaskError` when it exceeds ``max_intervals``.
+
+    Called before anything is built: the planner's memory and time grow with the grid.
+    :data:`MAX_INTERVALS` keeps the library and, in the measurements listed with it,
+    feasible plans well within 60 s and 2 GB; a relaxed (infeasible) solve can exceed that.
+    """
+    n = task_intervals(task, knots_per_second)
+    if n > max_intervals:
+        raise TaskError(
+            f"task needs {n} intervals ({task.duration_s:g} s at {knots_per_second:g} knots per second);"
+            f" at most {max_intervals}: shorten the phases or lower knots_per_second (--knots-per-second)",
+            file=task.file,
+            key="phase",
+        )
+    return n
+
+
+def check_task_for_design(task: Task, params) -> None:
+    """Checks of the task that depend on the design ``params`` (:class:`~srl_planner.params.SrlParams`).
+
+    The planner measures the wall from the shoulder axis, ``mount.forward_m`` in front of
+    the pelvis frame: a wall closer than that (plus 1 mm) is inside the arm's mount.
+
+    Raises:
+        TaskError: naming the file, ``wearer.wall_distance_m`` and the range for this design.
+    """
+    forward = float(params.mount.forward_m)
+    lo = max(0.05, forward + 1e-3)
+    wall = task.wearer.wall_distance_m
+    if wall <= lo:
+        raise TaskError(
+            f"value {wall:g} is outside the allowed range ({lo:g}, 3] m for this design: the wall must be beyond"
+            f" the shoulder axis, which is {forward:g} m in front of the pelvis (mount.forward_m)",
+            file=task.file,
+            key="wearer.wall_distance_m",
+        )

@@ -169,3 +169,9 @@ def test_pipeline_evaluator_row_agrees_with_check(library):
     row = evaluate_design({}, subset, Evaluator.PIPELINE, pipeline=library.pipeline)
     assert list(row.tasks) == [p.stem for p in subset]
     assert list(row.feasible) == [library.results[p.stem].feasible for p in subset]
+
+
+def test_an_infeasible_verdict_lists_every_limit_its_relaxed_plan_exceeds(rows):
+    # 120 N at chest height: the elbow torque, and on the relaxed plan the elbow- line's pressure
+    # (5.65 MPa vs 3.1), its clutch (28 vs 14 N·m) and the motor (33 vs 30 N·m).
+    assert {"joint_torque", "line_pressure", "clutch_torque", "motor_torque"} <= set(rows["too_much_force"].limits)

@@ -24,6 +24,7 @@ __all__ = [
     "MIN_DURATION_S",
     "MAX_DURATION_S",
     "MAX_PHASES",
+    "PHASE_RULE",
     "phase_sequence_problem",
 ]
 
@@ -31,6 +32,9 @@ MAX_FORCE_N = 500.0  # [N] input sanity bound on a phase's normal force (assumpt
 MIN_DURATION_S = 0.01  # [s] shortest phase accepted
 MAX_DURATION_S = 60.0  # [s] longest phase accepted
 MAX_PHASES = 20  # longest phase sequence accepted
+PHASE_RULE = (
+    "phases run: reach, press, then any number of hold or stroke at the press force, and optionally a release last"
+)
 
 
 class PhaseKind(enum.StrEnum):
@@ -71,8 +75,18 @@ def phase_sequence_problem(
 
     Returns:
         ``(index, key, message)``: the offending phase, the key that is wrong
-        (``"kind"`` or ``"force_N"``) and a sentence saying the rule.
+        (``"kind"`` or ``"force_N"``) and a sentence saying the rule (an order error
+        ends with :data:`PHASE_RULE`).
     """
+    found = _first_broken_rule(kinds, forces_N, require_contact)
+    if found is None or found[1] != "kind":
+        return found
+    return (found[0], found[1], f"{found[2]} ({PHASE_RULE})")
+
+
+def _first_broken_rule(
+    kinds: Sequence[PhaseKind], forces_N: Sequence[float], require_contact: bool
+) -> tuple[int, str, str] | None:
     if not kinds:
         return (0, "kind", "at least one phase (a reach) is needed")
     if kinds[0] is not PhaseKind.REACH:

@@ -239,7 +239,7 @@ def evaluate_design(
         try:
             task = load_task(path)
             name = task.name
-            exp = bool(task.expect.feasible)
+            exp = task.expect is not None and bool(task.expect.feasible)
             m, w = (margins, where_of) if exp else ({}, {})
             if evaluator is Evaluator.PIPELINE:
                 ok = _pipeline_task(pipeline.plan(task), m, w)

@@ -19,7 +19,15 @@ if TYPE_CHECKING:
     from ..pipeline import PlanResult
     from ..wearer.load import WearerLoad
 
-__all__ = ["pyplot", "save", "plot_joint_torques", "plot_contact_force", "plot_wearer_load", "plot_coverage"]
+__all__ = [
+    "pyplot",
+    "save",
+    "phase_bands",
+    "plot_joint_torques",
+    "plot_contact_force",
+    "plot_wearer_load",
+    "plot_coverage",
+]
 
 
 def pyplot():
@@ -43,7 +51,7 @@ def save(fig, path: str | Path, title: str | None = None, **title_options) -> Pa
     return path
 
 
-def _phase_bands(ax, traj) -> None:
+def phase_bands(ax, traj) -> None:
     """Shade the phases alternately and label each at its start (labels staggered)."""
     labels = traj.phase.astype(str)
     bounds = [0] + [i for i in range(1, len(labels)) if labels[i] != labels[i - 1]] + [len(labels)]
@@ -65,7 +73,7 @@ def plot_joint_torques(result: PlanResult, path: str | Path) -> Path:
             ax.axhline(sign * arm.torque_limit[j], color="r", ls="--", lw=1)
         ax.set_ylabel("[N·m]")
         ax.legend(loc="lower right", fontsize=8)
-        _phase_bands(ax, traj)
+        phase_bands(ax, traj)
     axes[-1].set_xlabel("time [s]")
     return save(fig, path, f"{result.task.name}: joint torques vs limits")
 
@@ -82,7 +90,7 @@ def plot_contact_force(result: PlanResult, path: str | Path) -> Path:
     ax.set_xlabel("time [s]")
     ax.set_ylabel("[N]")
     ax.legend(fontsize=8)
-    _phase_bands(ax, traj)
+    phase_bands(ax, traj)
     return save(fig, path, f"{result.task.name}: contact force")
 
 
