@@ -56,6 +56,7 @@ from typing import Any
 
 from .core.controllers import Controller, ExtraController
 from .core.errors import TaskError
+from .core.inputs import MAX_INPUT_BYTES, load_toml_file, shorten
 from .core.limits import Limit
 from .core.phases import (
     FORCE_PHASES,
@@ -67,7 +68,6 @@ from .core.phases import (
     PhaseKind,
     phase_sequence_problem,
 )
-from .inputs import MAX_INPUT_BYTES, load_toml_file, shorten
 from .mpc.options import HORIZON_RANGE_S, KNOTS_RANGE, RATE_RANGE_HZ, MpcOptions
 
 __all__ = [
@@ -480,7 +480,7 @@ def load_task(path: str | Path) -> Task:
 
     Only a regular file of at most :data:`MAX_TASK_BYTES` is read (a FIFO or a device is
     refused at once); a UTF-8 byte-order mark is accepted; tables nested deeper than
-    :data:`~srl_planner.inputs.MAX_NESTING` are refused before parsing.
+    :data:`~srl_planner.core.inputs.MAX_NESTING` are refused before parsing.
 
     Raises:
         TaskError: one line naming the file, the key path and the allowed values.

@@ -8,9 +8,9 @@ import shutil
 
 import srl_planner
 from srl_planner.cli import main
-from srl_planner.outputs import MANIFEST_NAME
+from srl_planner.report.outputs import MANIFEST_NAME
+from srl_planner.report.trajectory_csv import trajectory_columns
 from srl_planner.resources import tasks_dir
-from srl_planner.trajectory_csv import trajectory_columns
 
 LINES = ["shoulder+", "shoulder-", "elbow+", "elbow-"]
 

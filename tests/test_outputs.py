@@ -11,7 +11,7 @@ import time
 import pytest
 
 from srl_planner.errors import OutputError
-from srl_planner.outputs import LOCK_NAME, MANIFEST_NAME, OutputDir, write_file_atomic
+from srl_planner.report.outputs import LOCK_NAME, MANIFEST_NAME, OutputDir, write_file_atomic
 
 
 def _write_run(folder, files: dict[str, str], **kwargs) -> OutputDir:
@@ -110,7 +110,7 @@ def test_a_held_lock_times_out_with_a_clear_message(tmp_path):
 WRITER = textwrap.dedent(
     """
     import sys, time
-    from srl_planner.outputs import OutputDir
+    from srl_planner.report.outputs import OutputDir
     folder, run, names = sys.argv[1], sys.argv[2], sys.argv[3].split(",")
     out = OutputDir(folder, on_wait=lambda m: print("waited", flush=True)).prepare()
     print("ready", flush=True)

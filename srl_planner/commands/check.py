@@ -230,8 +230,8 @@ class _Progress:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``check``; returns the exit code."""
-    from ..inputs import read_regular_file
-    from ..outputs import write_file_atomic
+    from ..core.inputs import read_regular_file
+    from ..report.outputs import write_file_atomic
 
     kps = knots_per_second(args)
     params = load_params_arg(args.params) if args.params else None

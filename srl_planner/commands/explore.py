@@ -78,9 +78,9 @@ def _require_dask() -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and print the table; returns the exit code."""
     from ..explore import Evaluator, default_sweep, format_table, grid_sweep, plot_coverage, run_sweep
-    from ..outputs import OutputDir
     from ..params import SrlParams
     from ..progress import Stages, stderr_is_tty
+    from ..report.outputs import OutputDir
     from ..resources import tasks_dir
     from ..tasks import task_files
 

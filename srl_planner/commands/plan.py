@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     check_task_for_design(task, params or SrlParams.default())
     out = None
     if args.out:
-        from ..outputs import OutputDir
+        from ..report.outputs import OutputDir
 
         out = OutputDir(args.out, command="plan", on_wait=stages.note).prepare()
 
@@ -58,13 +58,13 @@ def run(args: argparse.Namespace) -> int:
     result = pipeline.plan(task)
     written = {}
     if out is not None:
-        from ..plan_outputs import write_plan_outputs
+        from ..report.plan_document import write_plan_outputs
 
         stages.start(f"writing into {out.path}")
         written = write_plan_outputs(result, out, scene=not args.no_scene, knots_per_second=kps, intervals=intervals)
     stages.done()
     if args.json:
-        from ..plan_outputs import plan_document
+        from ..report.plan_document import plan_document
 
         print(json.dumps(plan_document(result, knots_per_second=kps, intervals=intervals)))
     else:

@@ -21,9 +21,9 @@ import io
 
 import numpy as np
 
-from .actuation.hydraulics import CYLINDERS
-from .errors import InputError
-from .model import JOINT_NAMES
+from ..actuation.hydraulics import CYLINDERS
+from ..core.errors import InputError
+from ..model import JOINT_NAMES
 
 __all__ = ["trajectory_columns", "trajectory_csv"]
 

@@ -12,7 +12,7 @@ document a reader can use on its own:
   (``7.28``, not ``7.279999999999889``).
 
 :func:`write_plan_outputs` writes ``plan.json``, ``trajectory.csv`` and the report's
-plots and scene through a :class:`~srl_planner.outputs.OutputDir` (atomic files, no
+plots and scene through a :class:`~srl_planner.report.outputs.OutputDir` (atomic files, no
 symlink followed, stale outputs removed, one writer at a time).
 """
 
@@ -62,7 +62,7 @@ def _line_name(where: str) -> str:
 
 def plan_document(result, *, knots_per_second: float | None = None, intervals: int | None = None) -> dict:
     """The plan document of ``result`` (a :class:`~srl_planner.pipeline.PlanResult`); see the module docstring."""
-    from .feasibility import Limit
+    from ..core.limits import Limit
 
     doc = result.to_json()
     peaks = doc.get("peaks", {})
@@ -101,7 +101,7 @@ def write_plan_outputs(
     there is a trajectory, relaxed or not), and the report's plots and ``scene.html``
     (:func:`srl_planner.report.write_report`, drawn into the private staging folder).
     """
-    from .report import write_report
+    from .writing import write_report
 
     with out.writing() as staging:
         drawn = write_report(result, staging.folder, scene=scene)  # plots and scene; plan.json is replaced below
@@ -110,7 +110,7 @@ def write_plan_outputs(
         document = plan_document(result, knots_per_second=knots_per_second, intervals=intervals)
         staging.write("json", "plan.json", json.dumps(document, indent=2) + "\n")
         if result.trajectory is not None:
-            from .report.motion_plot import plot_joint_motion
+            from .motion_plot import plot_joint_motion
 
             staging.write("trajectory", "trajectory.csv", trajectory_csv(result.trajectory, result.allocation))
             staging.produce("joint_motion", "joint_motion.png", lambda path: plot_joint_motion(result, path))

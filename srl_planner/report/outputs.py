@@ -36,7 +36,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import OutputError
+from ..core.errors import OutputError
 
 __all__ = [
     "OutputDir",
@@ -76,7 +76,7 @@ def package_version() -> str:
     try:
         return metadata.version("srl-planner")
     except metadata.PackageNotFoundError:
-        from . import __version__
+        from .. import __version__
 
         return __version__
 
