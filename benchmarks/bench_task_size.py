@@ -18,7 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from srl_planner.tasks import DEFAULT_KNOTS_PER_SECOND, MAX_INTERVALS, load_task, task_intervals
+from srl_planner.task_bounds import DEFAULT_KNOTS_PER_SECOND, MAX_INTERVALS, task_intervals
+from srl_planner.tasks import load_task
 
 HEAD = """name = "{name}"
 [wearer]

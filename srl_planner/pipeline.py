@@ -28,7 +28,8 @@ from .model.geometry import MountMotion, arm_plane
 from .model.wearer import Wearer
 from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
-from .tasks import Task, check_task_for_design, check_task_size, load_task
+from .task_bounds import check_task_for_design, check_task_size
+from .tasks import Task, load_task
 from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
 from .wearer.tracking import DrillingVibration, TrackingReport, tracking_report
 

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,6 +67,7 @@ from .core.phases import (
     PhaseKind,
     phase_sequence_problem,
 )
+from .core.table_reader import TableReader, type_name
 from .mpc.options import HORIZON_RANGE_S, KNOTS_RANGE, RATE_RANGE_HZ, MpcOptions
 
 __all__ = [
@@ -82,15 +82,11 @@ __all__ = [
     "load_task",
     "parse_task",
     "task_files",
-    "task_intervals",
-    "check_task_size",
-    "check_task_for_design",
     "MAX_TASK_BYTES",
-    "MAX_INTERVALS",
-    "DEFAULT_KNOTS_PER_SECOND",
 ]
 
 
+MAX_TASK_BYTES = MAX_INPUT_BYTES  # [byte] largest task file read
 DEFAULT_RANDOM_RMS_M = (0.005, 0.002)  # [m] (forward, up) unplanned motion, srl_planner.mpc.disturbance
 
 
@@ -169,8 +165,6 @@ class Task:
 MAX_DESCRIPTION_CHARS = 2000  # longest description accepted (the library's are < 200)
 MAX_NAME_CHARS = 64  # longest task name accepted
 
-_UNITS = {"_m": "m", "_s": "s", "_N": "N", "_kg": "kg", "_Hz": "Hz"}
-
 # Keys of each table, in the order the schema above lists them.
 TOP_KEYS = ("name", "description", "controller", "mpc", "wearer", "contact", "phase", "expect")
 WEARER_KEYS = (
@@ -189,158 +183,18 @@ EXPECT_KEYS = ("feasible", "limits")
 MPC_KEYS = ("horizon_s", "knots", "rate_Hz")
 
 
-def _unit(name: str) -> str:
-    """The unit a key's name carries (``duration_s`` -> ``"s"``), or ``""``."""
-    return next((u for suffix, u in _UNITS.items() if name.endswith(suffix)), "")
-
-
-def _key_text(name: Any) -> str:
-    """A key as it may appear in a one-line message (quoted and shortened unless it is a bare key)."""
-    text = str(name)
-    if re.fullmatch(r"[A-Za-z0-9_-]{1,64}", text):
-        return text
-    return '"' + shorten(text, 40) + '"'
-
-
-def _show(value: Any) -> str:
-    """A value as it may appear in a one-line message."""
-    return shorten(repr(value), 40)
-
-
-def _num(value: int | float) -> str:
-    """``value`` formatted with ``:g``; integers too large for a float are shortened, not converted."""
-    if isinstance(value, int) and abs(value) > 10**15:
-        return shorten(str(value), 24)
-    return f"{float(value):g}"
-
-
-class _Reader:
-    """Reads one table, tracking the key path and the keys used.
-
-    ``known`` lists the keys the table may hold: any other key is reported at once as
-    unknown, with the closest known key when one is close (a misspelling).
-    """
-
-    def __init__(self, table: Any, file: str | None, path: str, known: tuple[str, ...] = ()):
-        self.file = file
-        self.path = path
-        if not isinstance(table, dict):
-            raise self.error(f"expected a table, got {_type_name(table)}")
-        self.table = table
-        self.used: set[str] = set()
-        if known:
-            for name in table:
-                if name not in known:
-                    raise self.error(_unknown_key_message(name, known), name)
-
-    def key(self, name: str) -> str:
-        return f"{self.path}.{_key_text(name)}" if self.path else _key_text(name)
-
-    def error(self, message: str, name: str | None = None) -> TaskError:
-        return TaskError(message, file=self.file, key=self.key(name) if name else (self.path or None))
-
-    def _get(self, name: str, required: bool):
-        self.used.add(name)
-        if name not in self.table:
-            if required:
-                raise self.error("missing key", name)
-            return None
-        return self.table[name]
-
-    def number(
-        self,
-        name: str,
-        lo: float,
-        hi: float,
-        *,
-        lo_open: bool = False,
-        default: float | None = None,
-        required: bool = True,
-    ) -> float:
-        value = self._get(name, required and default is None)
-        unit = _unit(name)
-        allowed = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]{' ' + unit if unit else ''}"
-        if value is None:
-            return default  # type: ignore[return-value]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f"expected a number in {allowed}, got {_type_name(value)} {_show(value)}", name)
-        if isinstance(value, float) and not math.isfinite(value):
-            raise self.error(f"value {value!r} is not finite; allowed {allowed}", name)
-        if value < lo or value > hi or (lo_open and value == lo):
-            raise self.error(f"value {_num(value)} is outside the allowed range {allowed}", name)
-        return float(value)
-
-    def string(
-        self,
-        name: str,
-        *,
-        choices: tuple[str, ...] | None = None,
-        pattern: str | None = None,
-        default: str | None = None,
-        max_chars: int = MAX_DESCRIPTION_CHARS,
-    ) -> str:
-        value = self._get(name, default is None)
-        if value is None:
-            return default  # type: ignore[return-value]
-        if not isinstance(value, str):
-            raise self.error(f"expected a string, got {_type_name(value)} {_show(value)}", name)
-        if choices is not None and value not in choices:
-            close = difflib.get_close_matches(value, choices, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise self.error(f"{_show(value)} is not one of {', '.join(map(repr, choices))}{hint}", name)
-        if len(value) > max_chars:
-            raise self.error(f"{len(value)} characters; at most {max_chars} allowed", name)
-        if pattern is not None and not re.fullmatch(pattern, value):
-            raise self.error(f"{_show(value)} does not match {pattern}", name)
-        return value
-
-    def boolean(self, name: str, *, default: bool | None = None) -> bool:
-        value = self._get(name, default is None)
-        if value is None:
-            return default  # type: ignore[return-value]
-        if not isinstance(value, bool):
-            raise self.error(f"expected true or false, got {_type_name(value)} {_show(value)}", name)
-        return value
-
-    def forbid(self, name: str, reason: str) -> None:
-        if name in self.table:
-            raise self.error(f"not allowed {reason}", name)
-        self.used.add(name)
-
-    def finish(self) -> None:
-        extra = [k for k in self.table if k not in self.used]
-        if extra:
-            raise self.error(_unknown_key_message(extra[0], tuple(sorted(self.used))), extra[0])
-
-
-def _unknown_key_message(name: Any, known: tuple[str, ...]) -> str:
-    close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
-    if close:
-        return f"unknown key; did you mean {close[0]!r}?"
-    return f"unknown key; allowed here: {', '.join(sorted(known))}"
-
-
-def _integer(r: _Reader, name: str, lo: int, hi: int, default: int) -> int:
-    value = r._get(name, False)
-    if value is None:
-        return default
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise r.error(f"expected an integer in [{lo}, {hi}], got {_type_name(value)} {value!r}", name)
-    return int(value)
-
-
 def _mpc_options(raw: Any, file: str | None) -> MpcOptions:
-    r = _Reader({} if raw is None else raw, file, "mpc", MPC_KEYS)
+    r = TableReader({} if raw is None else raw, file, "mpc", MPC_KEYS)
     defaults = MpcOptions()
     horizon = r.number("horizon_s", *HORIZON_RANGE_S, default=defaults.horizon_s)
-    knots = _integer(r, "knots", *KNOTS_RANGE, default=defaults.knots)
+    knots = r.integer("knots", *KNOTS_RANGE, default=defaults.knots)
     rate = r.number("rate_Hz", *RATE_RANGE_HZ, default=defaults.rate_Hz)
     r.finish()
     return MpcOptions(horizon_s=horizon, knots=knots, rate_Hz=rate)
 
 
-def _random_rms(w: _Reader) -> tuple[float, float]:
-    value = w._get("random_rms_m", False)
+def _random_rms(w: TableReader) -> tuple[float, float]:
+    value = w.get("random_rms_m", False)
     if value is None:
         return DEFAULT_RANDOM_RMS_M
     ok = isinstance(value, list) and len(value) == 2
@@ -350,23 +204,17 @@ def _random_rms(w: _Reader) -> tuple[float, float]:
     return (float(value[0]), float(value[1]))
 
 
-def _type_name(value: Any) -> str:
-    return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "table"}.get(
-        type(value), type(value).__name__
-    )
-
-
 def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
     if raw is None:
         raise TaskError("missing key: at least one [[phase]] table", file=file, key="phase")
     if not isinstance(raw, list) or not raw:
-        raise TaskError(f"expected an array of [[phase]] tables, got {_type_name(raw)}", file=file, key="phase")
+        raise TaskError(f"expected an array of [[phase]] tables, got {type_name(raw)}", file=file, key="phase")
     if len(raw) > MAX_PHASES:
         raise TaskError(f"{len(raw)} phases; at most {MAX_PHASES} allowed ({PHASE_RULE})", file=file, key="phase")
     phases: list[PhaseSpec] = []
     kinds = tuple(k.value for k in PhaseKind)
     for i, table in enumerate(raw):
-        r = _Reader(table, file, f"phase[{i}]", PHASE_KEYS)
+        r = TableReader(table, file, f"phase[{i}]", PHASE_KEYS)
         kind = PhaseKind(r.string("kind", choices=kinds))
         duration = r.number("duration_s", MIN_DURATION_S, MAX_DURATION_S)
         to_height = None
@@ -394,7 +242,7 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
 def _expectation(raw: Any, file: str | None) -> Expectation | None:
     if raw is None:
         return None  # optional: `check` reports a task without [expect] as unchecked
-    r = _Reader(raw, file, "expect", EXPECT_KEYS)
+    r = TableReader(raw, file, "expect", EXPECT_KEYS)
     feasible = r.boolean("feasible")
     limits_raw = r.table.get("limits", [])
     r.used.add("limits")
@@ -405,7 +253,7 @@ def _expectation(raw: Any, file: str | None) -> Expectation | None:
         if x not in names:
             close = difflib.get_close_matches(x, names, n=1)
             hint = f"did you mean {close[0]!r}? " if close else ""
-            raise r.error(f"{_show(x)} is not a limit name; {hint}allowed: {', '.join(names)}", "limits")
+            raise r.error(f"{shorten(repr(x), 40)} is not a limit name; {hint}allowed: {', '.join(names)}", "limits")
     if feasible and limits_raw:
         raise r.error("a feasible task reports no violated limits: remove 'limits' or set feasible = false", "limits")
     r.finish()
@@ -414,7 +262,7 @@ def _expectation(raw: Any, file: str | None) -> Expectation | None:
 
 def parse_task(data: dict, file: str | None = None) -> Task:
     """Validate a task given as a parsed TOML dict (``file`` names it in errors)."""
-    top = _Reader(data, file, "", TOP_KEYS)
+    top = TableReader(data, file, "", TOP_KEYS)
     name = top.string("name", pattern=rf"[a-z0-9_-]{{1,{MAX_NAME_CHARS}}}", max_chars=MAX_NAME_CHARS)
     description = top.string("description", default="", max_chars=MAX_DESCRIPTION_CHARS)
     choices = tuple(c.value for c in Controller) + tuple(c.value for c in ExtraController)
@@ -422,10 +270,10 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     controller = ExtraController.MPC if name_of_controller == "mpc" else Controller(name_of_controller)
     mpc = None
     if controller is ExtraController.MPC:
-        mpc = _mpc_options(top._get("mpc", False), file)
+        mpc = _mpc_options(top.get("mpc", False), file)
     else:
         top.forbid("mpc", 'unless controller = "mpc"')
-    w = _Reader(top._get("wearer", True), file, "wearer", WEARER_KEYS)
+    w = TableReader(top.get("wearer", True), file, "wearer", WEARER_KEYS)
     wall = w.number("wall_distance_m", 0.05, 3.0, lo_open=True)
     motion = w.string("motion", choices=("still", "sway", "random"))
     random_rms, random_seed = (0.0, 0.0), 0
@@ -438,7 +286,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
         vert = w.number("sway_vertical_amplitude_m", 0.0, 0.1, default=0.0)
         freq = w.number("sway_frequency_Hz", 0.0, 5.0, lo_open=True, default=0.5)
         random_rms = _random_rms(w)
-        random_seed = _integer(w, "random_seed", 0, 2**31 - 1, default=0)
+        random_seed = w.integer("random_seed", 0, 2**31 - 1, default=0)
     else:
         for key in ("sway_amplitude_m", "sway_vertical_amplitude_m", "sway_frequency_Hz"):
             w.forbid(key, 'with motion = "still"')
@@ -448,19 +296,19 @@ def parse_task(data: dict, file: str | None = None) -> Task:
             w.forbid(key, 'unless motion = "random"')
     drilling = w.boolean("drilling", default=False)
     w.finish()
-    c = _Reader(top._get("contact", True), file, "contact", CONTACT_KEYS)
+    c = TableReader(top.get("contact", True), file, "contact", CONTACT_KEYS)
     contact = ContactSpec(
         height_m=c.number("height_m", 0.0, 2.5, lo_open=True),
         friction=c.number("friction", 0.0, 2.0),
         panel_mass_kg=c.number("panel_mass_kg", 0.0, 50.0, default=0.0),
     )
     c.finish()
-    phases = _phases(top._get("phase", True), file)
+    phases = _phases(top.get("phase", True), file)
     if contact.panel_mass_kg > 0 and any(p.kind is PhaseKind.STROKE for p in phases):
         raise TaskError(
             "must be 0 in a task with a stroke (a carried panel is not slid)", file=file, key="contact.panel_mass_kg"
         )
-    expect = _expectation(top._get("expect", False), file)
+    expect = _expectation(top.get("expect", False), file)
     top.finish()
     return Task(
         name=name,
@@ -501,64 +349,3 @@ def task_files(paths: list[str | Path] | None = None) -> list[Path]:
         else:
             found.append(p)
     return found
-
-
-# -- bounded work -----------------------------------------------------------------------
-MAX_TASK_BYTES = MAX_INPUT_BYTES  # [byte] largest task file read
-DEFAULT_KNOTS_PER_SECOND = 100.0  # [1/s] the planner's default grid density
-# Largest planner grid accepted. The library's largest task needs 730 (panel_hold_drilling).
-# Measured with `srl-plan plan` (IPOPT), CPU time and peak memory of the process, sway 0.5 Hz:
-#   feasible hold, 800 intervals: 8.8 s, 0.47 GB; 4000: 27.5 s, 1.2 GB
-#   infeasible 200 N hold (relaxed solve), 400: 23 s, 0.46 GB; 600: 40 s, 0.55 GB; 1030: 62 s, 0.74 GB;
-#   2030: 126 s, 1.2 GB; but one 800-interval case ran past 180 s and 2.2 GB (solver-dependent).
-# Raise it when the planner's cost is linear and bounded (benchmarks/bench_task_size.py re-measures).
-MAX_INTERVALS = 800
-
-
-def task_intervals(task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND) -> int:
-    """Number of planner grid intervals of ``task``: ``max(2, round(duration_s * knots_per_second))`` a phase.
-
-    The same count as :meth:`srl_planner.planning.Planner._intervals` (a test keeps them equal).
-    """
-    return sum(max(2, int(round(p.duration_s * knots_per_second))) for p in task.phases)
-
-
-def check_task_size(
-    task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND, max_intervals: int = MAX_INTERVALS
-) -> int:
-    """The task's interval count, or :class:`TaskError` when it exceeds ``max_intervals``.
-
-    Called before anything is built: the planner's memory and time grow with the grid.
-    :data:`MAX_INTERVALS` keeps the library and, in the measurements listed with it,
-    feasible plans well within 60 s and 2 GB; a relaxed (infeasible) solve can exceed that.
-    """
-    n = task_intervals(task, knots_per_second)
-    if n > max_intervals:
-        raise TaskError(
-            f"task needs {n} intervals ({task.duration_s:g} s at {knots_per_second:g} knots per second);"
-            f" at most {max_intervals}: shorten the phases or lower knots_per_second (--knots-per-second)",
-            file=task.file,
-            key="phase",
-        )
-    return n
-
-
-def check_task_for_design(task: Task, params) -> None:
-    """Checks of the task that depend on the design ``params`` (:class:`~srl_planner.params.SrlParams`).
-
-    The planner measures the wall from the shoulder axis, ``mount.forward_m`` in front of
-    the pelvis frame: a wall closer than that (plus 1 mm) is inside the arm's mount.
-
-    Raises:
-        TaskError: naming the file, ``wearer.wall_distance_m`` and the range for this design.
-    """
-    forward = float(params.mount.forward_m)
-    lo = max(0.05, forward + 1e-3)
-    wall = task.wearer.wall_distance_m
-    if wall <= lo:
-        raise TaskError(
-            f"value {wall:g} is outside the allowed range ({lo:g}, 3] m for this design: the wall must be beyond"
-            f" the shoulder axis, which is {forward:g} m in front of the pelvis (mount.forward_m)",
-            file=task.file,
-            key="wearer.wall_distance_m",
-        )

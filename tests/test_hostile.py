@@ -23,7 +23,8 @@ from test_cli_invalid import BASE, dump
 
 from srl_planner.cli import main
 from srl_planner.errors import TaskError
-from srl_planner.tasks import MAX_INTERVALS, load_task
+from srl_planner.task_bounds import MAX_INTERVALS
+from srl_planner.tasks import load_task
 
 HAND_MADE = Path(__file__).parent / "hostile"
 
@@ -507,7 +508,7 @@ def test_oversize_task_refused_in_under_a_second(corpus, no_planning):
     rc, _, err = run_cli(["plan", str(path)])
     elapsed = time.perf_counter() - start
     assert rc == 2 and elapsed < 1.0, (elapsed, err)
-    from srl_planner.tasks import task_intervals
+    from srl_planner.task_bounds import task_intervals
 
     task = load_task(path)
     n = task_intervals(task)
@@ -523,7 +524,7 @@ def test_task_intervals_counts_as_the_planner(corpus):
 
     from srl_planner.planning.ocp import Planner
     from srl_planner.planning.problem import Phase, PhaseKind
-    from srl_planner.tasks import task_intervals
+    from srl_planner.task_bounds import task_intervals
 
     task = load_task(next(p for p in corpus if p.name == "size_grid_20x60s.toml"))
     for kps in (1.0, 7.3, 100.0, 333.0):

@@ -28,7 +28,7 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
 
 def add_knots_per_second(parser: argparse.ArgumentParser) -> None:
     """``--knots-per-second``: the planner's grid density."""
-    from ..tasks import DEFAULT_KNOTS_PER_SECOND, MAX_INTERVALS
+    from ..task_bounds import DEFAULT_KNOTS_PER_SECOND, MAX_INTERVALS
 
     parser.add_argument(
         "--knots-per-second",
@@ -42,7 +42,7 @@ def add_knots_per_second(parser: argparse.ArgumentParser) -> None:
 
 def knots_per_second(args: argparse.Namespace) -> float:
     """The grid density asked for (the default when not given), checked against [1, 1000] 1/s."""
-    from ..tasks import DEFAULT_KNOTS_PER_SECOND
+    from ..task_bounds import DEFAULT_KNOTS_PER_SECOND
 
     value = getattr(args, "knots_per_second", None)
     if value is None:

@@ -90,7 +90,8 @@ def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | 
 
     from ..params import SrlParams
     from ..report import limit_names
-    from ..tasks import DEFAULT_KNOTS_PER_SECOND, check_task_for_design, check_task_size, load_task, task_files
+    from ..task_bounds import DEFAULT_KNOTS_PER_SECOND, check_task_for_design, check_task_size
+    from ..tasks import load_task, task_files
 
     kps = DEFAULT_KNOTS_PER_SECOND if knots_per_second is None else float(knots_per_second)
     files = task_files(list(paths) if paths else None)

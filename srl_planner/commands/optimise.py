@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as exc:  # the task module is part of the package; a broken install says so
         raise InputError(f"task files cannot be read: {exc}") from None
     from ..progress import Stages
-    from ..tasks import check_task_size
+    from ..task_bounds import check_task_size
 
     stages = Stages("optimise", quiet=args.quiet)
     task = load_task(args.task)

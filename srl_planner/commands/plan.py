@@ -35,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
     from ..params import SrlParams
     from ..progress import Stages
-    from ..tasks import check_task_for_design, check_task_size, load_task
+    from ..task_bounds import check_task_for_design, check_task_size
+    from ..tasks import load_task
 
     stages = Stages("plan", quiet=args.quiet)
     kps = knots_per_second(args)

@@ -38,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
 
     from ..params import SrlParams
     from ..progress import Stages
-    from ..tasks import check_task_for_design, check_task_size, load_task
+    from ..task_bounds import check_task_for_design, check_task_size
+    from ..tasks import load_task
 
     stages = Stages("view", quiet=args.quiet)
     kps = knots_per_second(args)
