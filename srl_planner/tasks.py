@@ -466,13 +466,14 @@ def task_files(paths: list[str | Path] | None = None) -> list[Path]:
 # -- bounded work -----------------------------------------------------------------------
 MAX_TASK_BYTES = MAX_INPUT_BYTES  # [byte] largest task file read
 DEFAULT_KNOTS_PER_SECOND = 100.0  # [1/s] the planner's default grid density
-# Largest planner grid accepted. The library's largest task needs 730 (panel_hold_drilling).
-# Measured with `srl-plan plan` (IPOPT), CPU time and peak memory of the process, sway 0.5 Hz:
-#   feasible hold, 800 intervals: 8.8 s, 0.47 GB; 4000: 27.5 s, 1.2 GB
-#   infeasible 200 N hold (relaxed solve), 400: 23 s, 0.46 GB; 600: 40 s, 0.55 GB; 1030: 62 s, 0.74 GB;
-#   2030: 126 s, 1.2 GB; but one 800-interval case ran past 180 s and 2.2 GB (solver-dependent).
+# Largest planner grid accepted: the library's largest task (panel_hold_drilling) needs 730.
+# Measured with `srl-plan plan` (IPOPT), CPU time (user + system) and peak memory of the process,
+# wall 0.55 m, sway 0.5 Hz, reach 1 s, press 0.3 s, hold, release 1 s:
+#   feasible 23 N hold: 800 intervals 9 s, 0.47 GB; 4000 intervals 28 s, 1.2 GB
+#   infeasible 200 N hold (the relaxed solve): 400: 25 s, 0.46 GB; 600: 44 s, 0.55 GB; 730: 58 s, 0.61 GB;
+#   790 and 800: stopped past 90 s / 2.1 GB and 235 s / 2.3 GB (1030: 62 s, 0.74 GB: not monotonic).
 # Raise it when the planner's cost is linear and bounded (benchmarks/bench_task_size.py re-measures).
-MAX_INTERVALS = 800
+MAX_INTERVALS = 730
 
 
 def task_intervals(task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND) -> int:

@@ -137,4 +137,4 @@ def test_commands_accept_a_task_without_expect_and_refuse_it_when_too_long(tmp_p
     path.write_text(long)
     extra = ["--plan"] if command == "optimise" else []
     rc, _, err = run([command, str(path), *extra])
-    assert rc == 2 and "task needs 3230 intervals (32.3 s at 100 knots per second); at most 800" in err
+    assert rc == 2 and "task needs 3230 intervals (32.3 s at 100 knots per second); at most 730" in err
