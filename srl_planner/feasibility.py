@@ -25,6 +25,7 @@ class Limit(enum.StrEnum):
     LINE_PRESSURE = "line_pressure"
     CLUTCH_TORQUE = "clutch_torque"
     MOTOR_TORQUE = "motor_torque"
+    WALL_COLLISION = "wall_collision"
 
 
 @dataclass(frozen=True)

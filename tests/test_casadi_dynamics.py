@@ -6,7 +6,8 @@ import pytest
 
 from srl_planner import Arm
 from srl_planner.errors import InputError
-from srl_planner.planning import SymbolicArm, rnea_with_base_acceleration
+from srl_planner.model.symbolic import SymbolicArm
+from srl_planner.planning.dynamics import rnea_with_base_acceleration
 
 TOL = 1e-9
 

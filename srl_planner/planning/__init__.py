@@ -1,14 +1,24 @@
-"""Trajectory planning: CasADi dynamics, the optimal-control problem and its result.
+"""Trajectory planning: the optimal-control problem, its solver policy, verification and result.
 
 * :mod:`.problem`: a task as the planner sees it (phases, wall, friction, panel, mount sway).
-* :mod:`.dynamics`: symbolic kinematics and dynamics from the Pinocchio model.
-* :mod:`.ocp`: :class:`Planner` (multiple-shooting OCP, IPOPT or fatrop), verification and
-  infeasibility diagnostics (:class:`PlanOutcome`).
+* :mod:`.planner`: :class:`Planner` (see :mod:`.ocp` for the stage modules).
 * :mod:`.trajectory`: the :class:`Trajectory` result.
+
+The symbolic dynamics live in :mod:`srl_planner.model.symbolic`.
 """
 
-from .dynamics import SymbolicArm, rnea_with_base_acceleration
-from .ocp import DEFAULT_Q_REST, TORQUE_TOLERANCE_NM, Planner, PlanOutcome, PlanStats, SolverName, Verification
+from ..model.symbolic import SymbolicArm
+from .dynamics import rnea_with_base_acceleration
+from .ocp import (
+    DEFAULT_Q_REST,
+    DEFAULT_SOLVER,
+    TORQUE_TOLERANCE_NM,
+    Planner,
+    PlanOutcome,
+    PlanStats,
+    SolverName,
+    Verification,
+)
 from .problem import MountMotion, Phase, PhaseKind, PlanningProblem
 from .trajectory import Trajectory
 
@@ -20,6 +30,7 @@ __all__ = [
     "PlanOutcome",
     "PlanStats",
     "SolverName",
+    "DEFAULT_SOLVER",
     "Verification",
     "DEFAULT_Q_REST",
     "TORQUE_TOLERANCE_NM",

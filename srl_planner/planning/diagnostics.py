@@ -1,17 +1,23 @@
 """Infeasibility diagnostics: the smallest relaxation of each limit, as :class:`Violation` objects.
 
-The relaxed problem (built by :mod:`.ocp`) adds one non-negative slack per
-limit family and joint, valid over the whole horizon::
+The relaxed problem (:mod:`.transcription` with ``relaxed=True``) adds one
+non-negative slack per limit family and joint (:data:`.layout.SLACKS`), valid
+over the whole horizon::
 
     |tau_j| <= tau_max_j + s_tau_j,   lower_j - s_range_j <= q_j <= upper_j + s_range_j,
     |v_j| <= v_max_j + s_vel_j,        |contact residual| <= s_reach,
+    link point forward - wall <= s_wall,
 
 and minimises ``sum(s / scale)`` with an exact-penalty weight over the plan's
 own objective, so a slack is zero unless its limit must give way, and then it
 is the smallest peak relaxation (L1-weighted across families). Each non-zero
 slack becomes one violation: the limit, the joint, the value the task needs
-at its worst knot, the bound, and the time. The reach slack is charged per
-millimetre so it is used only when no posture reaches the wall point.
+at its worst knot, the bound, and the time. The reach and wall slacks are
+charged per millimetre so they are used only when nothing else helps; the
+reach slack is allowed at all only when a wall point lies outside the
+workspace annulus (:func:`reach_slack_allowed`): inside it, missing the
+contact is never the answer, and a large force shows as the torque or range
+it needs (the reach violation is a geometric fact, not a trade-off).
 
 The friction cone of sticking contact involves only prescribed forces in the
 planner's model (:mod:`.problem`), so :func:`friction_violation` checks it
@@ -24,26 +30,55 @@ import numpy as np
 
 from ..feasibility import Limit, Violation
 from ..model.arm import JOINT_NAMES, Arm
+from .config import KnotValues
+from .layout import SLACKS
 from .trajectory import Trajectory
+from .verify import link_points, wall_collision
 
 __all__ = [
-    "SLACK_SIZE",
-    "slack_scales",
     "SLACK_RELATIVE_TOLERANCE",
-    "REACH_SLACK_SCALE_M",
     "relaxation_violations",
     "friction_violation",
+    "reach_slack_allowed",
+    "feasible_slacks",
 ]
 
-SLACK_SIZE = 7  # slacks: torque (2), range (2), velocity (2), reach (1)
-REACH_SLACK_SCALE_M = 1e-3  # [m] the reach slack is charged per millimetre: the last resort
 SLACK_RELATIVE_TOLERANCE = 1e-5  # a relaxation below this fraction of its bound counts as none
 REACH_SLACK_TOLERANCE_M = 1e-7  # [m]
+WALL_SLACK_TOLERANCE_M = 1e-6  # [m]
 
 
-def slack_scales(torque_bound: np.ndarray, velocity_limit: np.ndarray) -> np.ndarray:
-    """Normalising scales of the 7 slacks: torque bound [N·m], 1 rad, velocity limit [rad/s], 1 mm."""
-    return np.concatenate([torque_bound, [1.0, 1.0], velocity_limit, [REACH_SLACK_SCALE_M]])
+def _outside_annulus(arm: Arm, knots: KnotValues) -> np.ndarray:
+    """Per pinned knot: how far its wall point (relative to the mount) lies outside the annulus [m]."""
+    rows = np.flatnonzero(knots.contact_mask.any(axis=1))
+    rel = knots.target[rows] - knots.mount[rows]
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    inner, outer = arm.reach_m
+    return rows, r, np.maximum(r - outer, inner - r)
+
+
+def reach_slack_allowed(arm: Arm, knots: KnotValues) -> bool:
+    """Whether some wall point lies outside the workspace annulus (only then may the contact be missed)."""
+    rows, _, outside = _outside_annulus(arm, knots)
+    return bool(rows.size and np.max(outside) > 0.0)
+
+
+def feasible_slacks(arm: Arm, traj: Trajectory, knots: KnotValues, torque_bound, wall_forward_m: float):
+    """Slacks that make the trajectory ``traj`` feasible for the relaxed problem (an interior start)."""
+    need = np.concatenate(
+        [
+            np.max(np.abs(traj.tau), axis=0) - torque_bound,
+            np.max(np.maximum(traj.q - arm.upper, arm.lower - traj.q), axis=0),
+            np.max(np.abs(traj.v), axis=0) - arm.velocity_limit,
+        ]
+    )
+    points = link_points(arm, traj.q)
+    mask = knots.contact_mask
+    ee = points[:, 1] + traj.mount_offset
+    reach = float(np.max(np.abs(ee - knots.target)[mask])) if mask.any() else 0.0
+    depth = np.where(mask.any(axis=1), points[:, 0, 0] + traj.mount_offset[:, 0] - wall_forward_m, -np.inf)
+    slack = np.maximum(np.concatenate([need, [reach, float(np.max(depth))]]), 0.0) * 1.01 + 1e-6
+    return slack
 
 
 def relaxation_violations(
@@ -52,19 +87,19 @@ def relaxation_violations(
     slack: np.ndarray,
     torque_bound: np.ndarray,
     torque_limits: tuple[Limit, Limit],
-    contact_mask: np.ndarray,
-    contact_targets: np.ndarray,
+    knots: KnotValues,
+    wall_forward_m: float,
 ) -> list[Violation]:
-    """Violations of the relaxed solution ``traj`` with slacks ``slack`` (7,).
+    """Violations of the relaxed solution ``traj`` with slacks ``slack`` (:data:`.layout.SLACKS`).
 
     Args:
         arm: the arm (ranges, velocity limits, workspace annulus).
         traj: the relaxed solve's trajectory.
-        slack: the optimal slacks (torque, range, velocity per joint, then reach).
+        slack: the optimal slacks (torque, range, velocity per joint, then reach, then wall).
         torque_bound: (2,) torque bound used [N·m].
         torque_limits: the limit name of each joint's torque bound (``joint_torque`` or the actuator's).
-        contact_mask: (N, 2) which end-effector coordinates are pinned at each knot.
-        contact_targets: (N, 2) wall point (forward, up) in the world [m] at each knot.
+        knots: the knot values (wall targets, which coordinates are pinned, mount offsets).
+        wall_forward_m: the wall plane [m].
 
     """
     out = []
@@ -87,15 +122,17 @@ def relaxation_violations(
         if slack[4 + j] > SLACK_RELATIVE_TOLERANCE * vmax:
             k = int(np.argmax(np.abs(traj.v[:, j])))
             out.append(Violation(Limit.JOINT_VELOCITY, name, float(abs(traj.v[k, j])), vmax, float(traj.t[k]), "rad/s"))
-    if slack[6] > REACH_SLACK_TOLERANCE_M:
+    rows, r, outside = _outside_annulus(arm, knots)
+    if slack[SLACKS.slice("reach")][0] > REACH_SLACK_TOLERANCE_M and rows.size and np.max(outside) > 0.0:
         # The wall point relative to the (swaying) mount, against the workspace annulus.
-        rel = contact_targets - traj.mount_offset
-        rows = np.flatnonzero(np.asarray(contact_mask).any(axis=1))
-        r = np.hypot(rel[rows, 0], rel[rows, 1])
+        i = int(np.argmax(outside))
         inner, outer = arm.reach_m
-        i = int(np.argmax(np.maximum(r - outer, inner - r)))
         bound = outer if r[i] > outer else inner
         out.append(Violation(Limit.REACH, "contact", float(r[i]), float(bound), float(traj.t[rows[i]]), "m"))
+    if slack[SLACKS.slice("wall")][0] > WALL_SLACK_TOLERANCE_M:
+        collision = wall_collision(arm, traj, wall_forward_m, knots.contact_mask)
+        if collision is not None:
+            out.append(collision)
     return out
 
 

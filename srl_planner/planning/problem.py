@@ -12,6 +12,11 @@ contact point, ending at rest on the wall with zero force), then optionally
 paying Coulomb friction), and optionally a final ``RELEASE`` (force ramped to
 zero in the first half, free return to ``q_rest`` at rest in the second half).
 
+A task may instead start in contact (``initial_force_N`` set): at rest on the
+contact point, already pushing ``initial_force_N``; its first phase is then a
+``HOLD``, ``STROKE`` or ``RELEASE`` at that force (a receding-horizon window,
+the reference contact-hold problem).
+
 Panel (``panel_mass_kg > 0``): the end-effector pad presses a panel onto the
 wall. The panel's weight is carried by the pad's contact alone (the wall is
 taken as carrying only the normal force, the conservative case), so in the
@@ -163,6 +168,8 @@ class PlanningProblem:
         mount_motion: prescribed mount sway.
         q_rest: rest posture (q1, q2) [rad] the task starts (and a release ends) at;
             ``None``: the planner's default rest posture.
+        initial_force_N: ``None`` (the task starts at rest at ``q_rest``), or the normal force [N],
+            in (0, 1000], the task starts pushing with, at rest on the contact point.
 
     """
 
@@ -173,6 +180,7 @@ class PlanningProblem:
     panel_mass_kg: float = 0.0
     mount_motion: MountMotion = MountMotion()
     q_rest: tuple[float, float] | None = None
+    initial_force_N: float | None = None
 
     def __post_init__(self) -> None:
         phases = tuple(self.phases)
@@ -182,9 +190,23 @@ class PlanningProblem:
         for i, phase in enumerate(phases):
             if not isinstance(phase, Phase):
                 raise InputError(f"phases[{i}] must be a Phase, got {phase!r}")
-        if phases[0].kind is not PhaseKind.REACH:
-            raise InputError(f"phases[0] must be a reach (free motion from rest), got {phases[0].kind.value}")
         force = 0.0
+        if self.initial_force_N is not None:
+            force = _finite("initial_force_N", self.initial_force_N, 0.0, MAX_FORCE_N)
+            if force <= 0.0:
+                raise InputError(f"initial_force_N = {force:g} N must be positive (0, {MAX_FORCE_N:g}] N")
+            object.__setattr__(self, "initial_force_N", force)
+            if phases[0].kind not in (PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE):
+                raise InputError(
+                    f"phases[0] of a task starting in contact must be a hold, stroke or release, "
+                    f"got {phases[0].kind.value}"
+                )
+            if phases[0].kind is not PhaseKind.RELEASE and abs(phases[0].force_N - force) > 1e-9:
+                raise InputError(
+                    f"phases[0].force_N = {phases[0].force_N:g} N must equal initial_force_N ({force:g} N)"
+                )
+        elif phases[0].kind is not PhaseKind.REACH:
+            raise InputError(f"phases[0] must be a reach (free motion from rest), got {phases[0].kind.value}")
         for i, phase in enumerate(phases[1:], start=1):
             before = phases[i - 1].kind
             if phase.kind is PhaseKind.REACH:

@@ -1,0 +1,143 @@
+"""Built solvers kept in memory and on disk, keyed by the problem's structure.
+
+A built solver depends only on its :class:`~.config.TranscriptionConfig` (task
+structure and the arm's kinematic structure), the solver options and the code
+that builds it: the arm's design values (link lengths, masses, inertias, limits)
+and the task's numbers are parameters, so one built solver serves every design
+and task of a structure, and a changed design can never reuse another design's
+constants (it has none). The key is a SHA-256 of the configuration, the options,
+the CasADi version and the source of the modules that build the problem.
+
+On disk: one file per key in the cache folder (``$SRL_CACHE``, default
+``~/.cache/srl_planner``): a JSON header line ``{"format", "key", "sha256"}``
+then the payload (the CasADi serialisation of the functions, and the constraint
+bounds). A file whose header, key or checksum does not match, or that fails to
+deserialise, is rebuilt and overwritten, never trusted. Files are written to a
+temporary name and renamed, so concurrent processes never read half a file.
+Any failure to read or write the folder falls back to building in memory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["Built", "cache_dir", "cache_key", "load_built", "store_built", "MEMORY"]
+
+FORMAT = "srl_planner-built-1"
+_SOURCES = ("config.py", "layout.py", "transcription.py", "solve.py", "../model/symbolic.py")
+
+
+@dataclass
+class Built:
+    """A solver ready to run on any task and design of its structure.
+
+    Attributes:
+        solver: the ``nlpsol`` function.
+        plugin: ``"fatrop"`` or ``"ipopt"``.
+        lbg, ubg: constraint bounds.
+        tau: ``tau(w, p) -> (N + 1, 2)`` planned torques [N·m].
+        build_time_s: time spent building, or loading from disk [s].
+        from_disk: whether it was loaded from the disk cache.
+        last_x: the last successful solution (warm start of the next solve of this structure).
+    """
+
+    solver: ca.Function
+    plugin: str
+    lbg: np.ndarray
+    ubg: np.ndarray
+    tau: ca.Function
+    build_time_s: float = 0.0
+    from_disk: bool = False
+    last_x: np.ndarray | None = field(default=None, repr=False)
+
+
+MEMORY: dict[str, Built] = {}  # this process's built solvers by key
+
+
+def cache_dir() -> Path:
+    """The cache folder: ``$SRL_CACHE`` or ``~/.cache/srl_planner``."""
+    env = os.environ.get("SRL_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "srl_planner"
+
+
+def _source_digest() -> str:
+    here = Path(__file__).parent
+    h = hashlib.sha256()
+    for name in _SOURCES:
+        h.update((here / name).read_bytes())
+    return h.hexdigest()
+
+
+def cache_key(config, plugin: str, options: dict) -> str:
+    """SHA-256 of everything a built solver depends on."""
+    text = repr((FORMAT, ca.__version__, _source_digest(), config, plugin, sorted(options.items())))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _path(key: str) -> Path:
+    return cache_dir() / f"{key}.casadi.json"
+
+
+def load_built(key: str) -> Built | None:
+    """The built solver stored under ``key``, or ``None`` (missing, stale or corrupted: the file is removed)."""
+    path = _path(key)
+    try:
+        raw = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        header_line, payload = raw.split(b"\n", 1)
+        header = json.loads(header_line)
+        if header.get("format") != FORMAT or header.get("key") != key:
+            raise ValueError("stale header")
+        if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
+            raise ValueError("checksum mismatch")
+        data = json.loads(payload)
+        built = Built(
+            solver=ca.Function.deserialize(data["solver"]),
+            plugin=str(data["plugin"]),
+            lbg=np.array(data["lbg"], dtype=float),
+            ubg=np.array(data["ubg"], dtype=float),
+            tau=ca.Function.deserialize(data["tau"]),
+            from_disk=True,
+        )
+    except Exception:  # noqa: BLE001 - any defect of a cache file means: rebuild it
+        try:
+            path.unlink()
+        except OSError:
+            pass
+        return None
+    return built
+
+
+def store_built(key: str, built: Built) -> bool:
+    """Write ``built`` under ``key`` (atomically); ``False`` when the folder is not writable."""
+
+    try:
+        payload = json.dumps(
+            {
+                "solver": built.solver.serialize(),
+                "plugin": built.plugin,
+                "lbg": built.lbg.tolist(),
+                "ubg": built.ubg.tolist(),
+                "tau": built.tau.serialize(),
+            }
+        ).encode()
+        header = json.dumps({"format": FORMAT, "key": key, "sha256": hashlib.sha256(payload).hexdigest()}).encode()
+        folder = cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(header + b"\n" + payload)
+        os.replace(tmp, _path(key))
+    except (OSError, RuntimeError):
+        return False
+    return True

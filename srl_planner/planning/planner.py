@@ -1,0 +1,356 @@
+"""The planner: one task in, a verified plan or the smallest relaxation out (policy: :mod:`.solve`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from ..feasibility import Limit, Violation
+from ..model.arm import Arm
+from ..model.symbolic import SymbolicArm
+from . import cache
+from .config import KnotValues, TranscriptionConfig, knot_values, segments_for
+from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
+from .guess import initial_guess
+from .layout import KNOT, SLACKS, global_layout
+from .problem import PlanningProblem
+from .solve import DEFAULT_SOLVER, SolveRun, SolverName, run_solver, solver_options
+from .trajectory import Trajectory
+from .transcription import build_transcription, unpack, variable_bounds
+from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify
+
+__all__ = ["Planner", "PlanOutcome", "PlanStats", "DEFAULT_Q_REST", "TORQUE_TOLERANCE_NM"]
+
+DEFAULT_Q_REST = (-1.0, 1.7)  # [rad] arm folded down in front of the hip
+
+
+@dataclass(frozen=True)
+class PlanStats:
+    """Solver statistics of one plan.
+
+    Attributes:
+        status: the solver's return status (e.g. ``"Solve_Succeeded"``).
+        success: whether the solver reports success.
+        iterations: solver iterations.
+        solve_time_s: wall time of the solve [s].
+        solve_cpu_s: CPU time of this process during the solve [s] (steadier than wall time on a busy machine).
+        build_time_s: wall time to build (or load from the disk cache) this structure's solver [s].
+        solver: solver name.
+        cached: whether the solver was already built in this process.
+        relaxed_status: status of the relaxed (slack) re-solve, ``None`` when not run.
+    """
+
+    status: str
+    success: bool
+    iterations: int
+    solve_time_s: float
+    solve_cpu_s: float
+    build_time_s: float
+    solver: str
+    cached: bool
+    relaxed_status: str | None = None
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """Result of :meth:`Planner.solve`.
+
+    Attributes:
+        feasible: the solver succeeded and the verification passed. Never true for a failed solve.
+        trajectory: the plan; when infeasible, the relaxed solve's trajectory (``relaxed`` true) or ``None``.
+        relaxed: whether ``trajectory`` comes from the relaxed (slack) solve.
+        stats: solver statistics.
+        violations: the smallest relaxation that makes the task feasible, one per limit and joint.
+        verification: checks of ``trajectory`` (``None`` without a trajectory).
+        notes: further explanations.
+    """
+
+    feasible: bool
+    trajectory: Trajectory | None
+    relaxed: bool
+    stats: PlanStats
+    violations: tuple[Violation, ...] = ()
+    verification: Verification | None = None
+    notes: tuple[str, ...] = field(default=())
+
+
+@dataclass(frozen=True)
+class _Task:
+    """One problem on its built structure: parameters, bounds and knot values."""
+
+    problem: PlanningProblem
+    config: TranscriptionConfig
+    knots: KnotValues
+    q_rest: np.ndarray
+    p: np.ndarray
+
+
+class Planner:
+    """Plans wall-force tasks for one arm; built solvers are shared by every planner of the same structure.
+
+    Args:
+        arm: the arm (its Pinocchio model gives the symbolic dynamics; its design values are parameters).
+        knots_per_second: grid density [1/s]; each phase gets ``max(2, round(duration * knots_per_second))``.
+        solver: ``"fatrop"`` or ``"ipopt"`` (default :data:`.solve.DEFAULT_SOLVER`; policy in :mod:`.solve`).
+        use_actuator_limits: bound the torques by ``min(nominal, actuation capacity)``.
+        warm_start: start each solve of a structure from its previous solution (any task or design).
+        max_iterations: solver iteration cap.
+        linear_solver: IPOPT linear solver (``"mumps"`` or ``"spral"``).
+        verbose: print the solver's iteration log.
+        disk_cache: keep built solvers in :func:`.cache.cache_dir` across processes.
+        log: called with a stage name (``"building"``, ``"solving"``) as the planner enters it.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        *,
+        knots_per_second: float = 100.0,
+        solver: str | SolverName = DEFAULT_SOLVER,
+        use_actuator_limits: bool = True,
+        warm_start: bool = True,
+        max_iterations: int = 500,
+        linear_solver: str = "mumps",
+        verbose: bool = False,
+        disk_cache: bool = True,
+        log: Callable[[str], None] | None = None,
+    ):
+        if not isinstance(arm, Arm):
+            raise InputError(f"arm must be an Arm, got {type(arm).__name__}")
+        try:
+            kps = float(knots_per_second)
+        except (TypeError, ValueError):
+            raise InputError(f"knots_per_second must be a number, got {knots_per_second!r}") from None
+        if not (1.0 <= kps <= 1000.0):
+            raise InputError(f"knots_per_second = {knots_per_second!r} is outside the allowed range [1, 1000] 1/s")
+        try:
+            self.solver_name = SolverName(solver)
+        except ValueError:
+            raise InputError(f"solver = {solver!r} is not one of: ipopt, fatrop") from None
+        if int(max_iterations) < 1:
+            raise InputError(f"max_iterations = {max_iterations!r} must be at least 1")
+        if linear_solver not in ("mumps", "spral"):
+            raise InputError(f"linear_solver = {linear_solver!r} is not one of: mumps, spral")
+        self.arm = arm
+        self.knots_per_second = kps
+        self.use_actuator_limits = bool(use_actuator_limits)
+        self.warm_start = bool(warm_start)
+        self.max_iterations = int(max_iterations)
+        self.linear_solver = linear_solver
+        self.verbose = bool(verbose)
+        self.disk_cache = bool(disk_cache)
+        self.log = log
+        self.symbolic = SymbolicArm(arm)
+        nominal = np.asarray(arm.torque_limit, dtype=float)
+        self.torque_limit_names: tuple[Limit, Limit] = (Limit.JOINT_TORQUE, Limit.JOINT_TORQUE)
+        bound = nominal.copy()
+        if self.use_actuator_limits:
+            from ..actuation.hydraulics import joint_torque_capacity, joint_torque_capacity_limits
+
+            capacity = np.asarray(joint_torque_capacity(arm.params), dtype=float)
+            names = joint_torque_capacity_limits(arm.params)
+            bound = np.minimum(nominal, capacity)
+            self.torque_limit_names = tuple(
+                Limit(names[j]) if capacity[j] < nominal[j] else Limit.JOINT_TORQUE for j in range(2)
+            )
+        bound.setflags(write=False)
+        self.torque_bound = bound  # [N·m]
+        self._ipopt_structures: set[TranscriptionConfig] = set()  # structures fatrop failed on and IPOPT solved
+
+    # -- structure --------------------------------------------------------------
+    def config_for(self, problem: PlanningProblem, relaxed: bool = False) -> TranscriptionConfig:
+        """The transcription's configuration of ``problem`` on this planner's grid and arm."""
+        return TranscriptionConfig(
+            segments=segments_for(problem, self.knots_per_second),
+            has_panel=problem.panel_mass_kg > 0.0,
+            starts_in_contact=problem.initial_force_N is not None,
+            relaxed=relaxed,
+            arm_structure=self.symbolic.structure_signature(),
+            design_size=self.symbolic.design_size,
+        )
+
+    def structure_key(self, problem: PlanningProblem) -> TranscriptionConfig:
+        """The structure ``problem`` is solved on (equal keys share one built solver)."""
+        return self.config_for(problem)
+
+    def _built(self, config: TranscriptionConfig, solver: SolverName) -> tuple[cache.Built, bool]:
+        """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
+        name = SolverName.IPOPT if config.relaxed else solver
+        probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
+        key = cache.cache_key(config, name.value, probe)
+        if key in cache.MEMORY:
+            return cache.MEMORY[key], True
+        if self.log:
+            self.log("building")
+        t0 = time.perf_counter()
+        built = cache.load_built(key) if self.disk_cache else None
+        if built is None:
+            tr = build_transcription(config, self.symbolic)
+            roles_eq = tr.lbg == tr.ubg
+            plugin, opts = solver_options(name, relaxed=config.relaxed, equality=roles_eq, **probe)
+            solver = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, tr.nlp, opts)
+            built = cache.Built(solver, plugin, tr.lbg, tr.ubg, tr.tau)
+            if self.disk_cache:
+                cache.store_built(key, built)
+        built.build_time_s = time.perf_counter() - t0
+        cache.MEMORY[key] = built
+        return built, False
+
+    def _task(self, problem: PlanningProblem, config: TranscriptionConfig, q_rest: np.ndarray) -> _Task:
+        g = float(-self.arm.model.gravity.linear[2])
+        kv = knot_values(config, problem, g)
+        n = len(kv.t)
+        pg = global_layout(self.symbolic.design_size).pack(
+            design=self.symbolic.design_vector(),
+            torque_bound=self.torque_bound,
+            q_lower=self.arm.lower,
+            q_upper=self.arm.upper,
+            v_max=self.arm.velocity_limit,
+            q_rest=q_rest,
+            wall=problem.wall_forward_m,
+        )
+        pk = KNOT.pack_columns(
+            n, h=kv.h, f=kv.force_on_env, m=kv.mount, md=kv.mount_velocity, mdd=kv.mount_acceleration,
+            target=kv.target, dir=kv.direction,
+        )  # fmt: skip
+        return _Task(problem, config, kv, q_rest, np.concatenate([pg, pk.ravel(order="F")]))
+
+    def _run(self, built: cache.Built, task: _Task, x0: np.ndarray) -> SolveRun:
+        lbx, ubx = variable_bounds(
+            task.config, self.arm.lower, self.arm.upper, self.arm.velocity_limit,
+            reach_slack_allowed(self.arm, task.knots),
+        )  # fmt: skip
+        return run_solver(built.solver, built.plugin, x0, task.p, lbx, ubx, built.lbg, built.ubg)
+
+    def _trajectory(self, built: cache.Built, task: _Task, x: np.ndarray) -> Trajectory:
+        q, v, _, a, _, _ = unpack(task.config, x)
+        kv = task.knots
+        return Trajectory(
+            t=kv.t, q=q, v=v, a=a, tau=np.array(built.tau(x, task.p)), force_on_env=kv.force_on_env,
+            phase=task.config.labels(), mount_offset=kv.mount, mount_acceleration=kv.mount_acceleration,
+        )  # fmt: skip
+
+    def _verify(self, task: _Task, traj: Trajectory, x: np.ndarray) -> Verification:
+        return verify(
+            self.arm, task.config, task.knots, traj, unpack(task.config, x)[4], q_rest=task.q_rest,
+            wall_forward_m=task.problem.wall_forward_m, friction=task.problem.friction,
+            panel=task.problem.panel_mass_kg > 0.0, torque_bound=self.torque_bound,
+            torque_limits=self.torque_limit_names,
+        )  # fmt: skip
+
+    # -- solve --------------------------------------------------------------------
+    def solve(self, problem: PlanningProblem) -> PlanOutcome:
+        """Plan ``problem``: verified, or diagnosed with the smallest relaxation (policy: :mod:`.solve`)."""
+        if not isinstance(problem, PlanningProblem):
+            raise InputError(f"problem must be a PlanningProblem, got {type(problem).__name__}")
+        q_rest = np.array(problem.q_rest if problem.q_rest is not None else DEFAULT_Q_REST, dtype=float)
+        if not self.arm.in_range(q_rest):
+            raise InputError(
+                f"q_rest = ({q_rest[0]:.4f}, {q_rest[1]:.4f}) rad is outside the joint ranges "
+                f"[{self.arm.lower[0]:.4f}, {self.arm.upper[0]:.4f}] x "
+                f"[{self.arm.lower[1]:.4f}, {self.arm.upper[1]:.4f}] rad"
+            )
+        config = self.config_for(problem)
+        primary = SolverName.IPOPT if config in self._ipopt_structures else self.solver_name
+        built, cached = self._built(config, primary)
+        task = self._task(problem, config, q_rest)
+        guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
+        friction = None
+        if problem.panel_mass_kg > 0.0:
+            friction = friction_violation(task.knots.t, task.knots.force_on_env, config.sticking(), problem.friction)
+        if self.log:
+            self.log("solving")
+        warm = self.warm_start and built.last_x is not None
+        run = self._run(built, task, built.last_x if warm else guess)
+        iters, wall, cpu = run.iterations, run.wall_s, run.cpu_s
+        if warm and not run.success:  # a previous task's solution can be a poor start: retry from the guess
+            run = self._run(built, task, guess)
+            iters, wall, cpu = iters + run.iterations, wall + run.wall_s, cpu + run.cpu_s
+        stats = PlanStats(run.status, run.success, iters, wall, cpu, built.build_time_s, primary.value, cached)
+        if run.success:
+            outcome = self._accept(built, task, run.x, stats, friction, ())
+            if outcome is not None:
+                return outcome
+        return self._diagnose(task, guess, stats, friction, primary, run)
+
+    def _accept(self, built, task: _Task, x, stats, friction, notes) -> PlanOutcome | None:
+        """Outcome of a successful solve, or ``None`` when its verification fails on the motion."""
+        built.last_x = x
+        traj = self._trajectory(built, task, x)
+        ver = self._verify(task, traj, x)
+        if ver.passed:
+            return PlanOutcome(True, traj, False, stats, (), ver, tuple(notes))
+        motion_failures = [f for f in ver.failures if not f.startswith(FRICTION_FAILURE)]
+        if not motion_failures and friction is not None:
+            notes = (*notes, "the motion is feasible but the friction cone cannot carry the panel")
+            return PlanOutcome(False, traj, False, stats, (friction,), ver, notes)
+        return None
+
+    def _diagnose(self, task: _Task, guess, stats: PlanStats, friction, primary: SolverName, run) -> PlanOutcome:
+        """Steps 3-4 of the policy: the relaxed solve, and IPOPT from it when no relaxation is needed."""
+        notes = ["the solver succeeded but the verification failed"] if run.success else []
+        rconfig = task.config.with_relaxed(True)
+        rb, _ = self._built(rconfig, SolverName.IPOPT)
+        rtask = dataclasses.replace(task, config=rconfig)
+        # The relaxation is non-convex in the elbow branch: start from both IK branches, keep the smaller.
+        starts = [guess]
+        for branch in ("elbow_down", "elbow_up"):
+            alt = initial_guess(self.arm, task.config, task.problem, task.knots, task.q_rest, branch)
+            if all(np.max(np.abs(alt - g)) > 1e-6 for g in starts):
+                starts.append(alt)
+        best = None
+        for start in starts:
+            r = self._run(rb, rtask, self._relaxed_start(rb, rtask, start))
+            if best is None or (r.success and (not best.success or r.objective < best.objective)):
+                best = r
+        stats = dataclasses.replace(stats, relaxed_status=best.status)
+        if not best.success:
+            notes.append(f"the relaxed solve also failed ({best.status}); no relaxation could be computed")
+            return PlanOutcome(False, None, True, stats, (friction,) if friction else (), None, tuple(notes))
+        traj = self._trajectory(rb, rtask, best.x)
+        ver = self._verify(task, traj, best.x[rb_offset(rconfig) :])
+        violations = relaxation_violations(
+            self.arm, traj, unpack(rconfig, best.x)[5], self.torque_bound, self.torque_limit_names, task.knots,
+            task.problem.wall_forward_m,
+        )  # fmt: skip
+        if not violations and not run.success:
+            # No relaxation needed, yet the solver failed: fatrop can stall where contacts pin the state,
+            # IPOPT can wander from a poor start. IPOPT re-solves from the relaxed solution.
+            ib, i_cached = self._built(task.config, SolverName.IPOPT)
+            ir = self._run(ib, task, best.x[rb_offset(rconfig) :])
+            note = f"{primary.value} did not converge ({run.status}); IPOPT solved the task from the relaxed solution"
+            i_stats = PlanStats(
+                ir.status, ir.success, stats.iterations + ir.iterations, stats.solve_time_s + ir.wall_s,
+                stats.solve_cpu_s + ir.cpu_s, ib.build_time_s, "ipopt", i_cached, best.status,
+            )  # fmt: skip
+            if ir.success:
+                outcome = self._accept(ib, task, ir.x, i_stats, friction, (note,))
+                if outcome is not None:
+                    if primary is SolverName.FATROP:
+                        self._ipopt_structures.add(task.config)  # this structure goes straight to IPOPT from now on
+                    return outcome
+        if friction is not None:
+            violations.append(friction)
+        if not violations:
+            notes.append("the solver failed on a task that needs no relaxation; try more iterations or another grid")
+        return PlanOutcome(False, traj, True, stats, tuple(violations), ver, tuple(notes))
+
+    def _relaxed_start(self, rb: cache.Built, rtask: _Task, start: np.ndarray) -> np.ndarray:
+        """``start`` with the slacks that make it feasible for the relaxed problem (an interior start)."""
+        x = np.concatenate([np.zeros(rb_offset(rtask.config)), start])
+        traj = self._trajectory(rb, rtask, x)
+        x[: rb_offset(rtask.config)] = feasible_slacks(
+            self.arm, traj, rtask.knots, self.torque_bound, rtask.problem.wall_forward_m
+        )
+        return x
+
+
+def rb_offset(config: TranscriptionConfig) -> int:
+    """Number of slack variables before the knots' variables."""
+    return SLACKS.size if config.relaxed else 0

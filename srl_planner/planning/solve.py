@@ -1,0 +1,99 @@
+"""Solver policy: the one default solver, its options, the fallback order, one solve.
+
+Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
+
+1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one) solves the
+   task, warm-started from the last solution of the same structure when there is one;
+   a failed warm start is retried once from the initial guess.
+2. A successful solve is verified (:mod:`.verify`); a verified plan is the answer.
+3. Otherwise the relaxed problem (:mod:`.diagnostics`) is solved with IPOPT, from both
+   elbow branches; its non-zero slacks are the violations.
+4. When the relaxed solve needs no relaxation yet the primary solver failed, IPOPT
+   re-solves the task from the relaxed solution (verified like any other plan), and a
+   structure fatrop failed on goes straight to IPOPT from then on.
+
+Both solvers stop at a tolerance of 1e-8 (IPOPT's constraint violation 1e-9), which keeps
+the planned torques within 1e-8 N·m of Pinocchio's RNEA on every shipped task.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["SolverName", "DEFAULT_SOLVER", "FATROP_MAX_ITERATIONS", "solver_options", "SolveRun", "run_solver"]
+
+
+class SolverName(enum.StrEnum):
+    """NLP solver behind the planner."""
+
+    IPOPT = "ipopt"
+    FATROP = "fatrop"
+
+
+DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (benchmarks/bench_planner.py)
+FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
+
+
+def solver_options(
+    name: SolverName, *, relaxed: bool, equality: np.ndarray, max_iterations: int, linear_solver: str, verbose: bool
+) -> tuple[str, dict]:
+    """(plugin, options) of ``nlpsol`` for ``name`` (the relaxed problem always uses IPOPT)."""
+    if name is SolverName.FATROP and not relaxed:
+        return "fatrop", {
+            "structure_detection": "auto",
+            "equality": [bool(e) for e in equality],
+            "expand": True,
+            "print_time": False,
+            "fatrop.print_level": 10 if verbose else 0,
+            "fatrop.tol": 1e-8,
+            "fatrop.mu_init": 1e-2,
+            "fatrop.max_iter": min(max_iterations, FATROP_MAX_ITERATIONS),
+        }
+    return "ipopt", {
+        "expand": True,
+        "print_time": False,
+        "ipopt.print_level": 5 if verbose else 0,
+        "ipopt.sb": "yes",
+        "ipopt.tol": 1e-8,
+        "ipopt.constr_viol_tol": 1e-9,
+        "ipopt.linear_solver": linear_solver,
+        "ipopt.max_iter": max_iterations,
+    }
+
+
+@dataclass(frozen=True)
+class SolveRun:
+    """One solver call: solution, success, status, iterations, wall and CPU time [s], objective."""
+
+    x: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    wall_s: float
+    cpu_s: float
+    objective: float
+
+
+def run_solver(solver: ca.Function, plugin: str, x0, p, lbx, ubx, lbg, ubg) -> SolveRun:
+    """Solve once from ``x0`` with parameters ``p``."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    st = solver.stats()
+    status = str(st.get("return_status", "unknown"))
+    if plugin == "fatrop":
+        status = f"fatrop return code {status}"
+    return SolveRun(
+        np.array(sol["x"]).ravel(),
+        bool(st.get("success", False)),
+        status,
+        int(st.get("iter_count", -1)),
+        wall,
+        cpu,
+        float(sol["f"]),
+    )

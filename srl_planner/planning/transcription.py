@@ -1,0 +1,249 @@
+"""The NLP of one task structure: stage functions mapped over the horizon (CasADi, direct multiple shooting).
+
+Math names: knots ``k = 0..N``; state ``x_k = (q_k, v_k, a_prev_k)``, controls
+``u_k = (a_k, j_k)``: on each interval of length ``h`` the joint angles are a
+cubic starting at the knot with acceleration ``a_k`` [rad/s²] and constant
+jerk ``j_k`` [rad/s³]; ``a_prev`` is the acceleration the previous interval
+ended with::
+
+    q_{k+1} = q_k + h v_k + h²/2 a_k + h³/6 j_k,   v_{k+1} = v_k + h a_k + h²/2 j_k,
+    a_prev_{k+1} = a_k + h j_k.
+
+Four controls per interval let position and velocity be pinned at every
+contact knot (cubic Hermite motion on the wall while the mount sways) without
+over-determining the grid. The last knot has no controls (its acceleration is
+``a_prev``).
+
+Torques are the inverse dynamics at each knot,
+``tau_k = rnea(q_k, v_k, a_k; gravity - a_mount(t_k)) + J(q_k)^T f_k``
+(:class:`~srl_planner.model.symbolic.SymbolicArm`, the arm's design vector a
+parameter), ``|tau| <= tau_max``; joint ranges and velocity limits are
+variable bounds. Contact knots keep the end-effector on its wall point in the
+world (position and velocity; :mod:`.config` for the roles). While the
+end-effector is on the wall (every contact knot), every point of both links
+stays on the wearer's side of the wall plane: the links are straight
+segments ending at the contact point, so the elbow suffices; margin 0 m (an
+assumption: the links' thickness is not modelled). The free reach and return
+are not checked: the task gives the wall's plane, not its extent, and the
+default rest posture (-1.0, 1.7) rad puts the end-effector 0.587 m forward,
+past most task walls, so the arm is taken to move beside or below the surface.
+Objective: ``sum h (tau/tau_max)²`` plus ``w h (|j_k|² + |(a_k - a_prev_k)/h|²)``.
+
+Each piece is one CasADi function of one knot (``stage`` per role: gap and path rows; ``torque``,
+``cost`` and one ``path`` function per role) mapped over the knots
+(``Function.map``), so building costs about the same for any horizon; the
+constraint rows are interleaved stage by stage (gap first), the structure
+fatrop's ``structure_detection`` reads.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..model.symbolic import SymbolicArm
+from .config import Role, TranscriptionConfig
+from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
+
+__all__ = ["Transcription", "build_transcription", "unpack", "variable_bounds"]
+
+_INF = np.inf
+
+
+def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool):
+    """One knot's constraint rows (the interval's gap first, then the path rows) and their constant bounds.
+
+    ``stage(z, x_next, pk, pg, s) -> rows``; the last knot: ``stage(z, pk, pg, s)`` (no interval).
+    """
+    G = global_layout(sym.design_size)
+    z = ca.SX.sym("z", STAGE.size)
+    x_next = ca.SX.sym("x_next", STATE_SIZE)
+    pk = ca.SX.sym("pk", KNOT.size)
+    pg = ca.SX.sym("pg", G.size)
+    s = ca.SX.sym("s", SLACKS.size)
+    Z, K, P, S = STAGE.split(z), KNOT.split(pk), G.split(pg), SLACKS.split(s)
+    q, v = Z["q"], Z["v"]
+    relaxed = config.relaxed
+    rows, lb, ub = [], [], []
+
+    def add(expr, lo, hi):
+        n = expr.shape[0]
+        rows.append(expr)
+        lb.extend(np.broadcast_to(lo, n).tolist())
+        ub.extend(np.broadcast_to(hi, n).tolist())
+
+    def position(e):
+        if relaxed:
+            add(e - S["reach"], -_INF, 0.0)
+            add(e + S["reach"], 0.0, _INF)
+        else:
+            add(e, 0.0, 0.0)
+
+    if not last:
+        h, a, j = K["h"], Z["a"], Z["jerk"]
+        q_end = q + h * v + h**2 / 2 * a + h**3 / 6 * j
+        v_end = v + h * a + h**2 / 2 * j
+        add(x_next - ca.vertcat(q_end, v_end, a + h * j), 0.0, 0.0)
+    L = P["torque_bound"]
+    tau = sym.inverse_dynamics_expr(q, v, Z["a"], K["f"], K["mdd"], P["design"])
+    if relaxed:
+        add((tau - S["torque"]) / L, -_INF, 1.0)
+        add((tau + S["torque"]) / L, -1.0, _INF)
+        add(q - P["q_upper"] - S["range"], -_INF, 0.0)
+        add(q - P["q_lower"] + S["range"], 0.0, _INF)
+        add(v - P["v_max"] - S["velocity"], -_INF, 0.0)
+        add(v + P["v_max"] + S["velocity"], 0.0, _INF)
+    else:
+        add(tau / L, -1.0, 1.0)
+    points = sym.joint_positions_expr(q, P["design"])
+    if role in (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE):  # on the wall: links out of it (see module doc)
+        for point in points[:-1]:  # the contact point itself is excepted
+            depth = point[0] + K["m"][0] - P["wall"]
+            add(depth - S["wall"] if relaxed else depth, -_INF, 0.0)
+    ee = points[-1]
+    p_world = ee + K["m"]
+    v_world = ca.jacobian(ee, q) @ v + K["md"]
+    if role is Role.INIT_REST:
+        add(q - P["q_rest"], 0.0, 0.0)
+        add(v, 0.0, 0.0)
+        add(Z["a_prev"], 0.0, 0.0)
+    elif role is Role.INIT_CONTACT:
+        position(p_world - K["target"])
+        add(v_world, 0.0, 0.0)
+        add(Z["a_prev"], 0.0, 0.0)
+    elif role is Role.FIXED:
+        position(p_world - K["target"])
+        add(v_world, 0.0, 0.0)
+    elif role is Role.SLIDE:
+        position(p_world[0] - K["target"][0])
+        add(K["dir"] * v_world[1], 0.0, _INF)
+        add(v_world[0], 0.0, 0.0)
+    elif role is Role.REST_END:
+        add(q - P["q_rest"], 0.0, 0.0)
+        add(v, 0.0, 0.0)
+    inputs = [z, pk, pg, s] if last else [z, x_next, pk, pg, s]
+    fn = ca.Function(f"stage_{role.name.lower()}{'_last' if last else ''}", inputs, [ca.vertcat(*rows)])
+    return fn, np.array(lb), np.array(ub)
+
+
+def _knot_functions(config: TranscriptionConfig, sym: SymbolicArm):
+    """The per-knot torque and cost functions."""
+    G = global_layout(sym.design_size)
+    z = ca.SX.sym("z", STAGE.size)
+    pk = ca.SX.sym("pk", KNOT.size)
+    pg = ca.SX.sym("pg", G.size)
+    Z, K, P = STAGE.split(z), KNOT.split(pk), G.split(pg)
+    h, a, j = K["h"], Z["a"], Z["jerk"]
+    tau = sym.inverse_dynamics_expr(Z["q"], Z["v"], a, K["f"], K["mdd"], P["design"])
+    cost = h * ca.sumsqr(tau / P["torque_bound"]) + config.jerk_weight * h * (
+        ca.sumsqr(j) + ca.sumsqr((a - Z["a_prev"]) / h)
+    )
+    return ca.Function("torque", [z, pk, pg], [tau]), ca.Function("cost", [z, pk, pg], [cost])
+
+
+def _runs(roles: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs ``[start, stop)`` of equal roles over the knots 0..N-1."""
+    out, start = [], 0
+    for k in range(1, len(roles) + 1):
+        if k == len(roles) or roles[k] != roles[start]:
+            out.append((start, k))
+            start = k
+    return out
+
+
+@dataclass(frozen=True)
+class Transcription:
+    """The symbolic NLP of one structure, with its constant constraint bounds.
+
+    Attributes:
+        config: the structure.
+        nlp: ``{"x", "p", "f", "g"}`` (MX).
+        lbg, ubg: constraint bounds (constant: limits enter normalised or through the parameters).
+        tau: ``tau(w, p) -> (N + 1, 2)`` planned torques [N·m] of a solution.
+        build_time_s: time to build the expressions [s].
+    """
+
+    config: TranscriptionConfig
+    nlp: dict
+    lbg: np.ndarray
+    ubg: np.ndarray
+    tau: ca.Function
+    build_time_s: float
+
+
+def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transcription:
+    """The NLP of ``config``: per-knot functions mapped over the horizon, rows interleaved by stage."""
+    t0 = time.perf_counter()
+    if sym.structure_signature() != config.arm_structure or sym.design_size != config.design_size:
+        raise ValueError("the symbolic arm does not match the transcription's arm structure")
+    G = global_layout(sym.design_size)
+    N = config.n_intervals
+    ns = SLACKS.size if config.relaxed else 0
+    w = ca.MX.sym("w", ns + STAGE.size * N + STATE_SIZE)
+    p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
+    S = w[:ns] if ns else ca.MX.zeros(SLACKS.size)
+    Z = ca.reshape(w[ns : ns + STAGE.size * N], STAGE.size, N)
+    xN = w[ns + STAGE.size * N :]
+    Zall = ca.horzcat(Z, ca.vertcat(xN, xN[4:6], ca.MX.zeros(2)))
+    pg = p[: G.size]
+    PK = ca.reshape(p[G.size :], KNOT.size, N + 1)
+    torque, cost = _knot_functions(config, sym)
+    objective = ca.sum2(cost.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)))
+    if config.relaxed:
+        scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
+        objective += config.slack_weight * ca.sum1(S / scale)
+    roles = config.roles()
+    Xnext = ca.horzcat(Z[:STATE_SIZE, 1:], xN)
+    g, lbg, ubg, stages = [], [], [], {}
+    for a, b in _runs(roles[:N]):  # a run of stages maps one function; its rows come out stage by stage
+        role = Role(roles[a])
+        if (role, False) not in stages:
+            stages[(role, False)] = _stage(config, sym, role, last=False)
+        fn, lb, ub = stages[(role, False)]
+        n = b - a
+        out = fn.map(n)(Z[:, a:b], Xnext[:, a:b], PK[:, a:b], ca.repmat(pg, 1, n), ca.repmat(S, 1, n))
+        g.append(ca.vec(out))
+        lbg.append(np.tile(lb, n))
+        ubg.append(np.tile(ub, n))
+    fn, lb, ub = _stage(config, sym, Role(roles[N]), last=True)
+    g.append(fn(Zall[:, N], PK[:, N], pg, S))
+    lbg.append(lb)
+    ubg.append(ub)
+    tau = ca.Function("tau", [w, p], [torque.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)).T])
+    nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
+    return Transcription(config, nlp, np.concatenate(lbg), np.concatenate(ubg), tau, time.perf_counter() - t0)
+
+
+def unpack(config: TranscriptionConfig, x: np.ndarray):
+    """(q, v, a_prev, a, jerk, slacks) from a solution vector; each (N + 1, 2) but the slacks."""
+    ns = SLACKS.size if config.relaxed else 0
+    N = config.n_intervals
+    z = np.asarray(x[ns : ns + STAGE.size * N]).reshape(N, STAGE.size)
+    last = np.asarray(x[ns + STAGE.size * N :])  # q, v, a_prev of the last knot; its acceleration is a_prev
+    q = np.vstack([z[:, 0:2], last[0:2]])
+    v = np.vstack([z[:, 2:4], last[2:4]])
+    ap = np.vstack([z[:, 4:6], last[4:6]])
+    a = np.vstack([z[:, 6:8], last[4:6]])
+    jerk = np.vstack([z[:, 8:10], np.zeros(2)])
+    return q, v, ap, a, jerk, np.asarray(x[:ns])
+
+
+def variable_bounds(config: TranscriptionConfig, lower, upper, v_max, reach_slack_allowed: bool = True):
+    """(lbx, ubx): joint ranges and velocity limits on every knot (the relaxed problem: slacks >= 0 only)."""
+    N = config.n_intervals
+    if config.relaxed:
+        lo = np.full(SLACKS.size + STAGE.size * N + STATE_SIZE, -_INF)
+        hi = np.full_like(lo, _INF)
+        lo[: SLACKS.size] = 0.0
+        if not reach_slack_allowed:
+            hi[SLACKS.slice("reach")] = 0.0
+        return lo, hi
+    stage_lo = np.concatenate([lower, -np.asarray(v_max), np.full(6, -_INF)])
+    stage_hi = np.concatenate([upper, v_max, np.full(6, _INF)])
+    return (
+        np.concatenate([np.tile(stage_lo, N), stage_lo[:STATE_SIZE]]),
+        np.concatenate([np.tile(stage_hi, N), stage_hi[:STATE_SIZE]]),
+    )
