@@ -118,7 +118,7 @@ class Planner:
         max_iterations: int = 500,
         linear_solver: str = "mumps",
         verbose: bool = False,
-        disk_cache: bool = True,
+        disk_cache: bool = False,
         log: Callable[[str], None] | None = None,
     ):
         if not isinstance(arm, Arm):
