@@ -2,8 +2,13 @@
 
 (a) ``reach``: 100 knots of 10 ms, from rest to a wall point within the torque limits.
 (b) ``panel_hold``: reach 1 s, press 23 N in 0.5 s, hold 3 s carrying a 1 kg panel (10 ms knots, 450).
-(c) ``panel_hold_100_knots``: the same on 100 knots (reach 0.3 s, press 0.2 s, hold 0.5 s), the size
-    of the Crocoddyl reference hold.
+(c) ``panel_hold_100_knots``: the same on 100 knots (reach 0.3 s, press 0.2 s, hold 0.5 s).
+(d) ``hold_100``: the Crocoddyl reference hold: 100 knots (1 s), starting in contact at rest at
+    (0.430, 0.144) m pushing 23 N into the wall, no panel.
+
+With ``--crocoddyl`` (and the peer environment of ``../shared/peers/README.md`` at
+``~/.cache/croc-env``), the Crocoddyl reference runs right after, in the same sitting, and each
+task gets ``crocoddyl_s`` and ``ratio_to_crocoddyl`` (our solve median / theirs).
 
 ``solve_median_s`` is a cold solve from the planner's IK-based initial guess;
 ``warm_solve_median_s`` starts from the previous solution of the same structure
@@ -19,15 +24,19 @@ from __future__ import annotations
 
 import json
 import statistics
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 from srl_planner import Arm
 from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
+from srl_planner.planning.cache import MEMORY as _MEMORY
 
 REPEATS = 11
-# box-FDDP, pin 3.9 / crocoddyl 3.2, quoted in issue 5; its hold reference is a 100-knot 23 N hold
-CROCODDYL_REFERENCE_S = {"reach": 3.8e-3, "panel_hold": 3.2e-3, "panel_hold_100_knots": 3.2e-3}
+PEERS = Path(__file__).resolve().parents[2] / "shared" / "peers" / "crocoddyl_reference.py"
+CROC_PYTHON = Path.home() / ".cache" / "croc-env" / "bin" / "python"
+CROC_TASK = {"reach": "reach", "hold_100": "hold_100"}  # our task -> the reference's
 
 
 def _problems():
@@ -48,12 +57,18 @@ def _problems():
         ]
 
     hold = holds(1.0, 0.5, 3.0)
-    hold_100 = holds(0.3, 0.2, 0.5)
-    return {"reach": reach, "panel_hold": hold, "panel_hold_100_knots": hold_100}
+    panel_100 = holds(0.3, 0.2, 0.5)
+    in_contact = [
+        PlanningProblem(
+            (Phase(PhaseKind.HOLD, 1.0, force_N=force),), 0.430, 0.144, friction=0.5, initial_force_N=force
+        )
+        for force in (23.0, 25.0)
+    ]
+    return {"reach": reach, "panel_hold": hold, "panel_hold_100_knots": panel_100, "hold_100": in_contact}
 
 
 def _run(arm: Arm, solver: str, problems) -> dict:
-    cold = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=False)
+    cold = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=False, disk_cache=False)
     t0 = time.perf_counter()
     first = cold.solve(problems[0])
     first_wall = time.perf_counter() - t0
@@ -64,7 +79,9 @@ def _run(arm: Arm, solver: str, problems) -> dict:
         times.append(out.stats.solve_time_s)
         cpu.append(out.stats.solve_cpu_s)
         iters.append(out.stats.iterations)
-    warm = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=True)
+    warm = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=True, disk_cache=False)
+    for built in _MEMORY.values():
+        built.last_x = None  # the warm runs start from their own previous solution
     warm.solve(problems[0])
     warm_times, warm_iters = [], []
     for i in range(REPEATS):
@@ -86,6 +103,15 @@ def _run(arm: Arm, solver: str, problems) -> dict:
     }
 
 
+def _crocoddyl() -> dict:
+    """The reference's JSON line, run now (same sitting), or {} when its environment is missing."""
+    if not (CROC_PYTHON.exists() and PEERS.exists()):
+        return {}
+    out = subprocess.run([str(CROC_PYTHON), str(PEERS)], capture_output=True, text=True, check=False)
+    lines = [line for line in out.stdout.splitlines() if line.startswith("{")]
+    return json.loads(lines[-1]) if lines else {}
+
+
 def main() -> int:
     arm = Arm.default()
     result = {}
@@ -93,11 +119,15 @@ def main() -> int:
         runs = {name: _run(arm, name, problems) for name in ("ipopt", "fatrop")}
         robust = [r for r in runs.values() if r["robust"]]
         best = min(robust or runs.values(), key=lambda r: r["solve_median_cpu_s"])
-        result[task] = {
-            **{k: best[k] for k in ("build_s", "solve_median_s", "iterations", "solver")},
-            "crocoddyl_reference_s": CROCODDYL_REFERENCE_S[task],
-            **runs,
-        }
+        result[task] = {**{k: best[k] for k in ("build_s", "solve_median_s", "iterations", "solver")}, **runs}
+    if "--crocoddyl" in sys.argv:
+        reference = _crocoddyl()
+        for task, theirs in CROC_TASK.items():
+            if theirs in reference:
+                ref = reference[theirs]
+                result[task]["crocoddyl_s"] = ref["solve_median_s"]
+                result[task]["crocoddyl_iterations"] = ref["iterations"]
+                result[task]["ratio_to_crocoddyl"] = round(result[task]["solve_median_s"] / ref["solve_median_s"], 3)
     print(json.dumps(result))
     return 0
 

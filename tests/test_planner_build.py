@@ -1,0 +1,138 @@
+"""The planner's built problems: mapped transcription vs the first release, caches, design parameters, walls."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from srl_planner import Arm
+from srl_planner.feasibility import Limit
+from srl_planner.params import SrlParams
+from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
+from srl_planner.planning import cache
+from srl_planner.planning.dynamics import rnea_with_base_acceleration
+
+R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD
+KPS = 20.0
+OLD = json.loads((Path(__file__).parent / "golden" / "planner_transcription_v1.json").read_text())["tasks"]
+REACH = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
+PRESS_HOLD = PlanningProblem(
+    (Phase(R, 1.0), Phase(P, 0.5, 23.0), Phase(H, 0.5, 23.0)), 0.6, 0.1, 0.5, panel_mass_kg=1.0
+)
+
+
+@pytest.fixture
+def fresh(monkeypatch, tmp_path):
+    """An empty disk cache and no solver built in this process."""
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    monkeypatch.setattr(cache, "MEMORY", {})
+    return tmp_path
+
+
+@pytest.mark.parametrize("name, problem", [("reach", REACH), ("press_hold", PRESS_HOLD)])
+def test_mapped_transcription_matches_the_first_release(name, problem):
+    """Same task, same grid: the stage-mapped NLP finds the first release's per-knot SX solution."""
+    out = Planner(Arm.default(), knots_per_second=KPS, solver="ipopt").solve(problem)
+    assert out.feasible and out.verification.torque_error_Nm <= 1e-8
+    old = OLD[name]
+    np.testing.assert_allclose(out.trajectory.t, old["t"], atol=1e-12)
+    np.testing.assert_allclose(out.trajectory.q, old["q"], atol=1e-5)
+    np.testing.assert_allclose(out.trajectory.tau, old["tau"], atol=1e-4)
+
+
+def test_disk_cache_hit_returns_the_fresh_solution(fresh):
+    first = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(REACH)
+    assert first.feasible and list(fresh.glob("*.casadi.json"))
+    cache.MEMORY.clear()
+    again = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(REACH)
+    assert again.feasible and not again.stats.cached
+    assert any(b.from_disk for b in cache.MEMORY.values())
+    np.testing.assert_allclose(again.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    np.testing.assert_allclose(again.trajectory.q, first.trajectory.q, atol=1e-12)
+
+
+def test_corrupted_cache_file_is_rebuilt(fresh):
+    first = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(REACH)
+    (path,) = fresh.glob("*.casadi.json")
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0x5A  # one flipped byte in the payload: the checksum no longer matches
+    path.write_bytes(bytes(raw))
+    cache.MEMORY.clear()
+    again = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(REACH)
+    assert again.feasible
+    assert not any(b.from_disk for b in cache.MEMORY.values())  # rebuilt, not trusted
+    np.testing.assert_allclose(again.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    assert cache.load_built(path.name.split(".")[0]) is not None  # and stored again, intact
+
+
+def test_truncated_or_foreign_cache_file_is_never_trusted(fresh):
+    Planner(Arm.default(), knots_per_second=KPS, disk_cache=True).solve(REACH)
+    (path,) = fresh.glob("*.casadi.json")
+    key = path.name.split(".")[0]
+    path.write_bytes(path.read_bytes()[:1000])
+    assert cache.load_built(key) is None and not path.exists()
+    path.write_text('{"format": "srl_planner-built-1", "key": "another", "sha256": ""}\n{}')
+    assert cache.load_built(key) is None
+
+
+def test_a_changed_design_never_reuses_another_designs_constants(fresh):
+    """Two designs share one built solver (same structure); each plan is its own design's, checked by Pinocchio."""
+    base = SrlParams.default()
+    longer = base.with_overrides({"arm.link1_length_m": 0.50, "arm.link1_mass_kg": 1.3, "arm.total_mass_kg": 2.9})
+    arm_a, arm_b = Arm.from_params(base), Arm.from_params(longer)
+    a = Planner(arm_a, knots_per_second=KPS, warm_start=False).solve(REACH)
+    b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(REACH)
+    assert len(cache.MEMORY) == 1 and b.stats.cached  # one structure, one build
+    assert a.feasible and b.feasible
+    for arm, out in ((arm_a, a), (arm_b, b)):
+        tr = out.trajectory
+        ref = [rnea_with_base_acceleration(arm, tr.q[k], tr.v[k], tr.a[k], tr.force_on_env[k]) for k in range(len(tr))]
+        np.testing.assert_allclose(tr.tau, ref, atol=1e-8)
+        np.testing.assert_allclose(arm.forward_kinematics(tr.q[-1]), [0.6, 0.1], atol=1e-6)
+    assert np.max(np.abs(a.trajectory.q - b.trajectory.q)) > 1e-2
+    cache.MEMORY.clear()
+    fresh_b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(REACH)
+    np.testing.assert_allclose(fresh_b.trajectory.tau, b.trajectory.tau, atol=1e-6)
+
+
+def test_plan_starting_in_contact_holds_the_reference_point():
+    """The Crocoddyl reference hold: 1 s in contact at (0.430, 0.144) m pushing 23 N, from rest."""
+    problem = PlanningProblem((Phase(H, 1.0, 23.0),), 0.430, 0.144, 0.5, initial_force_N=23.0)
+    arm = Arm.default()
+    out = Planner(arm, knots_per_second=100.0).solve(problem)
+    assert out.feasible and out.verification.passed and len(out.trajectory) == 101
+    tr = out.trajectory
+    np.testing.assert_allclose([arm.forward_kinematics(q) for q in tr.q], np.tile([0.430, 0.144], (101, 1)), atol=1e-6)
+    np.testing.assert_allclose(tr.v, 0.0, atol=1e-6)
+    np.testing.assert_allclose(tr.force_on_env, np.tile([23.0, 0.0], (101, 1)), atol=1e-12)
+    static = arm.static_torques(tr.q[0], [23.0, 0.0])
+    np.testing.assert_allclose(tr.tau[50], static, atol=1e-6)
+
+
+def test_only_in_range_posture_through_the_wall_is_infeasible_with_wall_collision():
+    """Wall 0.15 m in front of the shoulder (0.27 m from the pelvis), contact 0.6 m above the shoulder.
+
+    The elbow-up branch is outside the shoulder range; the elbow-down posture puts the elbow at
+    0.39 m forward, 0.24 m past the wall plane.
+    """
+    arm = Arm.default()
+    (down, up) = arm.inverse_kinematics([0.15, 0.6])
+    assert down.within_range and not up.within_range
+    depth = arm.params.arm.link1_length_m * np.cos(down.q[0]) - 0.15
+    problem = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 10.0), Phase(H, 0.5, 10.0)), 0.15, 0.6, 0.5)
+    out = Planner(arm, knots_per_second=KPS).solve(problem)
+    assert not out.feasible
+    (wall,) = [v for v in out.violations if v.limit is Limit.WALL_COLLISION]
+    assert "link" in wall.where and wall.unit == "m" and wall.bound == 0.0
+    assert wall.value == pytest.approx(depth, abs=2e-3) and wall.time_s >= 1.0
+    assert Limit.REACH not in {v.limit for v in out.violations}
+
+
+def test_large_force_inside_reach_is_not_a_reach_violation():
+    """400 N at chest height: the point is inside the annulus, so the answer is torque, never "reach ... limit 0"."""
+    problem = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 400.0), Phase(H, 0.5, 400.0)), 0.43, 0.144, 0.5)
+    out = Planner(Arm.default(), knots_per_second=KPS).solve(problem)
+    assert not out.feasible
+    limits = {v.limit for v in out.violations}
+    assert Limit.REACH not in limits and Limit.JOINT_TORQUE in limits
