@@ -172,10 +172,8 @@ class PlanResult:
         return report
 
 
-# IPOPT by default in the pipeline: on the task library fatrop stalls on 2 of the 6 feasible
-# tasks (contacts that pin the state), and its IPOPT fallback then costs two more solver builds;
-# with IPOPT `srl-plan check` takes about 31 s instead of 70 s. fatrop stays a planner option.
-DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
+# The planner's own default solver and fallback policy (srl_planner.planning.solve).
+DEFAULT_PLANNER_OPTIONS: dict = {}
 
 
 class Pipeline:
@@ -204,7 +202,9 @@ class Pipeline:
         notes: list[str] = []
         allocation = None
         peaks: list[LimitPeak] = []
+        log = self.planner.log or (lambda stage: None)
         if traj is not None:
+            log("allocating")
             peaks = trajectory_peaks(self.arm, traj, task.contact.friction)
             allocation = allocate_batch(self.params, traj.tau, traj.t)
             peaks.extend(allocation.peaks())
@@ -216,6 +216,7 @@ class Pipeline:
             # The wearer's load and the force tracking are reported for plans that hold every limit.
             extras["wearer_load"] = trajectory_wearer_load(self.wearer, traj, support=self.support)
             if any(p.kind is not PhaseKindName.REACH for p in task.phases):
+                log("tracking")
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 extras["tracking"] = tracking_report(
                     self.arm, traj, params=self.params, drilling=drilling, selected=task.controller

@@ -24,7 +24,7 @@ KPS = 20.0  # [1/s] coarse grid: 50 ms steps keep the file fast; the limits are 
 
 @pytest.fixture(scope="module")
 def planner(arm):
-    return Planner(arm, knots_per_second=KPS)
+    return Planner(arm, knots_per_second=KPS, solver="fatrop")
 
 
 def _limits_hold(arm, traj, bound):

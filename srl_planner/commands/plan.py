@@ -16,6 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
     parser.add_argument("--params", metavar="FILE", help="parameter file (default: robots/srl_2dof.toml)")
     parser.add_argument("--no-scene", action="store_true", help="with --out, skip scene.html")
+    parser.add_argument("-v", "--verbose", action="store_true", help="print the solver's iteration log")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,10 +27,14 @@ def run(args: argparse.Namespace) -> int:
     task = load_task(args.task)
     params = load_params(args.params) if args.params else None
 
-    from ..pipeline import plan_task
+    from ..pipeline import Pipeline, plan_task
+    from ..planning.stages import StageLog
     from ..report import summary, write_report
 
-    result = plan_task(task, params=params)
+    stages = StageLog("srl-plan plan")
+    pipeline = Pipeline(params, planner_options={"verbose": args.verbose, "log": stages})
+    result = plan_task(task, pipeline=pipeline)
+    stages.close()
     written = write_report(result, args.out, scene=not args.no_scene) if args.out else {}
     if args.json:
         print(json.dumps(result.to_json()))

@@ -35,7 +35,9 @@ class SolverName(enum.StrEnum):
     FATROP = "fatrop"
 
 
-DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (benchmarks/bench_planner.py)
+DEFAULT_SOLVER = SolverName.IPOPT  # for Planner and the pipeline alike: robust on every shipped task
+# fatrop is faster where it converges (benchmarks/bench_planner.py) but stalls where contacts pin the
+# state (sliding strokes); it stays an option, with the fallback of step 4.
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 
 
