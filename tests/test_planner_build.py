@@ -136,3 +136,31 @@ def test_large_force_inside_reach_is_not_a_reach_violation():
     assert not out.feasible
     limits = {v.limit for v in out.violations}
     assert Limit.REACH not in limits and Limit.JOINT_TORQUE in limits
+
+
+def test_verbose_planner_prints_the_solver_log(capfd):
+    out = Planner(Arm.default(), knots_per_second=KPS, verbose=True).solve(REACH)
+    assert out.feasible
+    log = capfd.readouterr().out
+    assert "iter" in log and "objective" in log.lower()
+
+
+def test_stage_lines_only_after_the_quiet_second():
+    import io
+    import time
+
+    from srl_planner.planning.stages import StageLog
+
+    quick = io.StringIO()
+    log = StageLog("srl-plan plan", stream=quick, quiet_s=0.2)
+    log("building")
+    log.close()
+    assert quick.getvalue() == ""
+    slow = io.StringIO()
+    log = StageLog("srl-plan plan", stream=slow, quiet_s=0.05)
+    log("building")
+    time.sleep(0.2)
+    log("solving")
+    log.close()
+    lines = slow.getvalue().splitlines()
+    assert [line.split(":")[1].split("(")[0].strip() for line in lines] == ["building", "solving"]

@@ -29,7 +29,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["Built", "cache_dir", "cache_key", "load_built", "store_built", "MEMORY"]
+__all__ = ["Built", "enabled_by_default", "cache_dir", "cache_key", "load_built", "store_built", "MEMORY"]
 
 FORMAT = "srl_planner-built-1"
 _SOURCES = ("config.py", "layout.py", "transcription.py", "solve.py", "../model/symbolic.py")
@@ -60,6 +60,11 @@ class Built:
 
 
 MEMORY: dict[str, Built] = {}  # this process's built solvers by key
+
+
+def enabled_by_default() -> bool:
+    """Whether planners use the disk cache unless told: when ``$SRL_CACHE`` is set."""
+    return bool(os.environ.get("SRL_CACHE"))
 
 
 def cache_dir() -> Path:

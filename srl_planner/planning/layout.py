@@ -1,6 +1,6 @@
 """Named layouts of the problem's parameters and decision variables (no hand-sliced flat vectors).
 
-Parameters of a built problem: a *global* vector (:data:`GLOBAL`: the arm's
+Parameters of a built problem: a *global* vector (:func:`global_layout`: the arm's
 design vector, the limits, the rest posture) and one column per knot
 (:data:`KNOT`: interval length, prescribed force, mount motion, wall target,
 stroke direction), all from :mod:`.config`. Decision variables per knot
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Layout", "GLOBAL", "KNOT", "STAGE", "STATE_SIZE", "SLACKS", "global_layout"]
+__all__ = ["Layout", "KNOT", "STAGE", "STATE_SIZE", "SLACKS", "global_layout"]
 
 
 @dataclass(frozen=True)
@@ -71,8 +71,6 @@ def global_layout(design_size: int) -> Layout:
         )
     )
 
-
-GLOBAL = global_layout  # the global layout depends on the arm's design size
 
 KNOT = Layout(
     (

@@ -103,7 +103,9 @@ class Planner:
         max_iterations: solver iteration cap.
         linear_solver: IPOPT linear solver (``"mumps"`` or ``"spral"``).
         verbose: print the solver's iteration log.
-        disk_cache: keep built solvers in :func:`.cache.cache_dir` across processes.
+        disk_cache: keep built solvers in :func:`.cache.cache_dir` across processes; ``None`` (default):
+            only when ``$SRL_CACHE`` names the folder. Off otherwise because, for expanded SX solvers,
+            CasADi's deserialisation is no faster than the build here (:mod:`.cache`).
         log: called with a stage name (``"building"``, ``"solving"``) as the planner enters it.
     """
 
@@ -118,7 +120,7 @@ class Planner:
         max_iterations: int = 500,
         linear_solver: str = "mumps",
         verbose: bool = False,
-        disk_cache: bool = False,
+        disk_cache: bool | None = None,
         log: Callable[[str], None] | None = None,
     ):
         if not isinstance(arm, Arm):
@@ -144,7 +146,7 @@ class Planner:
         self.max_iterations = int(max_iterations)
         self.linear_solver = linear_solver
         self.verbose = bool(verbose)
-        self.disk_cache = bool(disk_cache)
+        self.disk_cache = cache.enabled_by_default() if disk_cache is None else bool(disk_cache)
         self.log = log
         self.symbolic = SymbolicArm(arm)
         nominal = np.asarray(arm.torque_limit, dtype=float)
