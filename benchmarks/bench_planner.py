@@ -34,7 +34,11 @@ from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
 from srl_planner.planning.cache import MEMORY as _MEMORY
 
 REPEATS = 11
-PEERS = Path(__file__).resolve().parents[2] / "shared" / "peers" / "crocoddyl_reference.py"
+PEERS = next(  # ../shared/peers from the repository (or from its worktree folder)
+    (p / "shared" / "peers" / "crocoddyl_reference.py" for p in Path(__file__).resolve().parents[1:4]
+     if (p / "shared" / "peers" / "crocoddyl_reference.py").exists()),
+    Path("../shared/peers/crocoddyl_reference.py"),
+)
 CROC_PYTHON = Path.home() / ".cache" / "croc-env" / "bin" / "python"
 CROC_TASK = {"reach": "reach", "hold_100": "hold_100"}  # our task -> the reference's
 

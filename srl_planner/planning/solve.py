@@ -4,7 +4,9 @@ Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
 
 1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one) solves the
    task, warm-started from the last solution of the same structure when there is one;
-   a failed warm start is retried once from the initial guess.
+   a failed warm start is retried once from the initial guess. The primary solve stops at
+   :data:`PRIMARY_IPOPT_MAX_ITERATIONS` (fatrop: :data:`FATROP_MAX_ITERATIONS`): an infeasible task
+   otherwise spends its longest solve failing.
 2. A successful solve is verified (:mod:`.verify`); a verified plan is the answer.
 3. Otherwise the relaxed problem (:mod:`.diagnostics`) is solved with IPOPT, from both
    elbow branches; its non-zero slacks are the violations.
@@ -25,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["SolverName", "DEFAULT_SOLVER", "FATROP_MAX_ITERATIONS", "solver_options", "SolveRun", "run_solver"]
+__all__ = ["SolverName", "DEFAULT_SOLVER", "FATROP_MAX_ITERATIONS", "PRIMARY_IPOPT_MAX_ITERATIONS", "solver_options", "SolveRun", "run_solver"]
 
 
 class SolverName(enum.StrEnum):
@@ -39,6 +41,7 @@ DEFAULT_SOLVER = SolverName.IPOPT  # for Planner and the pipeline alike: robust 
 # fatrop is faster where it converges (benchmarks/bench_planner.py) but stalls where contacts pin the
 # state (sliding strokes); it stays an option, with the fallback of step 4.
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
+PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 
 
 def solver_options(
@@ -64,7 +67,7 @@ def solver_options(
         "ipopt.tol": 1e-8,
         "ipopt.constr_viol_tol": 1e-9,
         "ipopt.linear_solver": linear_solver,
-        "ipopt.max_iter": max_iterations,
+        "ipopt.max_iter": max_iterations if relaxed else min(max_iterations, PRIMARY_IPOPT_MAX_ITERATIONS),
     }
 
 
