@@ -53,7 +53,11 @@ def main() -> int:
     def med(xs):
         return round(statistics.median(xs), 3) if xs else None
 
-    print(json.dumps({"plan_cold_s": med(cold), "plan_warm_s": med(warm), "check_s": med(check), "explore_s": med(explore)}))
+    print(
+        json.dumps(
+            {"plan_cold_s": med(cold), "plan_warm_s": med(warm), "check_s": med(check), "explore_s": med(explore)}
+        )
+    )
     return 0
 
 

@@ -35,8 +35,11 @@ from srl_planner.planning.cache import MEMORY as _MEMORY
 
 REPEATS = 11
 PEERS = next(  # ../shared/peers from the repository (or from its worktree folder)
-    (p / "shared" / "peers" / "crocoddyl_reference.py" for p in Path(__file__).resolve().parents[1:4]
-     if (p / "shared" / "peers" / "crocoddyl_reference.py").exists()),
+    (
+        p / "shared" / "peers" / "crocoddyl_reference.py"
+        for p in Path(__file__).resolve().parents[1:4]
+        if (p / "shared" / "peers" / "crocoddyl_reference.py").exists()
+    ),
     Path("../shared/peers/crocoddyl_reference.py"),
 )
 CROC_PYTHON = Path.home() / ".cache" / "croc-env" / "bin" / "python"
@@ -63,9 +66,7 @@ def _problems():
     hold = holds(1.0, 0.5, 3.0)
     panel_100 = holds(0.3, 0.2, 0.5)
     in_contact = [
-        PlanningProblem(
-            (Phase(PhaseKind.HOLD, 1.0, force_N=force),), 0.430, 0.144, friction=0.5, initial_force_N=force
-        )
+        PlanningProblem((Phase(PhaseKind.HOLD, 1.0, force_N=force),), 0.430, 0.144, friction=0.5, initial_force_N=force)
         for force in (23.0, 25.0)
     ]
     return {"reach": reach, "panel_hold": hold, "panel_hold_100_knots": panel_100, "hold_100": in_contact}

@@ -9,8 +9,7 @@ import pytest
 from srl_planner import Arm
 from srl_planner.feasibility import Limit
 from srl_planner.params import SrlParams
-from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
-from srl_planner.planning import cache
+from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache
 from srl_planner.planning.dynamics import rnea_with_base_acceleration
 
 R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD

@@ -104,13 +104,9 @@ class SymbolicArm:
         for i in range(1, model.njoints):
             M = model.jointPlacements[i]
             inertia = model.inertias[i]
-            self._bodies.append(
-                _Body(int(model.parents[i]), np.array(M.rotation), _joint_axis(model.joints[i]))
-            )
+            self._bodies.append(_Body(int(model.parents[i]), np.array(M.rotation), _joint_axis(model.joints[i])))
             I_c = np.array(inertia.inertia)
-            values.append(
-                np.concatenate([M.translation, [inertia.mass], inertia.lever, [I_c[r, c] for r, c in _SYM]])
-            )
+            values.append(np.concatenate([M.translation, [inertia.mass], inertia.lever, [I_c[r, c] for r, c in _SYM]]))
         frame = model.frames[arm.ee_frame_id]
         self._ee_joint = int(frame.parentJoint)
         self._ee_R = np.array(frame.placement.rotation)
@@ -147,7 +143,7 @@ class SymbolicArm:
         return int(self._theta.size)
 
     def design_vector(self) -> np.ndarray:
-        """This arm's design values (read-only), in the order of :attr:`design_names`."""
+        """The arm's design values (read-only), in the order of :attr:`design_names`."""
         return self._theta
 
     @property

@@ -125,7 +125,6 @@ def load_built(key: str) -> Built | None:
 
 def store_built(key: str, built: Built) -> bool:
     """Write ``built`` under ``key`` (atomically); ``False`` when the folder is not writable."""
-
     try:
         payload = json.dumps(
             {

@@ -134,7 +134,7 @@ class TranscriptionConfig:
         """:class:`Role` of each knot (int array, N + 1)."""
         seg_of, frac = self.knot_segments()
         out = np.empty(len(seg_of), dtype=int)
-        for k, (si, fr) in enumerate(zip(seg_of, frac)):
+        for k, (si, fr) in enumerate(zip(seg_of, frac, strict=True)):
             s = self.segments[si]
             end = k > 0 and fr == 1.0
             if k == 0:

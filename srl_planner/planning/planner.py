@@ -20,7 +20,7 @@ from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowe
 from .guess import initial_guess
 from .layout import KNOT, SLACKS, global_layout
 from .problem import PlanningProblem
-from .solve import DEFAULT_SOLVER, SolveRun, SolverName, run_solver, solver_options
+from .solve import DEFAULT_SOLVER, SolverName, SolveRun, run_solver, solver_options
 from .trajectory import Trajectory
 from .transcription import build_transcription, unpack, variable_bounds
 from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify

@@ -27,7 +27,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["SolverName", "DEFAULT_SOLVER", "FATROP_MAX_ITERATIONS", "PRIMARY_IPOPT_MAX_ITERATIONS", "solver_options", "SolveRun", "run_solver"]
+__all__ = [
+    "SolverName",
+    "DEFAULT_SOLVER",
+    "FATROP_MAX_ITERATIONS",
+    "PRIMARY_IPOPT_MAX_ITERATIONS",
+    "solver_options",
+    "SolveRun",
+    "run_solver",
+]
 
 
 class SolverName(enum.StrEnum):

@@ -49,6 +49,7 @@ class StageLog:
             self._emit()
 
     def __call__(self, stage: str) -> None:
+        """Enter ``stage`` (printed now when the quiet second is over)."""
         with self._lock:
             self.current = stage
             if not self._timer.is_alive():

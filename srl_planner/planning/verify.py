@@ -97,7 +97,9 @@ def limit_peaks(
     for j, name in enumerate(JOINT_NAMES):
         k = int(np.argmax(np.abs(traj.tau[:, j])))
         peaks.append(
-            LimitPeak(torque_limits[j], name, float(abs(traj.tau[k, j])), float(torque_bound[j]), float(traj.t[k]), "N·m")
+            LimitPeak(
+                torque_limits[j], name, float(abs(traj.tau[k, j])), float(torque_bound[j]), float(traj.t[k]), "N·m"
+            )
         )
         centre = 0.5 * (arm.upper[j] + arm.lower[j])
         half = 0.5 * (arm.upper[j] - arm.lower[j])
@@ -168,7 +170,9 @@ def verify(
             )
     collision = wall_collision(arm, traj, wall_forward_m, mask)
     if collision is not None:
-        failures.append(f"the {collision.where} is {collision.value:.3g} m past the wall at t = {collision.time_s:.3f} s")
+        failures.append(
+            f"the {collision.where} is {collision.value:.3g} m past the wall at t = {collision.time_s:.3f} s"
+        )
     if panel:
         stick = config.sticking()
         f = traj.force_on_env
