@@ -17,7 +17,7 @@ the same solves (steadier than wall time when other jobs share the cores). The
 top-level ``solver``/``build_s``/... of each task are those of the robust solver
 (every run feasible and verified) with the smaller median CPU time.
 
-Run: ``.venv/bin/python benchmarks/bench_planner.py``
+Run: ``.venv/bin/python benchmarks/bench_planner.py [--crocoddyl] [--tasks reach,hold_100]``
 """
 
 from __future__ import annotations
@@ -120,7 +120,10 @@ def _crocoddyl() -> dict:
 def main() -> int:
     arm = Arm.default()
     result = {}
+    wanted = sys.argv[sys.argv.index("--tasks") + 1].split(",") if "--tasks" in sys.argv else None
     for task, problems in _problems().items():
+        if wanted is not None and task not in wanted:
+            continue
         runs = {name: _run(arm, name, problems) for name in ("ipopt", "fatrop")}
         robust = [r for r in runs.values() if r["robust"]]
         best = min(robust or runs.values(), key=lambda r: r["solve_median_cpu_s"])
@@ -128,7 +131,7 @@ def main() -> int:
     if "--crocoddyl" in sys.argv:
         reference = _crocoddyl()
         for task, theirs in CROC_TASK.items():
-            if theirs in reference:
+            if theirs in reference and task in result:
                 ref = reference[theirs]
                 result[task]["crocoddyl_s"] = ref["solve_median_s"]
                 result[task]["crocoddyl_iterations"] = ref["iterations"]
