@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from srl_planner.actuation.allocation import Allocator, Backend, allocate_batch
-from srl_planner.params import SrlParams
+from srl_planner.core.params import SrlParams
 
 RATE_HZ = 1500.0
 

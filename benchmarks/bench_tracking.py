@@ -31,8 +31,8 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from srl_planner.actuation.force_control import Controller  # noqa: E402
+from srl_planner.core.resources import tasks_dir  # noqa: E402
 from srl_planner.pipeline import Pipeline, problem_from_task  # noqa: E402
-from srl_planner.resources import tasks_dir  # noqa: E402
 from srl_planner.simulation.contact import DrillingVibration, WallContact  # noqa: E402
 from srl_planner.simulation.plant import CoupledArm  # noqa: E402
 from srl_planner.tasks import load_task  # noqa: E402

@@ -18,8 +18,8 @@ import time
 from pathlib import Path
 
 from srl_planner import viz
+from srl_planner.core.resources import tasks_dir
 from srl_planner.pipeline import plan_task
-from srl_planner.resources import tasks_dir
 
 REPEATS = 5
 

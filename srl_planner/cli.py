@@ -15,7 +15,7 @@ import argparse
 import importlib
 import sys
 
-from .errors import SrlError
+from .core.errors import SrlError
 
 __all__ = ["main", "COMMANDS"]
 

@@ -149,10 +149,8 @@ class PlanResult:
         return report
 
 
-# IPOPT by default in the pipeline: on the task library fatrop stalls on contacts that pin the
-# state, and its IPOPT fallback then costs two more solver builds (benchmarks/bench_cli.py measures
-# both). fatrop stays a planner option.
-DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
+# The planner's own default solver and fallback policy (srl_planner.planning.solve).
+DEFAULT_PLANNER_OPTIONS: dict = {}
 
 
 def _line_controller(task: Task):
@@ -188,7 +186,9 @@ class Pipeline:
         notes: list[str] = []
         allocation = None
         peaks: list[LimitPeak] = []
+        log = self.planner.log or (lambda stage: None)
         if traj is not None:
+            log("allocating")
             peaks = trajectory_peaks(self.arm, traj, task.contact.friction, self.planner)
             allocation = allocate_batch(self.params, traj.tau, traj.t)
             peaks.extend(allocation.peaks())
@@ -204,6 +204,7 @@ class Pipeline:
             # The wearer's load and the force tracking are reported for plans that hold every limit.
             load = trajectory_wearer_load(self.wearer, traj, support=self.support)
             if any(p.kind is not PhaseKind.REACH for p in task.phases):
+                log("tracking")
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 report = tracking_report(
                     self.arm,

@@ -58,7 +58,7 @@ def check_task_size(
 
 
 def check_task_for_design(task: Task, params) -> None:
-    """Checks of the task that depend on the design ``params`` (:class:`~srl_planner.params.SrlParams`).
+    """Checks of the task that depend on the design ``params`` (:class:`~srl_planner.core.params.SrlParams`).
 
     The planner measures the wall from the shoulder axis, ``mount.forward_m`` in front of
     the pelvis frame: a wall closer than that (plus 1 mm) is inside the arm's mount.

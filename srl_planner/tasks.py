@@ -4,7 +4,7 @@ A task says where the wearer stands, where the end-effector meets the wall,
 the phases of the motion and the verdict the task is expected to get. Every
 key carries its unit in its name. Validation is strict: a missing key, an
 unknown key, a wrong type, a non-finite number or a value out of range raises
-:class:`~srl_planner.errors.TaskError` naming the file, the key path (e.g.
+:class:`~srl_planner.core.errors.TaskError` naming the file, the key path (e.g.
 ``phase[2].force_N``) and the allowed values.
 
 Schema (``?`` marks an optional key, with its default)::
@@ -340,7 +340,7 @@ def load_task(path: str | Path) -> Task:
 
 def task_files(paths: list[str | Path] | None = None) -> list[Path]:
     """Task files under ``paths`` (files or folders; default: the packaged ``tasks/``), sorted."""
-    from .resources import tasks_dir
+    from .core.resources import tasks_dir
 
     found: list[Path] = []
     for p in [Path(x) for x in (paths or [tasks_dir()])]:

@@ -19,9 +19,9 @@ from srl_planner.actuation.allocation import (
     rate_limit_fraction,
 )
 from srl_planner.actuation.hydraulics import HydraulicChain
-from srl_planner.errors import InputError, ParameterError
-from srl_planner.feasibility import Limit, Violation
-from srl_planner.params import SrlParams
+from srl_planner.core.errors import InputError, ParameterError
+from srl_planner.core.limits import Limit, Violation
+from srl_planner.core.params import SrlParams
 from srl_planner.report.actuation_plots import plot_allocation
 
 PARAMS = SrlParams.default()

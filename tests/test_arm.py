@@ -8,8 +8,8 @@ import pytest
 from conftest import random_in_range
 
 from srl_planner import Arm, InputError, JointRangeError, ReachError, SrlParams
+from srl_planner.core.resources import robots_dir
 from srl_planner.model import build_urdf
-from srl_planner.resources import robots_dir
 
 
 def closed_form_gravity(q, p: SrlParams):

@@ -3,10 +3,11 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from srl_planner.model.dynamics import rnea_with_base_acceleration
 
 from srl_planner import Arm
-from srl_planner.errors import InputError
-from srl_planner.planning import SymbolicArm, rnea_with_base_acceleration
+from srl_planner.core.errors import InputError
+from srl_planner.model.symbolic import SymbolicArm
 
 TOL = 1e-9
 
@@ -82,7 +83,7 @@ def test_mass_matrix_and_forward_dynamics_match_crba_and_aba(arm, sym, rng):
 
 def test_follows_a_changed_design(rng):
     """No second copy of the geometry: a longer link 1 changes the symbolic model too."""
-    from srl_planner.params import SrlParams
+    from srl_planner.core.params import SrlParams
 
     arm = Arm.from_params(SrlParams.default().with_overrides({"arm.link1_length_m": 0.5}))
     sym = SymbolicArm(arm)

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from srl_planner.cli import main
-from srl_planner.resources import tasks_dir
+from srl_planner.core.resources import tasks_dir
 
 BASE = tomllib.loads((tasks_dir() / "panel_hold_drilling.toml").read_text())
 REQUIRED = [
@@ -202,7 +202,7 @@ def misspelt_documents(draw):
 @settings(max_examples=120, deadline=None)
 @given(case=misspelt_documents())
 def test_a_misspelt_key_is_named_with_the_closest_valid_key(case):
-    from srl_planner.errors import TaskError
+    from srl_planner.core.errors import TaskError
     from srl_planner.tasks import parse_task
 
     text, shown, key = case

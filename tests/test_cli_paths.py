@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from srl_planner.cli import main
-from srl_planner.resources import tasks_dir
+from srl_planner.core.resources import tasks_dir
 
 
 def run(argv):

@@ -74,8 +74,9 @@ def test_the_home_never_touches_the_arm_model(arm, rng):
 
 
 def test_symbolic_twin_matches_the_numeric_home(arm, rng):
-    casadi_dynamics = pytest.importorskip("srl_planner.planning.dynamics")
-    sym = casadi_dynamics.SymbolicArm(arm)
+    from srl_planner.model.symbolic import SymbolicArm
+
+    sym = SymbolicArm(arm)
     for q, v, a, f, ab in _states(arm, rng, 10):
         tau = np.array(sym.inverse_dynamics(q, v, a, f, ab)).ravel()
         np.testing.assert_allclose(tau, arm.dynamics.inverse_dynamics(q, v, a, f, ab), rtol=0, atol=1e-9)

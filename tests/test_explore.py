@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from srl_planner.core.errors import InputError, ParameterError
 from srl_planner.design.pool import run_sweep
 from srl_planner.design.sweep import Evaluator, default_sweep, evaluate_design, format_table, grid_sweep
-from srl_planner.errors import InputError, ParameterError
 from srl_planner.report.plots import plot_coverage
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"

@@ -27,8 +27,8 @@ from srl_planner.actuation.force_control import (
 )
 from srl_planner.actuation.line_model import LineModel, LoadCase, LoadImpedance, Signal
 from srl_planner.actuation.pi_tuning import evaluate_gains, pareto_front
-from srl_planner.errors import InputError
-from srl_planner.params import SrlParams
+from srl_planner.core.errors import InputError
+from srl_planner.core.params import SrlParams
 
 PAPER_RISE_S = {Controller.OPEN_LOOP: 0.081, Controller.FORCE_PI: 0.056, Controller.PRESSURE_PI: 0.070}
 PI = (Controller.FORCE_PI, Controller.PRESSURE_PI)

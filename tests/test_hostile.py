@@ -22,7 +22,7 @@ import pytest
 from test_cli_invalid import BASE, dump
 
 from srl_planner.cli import main
-from srl_planner.errors import TaskError
+from srl_planner.core.errors import TaskError
 from srl_planner.task_bounds import MAX_INTERVALS
 from srl_planner.tasks import load_task
 

@@ -11,9 +11,9 @@ from srl_planner.actuation.hydraulics import (
     joint_torque_capacity,
     joint_torque_capacity_limits,
 )
-from srl_planner.errors import ParameterError
-from srl_planner.feasibility import Limit
-from srl_planner.params import SrlParams
+from srl_planner.core.errors import ParameterError
+from srl_planner.core.limits import Limit
+from srl_planner.core.params import SrlParams
 
 
 @pytest.fixture(scope="module")

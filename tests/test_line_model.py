@@ -21,8 +21,8 @@ from srl_planner.actuation.line_model import (
     paper_transfer_functions,
     zoh_discretize,
 )
-from srl_planner.errors import ParameterError
-from srl_planner.params import SrlParams
+from srl_planner.core.errors import ParameterError
+from srl_planner.core.params import SrlParams
 
 PAPER_BLOCKED_HZ = 25.4  # paper, Section III-A
 PAPER_COMPLIANT_HZ = 6.5  # paper, Section III-A

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from mpc_plant import Measurement, PlanOpenLoop, Plant, hold_setup, hold_trajectory, planned_forces, planned_mount
 
 from srl_planner.actuation.allocation import Allocator
-from srl_planner.errors import InputError
+from srl_planner.core.errors import InputError
 from srl_planner.mpc import (
     ContactModel,
     MpcController,

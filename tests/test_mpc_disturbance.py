@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from srl_planner.errors import InputError
+from srl_planner.core.errors import InputError
 from srl_planner.mpc import RandomPelvisMotion
 
 

@@ -6,6 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from srl_planner.core.errors import InputError, ReachError, SolverError
+from srl_planner.core.params import SrlParams
 from srl_planner.design.stance import (
     DEFAULT_MOUNT,
     MOUNT_CANDIDATES,
@@ -16,10 +18,8 @@ from srl_planner.design.stance import (
     optimise_stance,
     stance_bounds,
 )
-from srl_planner.errors import InputError, ReachError, SolverError
 from srl_planner.model.arm import Arm
 from srl_planner.model.wearer import Wearer
-from srl_planner.params import SrlParams
 from srl_planner.wearer.load import mount_wrench
 
 PANEL = ContactGoal(height_m=1.20, force_on_env=(23.0, 0.0), wall_distance_m=0.55)

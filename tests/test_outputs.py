@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from srl_planner.errors import OutputError
+from srl_planner.core.errors import OutputError
 from srl_planner.report.outputs import LOCK_NAME, MANIFEST_NAME, OutputDir, write_file_atomic
 
 

@@ -35,7 +35,7 @@ def test_wheel_contains_data(installed_wheel):
 def test_installed_package_finds_its_files_outside_the_checkout(installed_wheel, tmp_path):
     code = (
         "import srl_planner, pathlib;"
-        "from srl_planner.resources import robots_dir, tasks_dir;"
+        "from srl_planner.core.resources import robots_dir, tasks_dir;"
         "from srl_planner import Arm;"
         "a = Arm.default();"
         "print(pathlib.Path(srl_planner.__file__).parent, robots_dir(), tasks_dir(), a.mass_kg)"

@@ -6,7 +6,7 @@ import re
 import pytest
 
 from srl_planner import ParameterError, SrlParams, load_params
-from srl_planner.resources import robots_dir
+from srl_planner.core.resources import robots_dir
 
 DEFAULT = robots_dir() / "srl_2dof.toml"
 

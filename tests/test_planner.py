@@ -5,9 +5,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from srl_planner.errors import InputError
-from srl_planner.feasibility import Limit
-from srl_planner.params import SrlParams
+from srl_planner.core.errors import InputError
+from srl_planner.core.limits import Limit
+from srl_planner.core.params import SrlParams
+from srl_planner.model.statics import static_torques_batch
 from srl_planner.planning import (
     MountMotion,
     Phase,
@@ -16,7 +17,6 @@ from srl_planner.planning import (
     PlanningProblem,
     rnea_with_base_acceleration,
 )
-from srl_planner.statics import static_torques_batch
 
 R, P, H, S, RE = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE
 KPS = 20.0  # [1/s] coarse grid: 50 ms steps keep the file fast; the limits are checked on every knot
@@ -24,7 +24,7 @@ KPS = 20.0  # [1/s] coarse grid: 50 ms steps keep the file fast; the limits are 
 
 @pytest.fixture(scope="module")
 def planner(arm):
-    return Planner(arm, knots_per_second=KPS)
+    return Planner(arm, knots_per_second=KPS, solver="fatrop")
 
 
 def _limits_hold(arm, traj, bound):

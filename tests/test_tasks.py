@@ -7,8 +7,8 @@ import tomllib
 import pytest
 
 from srl_planner import TaskError
-from srl_planner.feasibility import Limit
-from srl_planner.resources import tasks_dir
+from srl_planner.core.limits import Limit
+from srl_planner.core.resources import tasks_dir
 from srl_planner.tasks import Controller, PhaseKind, load_task, parse_task, task_files
 
 PANEL = tasks_dir() / "panel_hold_drilling.toml"

@@ -5,8 +5,8 @@ import tomllib
 import pytest
 
 from srl_planner import TaskError
+from srl_planner.core.resources import tasks_dir
 from srl_planner.mpc import MpcOptions
-from srl_planner.resources import tasks_dir
 from srl_planner.tasks import Controller, ExtraController, parse_task
 
 PANEL = tasks_dir() / "panel_hold_drilling.toml"

@@ -13,11 +13,11 @@ from hypothesis import strategies as st
 from srl_planner.actuation.allocation import Allocator, TickAllocator
 from srl_planner.actuation.force_control import Controller
 from srl_planner.actuation.line_model import LineModel, LoadImpedance, Signal
+from srl_planner.core.resources import tasks_dir
 from srl_planner.model.arm import Arm
 from srl_planner.pipeline import Pipeline, problem_from_task
 from srl_planner.planning.trajectory import Trajectory
 from srl_planner.report.tracking_plot import plot_force_tracking
-from srl_planner.resources import tasks_dir
 from srl_planner.simulation.contact import DrillingVibration, WallContact, normal_force
 from srl_planner.simulation.controllers import ForceController, LineLoopController, LoadCellPI, Measurement
 from srl_planner.simulation.linear import ArmLoops

@@ -16,7 +16,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from viz_trajectory import panel_trajectory  # noqa: E402
 
 from srl_planner import cli  # noqa: E402
-from srl_planner.errors import InputError  # noqa: E402
+from srl_planner.core.errors import InputError  # noqa: E402
 from srl_planner.viz import (  # noqa: E402
     MeshcatServer,
     SceneStyle,
@@ -422,7 +422,7 @@ def test_browser_tests_skip_without_chromium_but_fail_in_ci(monkeypatch):
 
 
 def test_view_plans_a_real_task(capsys):
-    from srl_planner.resources import tasks_dir
+    from srl_planner.core.resources import tasks_dir
 
     code = cli.main(["view", str(tasks_dir() / "light_panel_hold.toml"), "--no-browser", "--duration-s", "0.2"])
     out = capsys.readouterr().out

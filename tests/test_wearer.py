@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from srl_planner.core.resources import human_urdf_path
 from srl_planner.model.wearer import PELVIS_FRAME, read_stl_vertices
-from srl_planner.resources import human_urdf_path
 
 
 def test_human_found_through_installed_package():

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from srl_planner.errors import InputError, JointRangeError
+from srl_planner.core.errors import InputError, JointRangeError
 from srl_planner.model.wearer import Wearer
 from srl_planner.planning.trajectory import Trajectory
 from srl_planner.report.plots import plot_wearer_load

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
-from ..errors import InputError
+from ..core.errors import InputError
 
 __all__ = ["ExperimentReference", "StepMetrics", "paper_experiment_reference", "step_metrics", "rise_time_s"]
 

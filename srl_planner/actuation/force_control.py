@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.controllers import Controller
-from ..errors import InputError
+from ..core.errors import InputError
 from .line_model import Input, LineModel, Signal, StateSpace, modal_run
 
 _ELSEWHERE = {

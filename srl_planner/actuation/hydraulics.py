@@ -47,9 +47,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, ParameterError
-from ..feasibility import Limit
-from ..params import SrlParams
+from ..core.errors import InputError, ParameterError
+from ..core.limits import Limit
+from ..core.params import SrlParams
 
 __all__ = [
     "CYLINDERS",

@@ -7,8 +7,8 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-from ..errors import ParameterError
-from ..params import LineParams, SrlParams
+from ..core.errors import ParameterError
+from ..core.params import LineParams, SrlParams
 from .line_model import LoadImpedance
 
 __all__ = ["load_line_file"]

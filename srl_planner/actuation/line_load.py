@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..params import LoadParams
+from ..core.errors import ParameterError
+from ..core.params import LoadParams
 
 __all__ = ["LoadCase", "LoadImpedance", "check_number"]
 

@@ -63,8 +63,8 @@ from functools import cached_property
 import numpy as np
 from scipy import signal as sps
 
-from ..errors import InputError
-from ..params import HydraulicParams, LineParams, SrlParams
+from ..core.errors import InputError
+from ..core.params import HydraulicParams, LineParams, SrlParams
 from .line_load import LoadCase, LoadImpedance, check_number
 
 _ELSEWHERE = {

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from ..params import LineParams
+from ..core.params import LineParams
 from .line_load import LoadImpedance, check_number
 from .line_model import LineModel, Signal
 

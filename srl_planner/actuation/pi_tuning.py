@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from ..errors import InputError, SolverError
+from ..core.errors import InputError, SolverError
 from .bench_reference import ExperimentReference, paper_experiment_reference
 from .force_control import (
     Controller,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from ..errors import InputError, ParameterError
+from ..core.errors import InputError, ParameterError
 
 __all__ = [
     "add_quiet",
@@ -62,14 +62,14 @@ def planner_options(kps: float) -> dict:
 
 
 def load_params_arg(path: str):
-    """``--params FILE``: only a regular TOML file of at most 1 MiB, then :func:`~srl_planner.params.load_params`.
+    """``--params FILE``: only a regular TOML file of at most 1 MiB, then :func:`~srl_planner.core.params.load_params`.
 
     Raises:
         ParameterError: naming the file (a folder, a FIFO, too large, not UTF-8, not TOML,
             nested too deeply, or a value the parameter schema refuses).
     """
     from ..core.inputs import load_toml_file
-    from ..params import load_params
+    from ..core.params import load_params
 
     load_toml_file(path, what="parameter file", error_cls=ParameterError)  # refuses what load_params cannot read
     try:

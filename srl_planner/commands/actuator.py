@@ -37,8 +37,8 @@ from ..actuation.line_model import (
 )
 from ..actuation.loop_analysis import closed_loop_bandwidth, continuous_max_stable_gain, max_stable_gain
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tune_pi
-from ..errors import InputError
-from ..params import SrlParams
+from ..core.errors import InputError
+from ..core.params import SrlParams
 
 __all__ = ["add_arguments", "run", "actuator_report", "PAPER"]
 

@@ -15,7 +15,7 @@ import json
 import sys
 from dataclasses import dataclass
 
-from ..errors import SrlError
+from ..core.errors import SrlError
 from ._options import add_knots_per_second, add_quiet, knots_per_second, load_params_arg, planner_options
 
 
@@ -88,7 +88,7 @@ def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | 
     """
     import time
 
-    from ..params import SrlParams
+    from ..core.params import SrlParams
     from ..report import limit_names
     from ..task_bounds import DEFAULT_KNOTS_PER_SECOND, check_task_for_design, check_task_size
     from ..tasks import load_task, task_files

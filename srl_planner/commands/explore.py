@@ -13,7 +13,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from ..core.errors import InputError
 from ._options import add_quiet
 
 __all__ = ["add_arguments", "run", "parse_vary"]
@@ -21,7 +21,7 @@ __all__ = ["add_arguments", "run", "parse_vary"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the command's arguments."""
-    from ..explore import DESIGN_VARIABLES, Evaluator
+    from ..design.sweep import DESIGN_VARIABLES, Evaluator
 
     defaults = "; ".join(f"{v.key} in {list(v.values)}" for v in DESIGN_VARIABLES)
     parser.add_argument(
@@ -77,11 +77,13 @@ def _require_dask() -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and print the table; returns the exit code."""
-    from ..explore import Evaluator, default_sweep, format_table, grid_sweep, plot_coverage, run_sweep
-    from ..params import SrlParams
+    from ..core.params import SrlParams
+    from ..core.resources import tasks_dir
+    from ..design.pool import run_sweep
+    from ..design.sweep import Evaluator, default_sweep, format_table, grid_sweep
+    from ..report.plots import plot_coverage
     from ..progress import Stages, stderr_is_tty
     from ..report.outputs import OutputDir
-    from ..resources import tasks_dir
     from ..tasks import task_files
 
     quiet = args.quiet or args.no_progress

@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 
-from ..errors import InputError
+from ..core.errors import InputError
 from ._options import add_quiet
 
 __all__ = ["add_arguments", "run", "format_recommendation"]
@@ -14,7 +14,7 @@ __all__ = ["add_arguments", "run", "format_recommendation"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Declare the command's arguments."""
-    from ..optimise import MOUNT_CANDIDATES
+    from ..design.mounts import MOUNT_CANDIDATES
 
     parser.add_argument("task", help="task file (TOML)")
     parser.add_argument(
@@ -69,7 +69,8 @@ def format_recommendation(recommendation, goal) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Optimise the task's stance and print the comparison; returns the exit code."""
-    from ..optimise import MOUNT_CANDIDATES, goal_from_task, optimise_stance, plan_stance
+    from ..design.mounts import MOUNT_CANDIDATES, goal_from_task
+    from ..design.stance import optimise_stance, plan_stance
 
     try:
         from ..tasks import load_task

@@ -29,11 +29,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-scene", action="store_true", help="with --out, skip scene.html")
     add_knots_per_second(parser)
     add_quiet(parser)
+    parser.add_argument("-v", "--verbose", action="store_true", help="print the solver's iteration log")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``plan``; returns the exit code."""
-    from ..params import SrlParams
+    from ..core.params import SrlParams
     from ..progress import Stages
     from ..task_bounds import check_task_for_design, check_task_size
     from ..tasks import load_task
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from ..pipeline import Pipeline
     from ..report import summary
 
-    pipeline = Pipeline(params, planner_options=planner_options(kps))
+    pipeline = Pipeline(params, planner_options={**planner_options(kps), "verbose": args.verbose, "log": stages.start})
     stages.start(f"planning {task.name} ({task.duration_s:g} s, {intervals} intervals)")
     result = pipeline.plan(task)
     written = {}

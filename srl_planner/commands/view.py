@@ -11,7 +11,7 @@ import argparse
 import math
 import time
 
-from ..errors import InputError
+from ..core.errors import InputError
 from ._options import add_knots_per_second, add_quiet, knots_per_second, load_params_arg, planner_options
 
 
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     if args.port is not None and not (1 <= args.port <= 65535):
         raise InputError(f"--port = {args.port!r} must be a TCP port in [1, 65535]")
 
-    from ..params import SrlParams
+    from ..core.params import SrlParams
     from ..progress import Stages
     from ..task_bounds import check_task_for_design, check_task_size
     from ..tasks import load_task

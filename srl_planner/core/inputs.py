@@ -14,7 +14,7 @@ tables or arrays nested deeper than :data:`MAX_NESTING` are refused before
 ``RecursionError``).
 
 Errors are raised as ``error_cls(message, file=..., key=None)``, the signature
-of :class:`~srl_planner.errors.TaskError` and :class:`~srl_planner.errors.ParameterError`.
+of :class:`~srl_planner.core.errors.TaskError` and :class:`~srl_planner.core.errors.ParameterError`.
 """
 
 from __future__ import annotations

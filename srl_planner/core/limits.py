@@ -3,7 +3,7 @@
 The limit names are shared by every layer, the task files' ``[expect]`` table
 and the JSON reports: ``reach``, ``joint_range``, ``joint_torque``,
 ``joint_velocity``, ``friction``, ``line_pressure``, ``clutch_torque``,
-``motor_torque``.
+``motor_torque``, ``wall_collision``.
 
 A plan's limit table is a tuple of :class:`LimitPeak` records, one per limit and
 place, each with its value, bound, unit, time and the capacity the bound is
@@ -43,6 +43,7 @@ class Limit(enum.StrEnum):
     LINE_PRESSURE = "line_pressure"
     CLUTCH_TORQUE = "clutch_torque"
     MOTOR_TORQUE = "motor_torque"
+    WALL_COLLISION = "wall_collision"
 
 
 class Capacity(enum.StrEnum):

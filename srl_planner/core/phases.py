@@ -63,7 +63,11 @@ _MAY_FOLLOW = {
 
 
 def phase_sequence_problem(
-    kinds: Sequence[PhaseKind], forces_N: Sequence[float], *, require_contact: bool = False
+    kinds: Sequence[PhaseKind],
+    forces_N: Sequence[float],
+    *,
+    require_contact: bool = False,
+    initial_force_N: float | None = None,
 ) -> tuple[int, str, str] | None:
     """The first broken ordering rule of a phase sequence, or ``None``.
 
@@ -72,26 +76,41 @@ def phase_sequence_problem(
         forces_N: each phase's normal force [N] (ignored for reach and release).
         require_contact: the sequence must reach the wall (a ``press`` after the reach),
             as a task file must.
+        initial_force_N: ``None`` (the sequence starts at rest, with a reach), or the normal
+            force [N] of a sequence that starts in contact: its first phase is then a hold or
+            a stroke at that force, or a release.
 
     Returns:
         ``(index, key, message)``: the offending phase, the key that is wrong
         (``"kind"`` or ``"force_N"``) and a sentence saying the rule (an order error
         ends with :data:`PHASE_RULE`).
     """
-    found = _first_broken_rule(kinds, forces_N, require_contact)
+    found = _first_broken_rule(kinds, forces_N, require_contact, initial_force_N)
     if found is None or found[1] != "kind":
         return found
     return (found[0], found[1], f"{found[2]} ({PHASE_RULE})")
 
 
 def _first_broken_rule(
-    kinds: Sequence[PhaseKind], forces_N: Sequence[float], require_contact: bool
+    kinds: Sequence[PhaseKind], forces_N: Sequence[float], require_contact: bool, initial_force_N: float | None
 ) -> tuple[int, str, str] | None:
     if not kinds:
         return (0, "kind", "at least one phase (a reach) is needed")
-    if kinds[0] is not PhaseKind.REACH:
+    if initial_force_N is not None:
+        force = float(initial_force_N)
+        first = kinds[0]
+        if first not in (PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE):
+            return (
+                0,
+                "kind",
+                f"a sequence starting in contact begins with a hold, stroke or release, got {first.value!r}",
+            )
+        if first is not PhaseKind.RELEASE and abs(float(forces_N[0]) - force) > 1e-9:
+            return (0, "force_N", f"force_N = {float(forces_N[0]):g} N must equal the initial {force:g} N")
+    elif kinds[0] is not PhaseKind.REACH:
         return (0, "kind", f"the first phase must be 'reach' (free motion from rest), got {kinds[0].value!r}")
-    force = 0.0
+    else:
+        force = 0.0
     for i in range(1, len(kinds)):
         kind, before = kinds[i], kinds[i - 1]
         if kind is PhaseKind.REACH:

@@ -17,9 +17,9 @@ For each discrete choice one small NLP in ``(d, q1, q2)`` is solved::
                branch sign on q2
 
 with the static contact (the hold): ``tau = g(q) + J(q)^T f`` for the arm, and the
-wearer's added joint torques ``tau_h = S W(q)`` over :data:`~srl_planner.wearer_load.REPORTED_JOINTS`,
+wearer's added joint torques ``tau_h = S W(q)`` over :data:`~srl_planner.wearer.load.REPORTED_JOINTS`,
 ``W(q)`` the static mount wrench (arm weight + wall reaction) and ``S`` the linear
-map of :class:`~srl_planner.wearer_load.SupportModel` (computed once per mount).
+map of :class:`~srl_planner.wearer.load.SupportModel` (computed once per mount).
 The CasADi expressions are closed-form planar statics from ``arm.chain``; a test checks
 them against Pinocchio. Every result is re-evaluated with the Pinocchio code
 (:func:`evaluate_stance`), which is the number reported.

@@ -13,7 +13,7 @@ the world::
 with ``f`` the force the end effector exerts on the wall (forward, up), ``K = diag(k_n, k_t)``,
 ``D = diag(b_n, b_t)`` the contact (:class:`~srl_planner.mpc.options.ContactModel`). This is
 the planner's inverse dynamics (``tau = rnea(q, v, a; gravity - a_mount) + J^T f``,
-:func:`srl_planner.planning.dynamics.rnea_with_base_acceleration`) solved for ``a``. Around a
+:func:`srl_planner.model.dynamics.rnea_with_base_acceleration`) solved for ``a``. Around a
 reference ``(q*, v*, tau*, f*, mddot*)`` the forward dynamics' derivatives are
 ``d a / d(q, v) = -M^-1 d ID / d(q, v)`` at ``a* = FD(q*, v*, tau*)`` (Pinocchio's
 ``computeRNEADerivatives``), plus the contact and pseudo-force terms, whose geometric parts

@@ -12,6 +12,11 @@ contact point, ending at rest on the wall with zero force), then optionally
 paying Coulomb friction), and optionally a final ``RELEASE`` (force ramped to
 zero in the first half, free return to ``q_rest`` at rest in the second half).
 
+A task may instead start in contact (``initial_force_N`` set): at rest on the
+contact point, already pushing ``initial_force_N``; its first phase is then a
+``HOLD``, ``STROKE`` or ``RELEASE`` at that force (a receding-horizon window,
+the reference contact-hold problem).
+
 Panel (``panel_mass_kg > 0``): the end-effector pad presses a panel onto the
 wall. The panel's weight is carried by the pad's contact alone (the wall is
 taken as carrying only the normal force, the conservative case), so in the
@@ -85,6 +90,8 @@ class PlanningProblem:
         mount_motion: prescribed mount sway.
         q_rest: rest posture (q1, q2) [rad] the task starts (and a release ends) at;
             ``None``: the planner's default rest posture.
+        initial_force_N: ``None`` (the task starts at rest at ``q_rest``), or the normal force [N],
+            in (0, 1000], the task starts pushing with, at rest on the contact point.
 
     """
 
@@ -95,6 +102,7 @@ class PlanningProblem:
     panel_mass_kg: float = 0.0
     mount_motion: MountMotion = MountMotion()
     q_rest: tuple[float, float] | None = None
+    initial_force_N: float | None = None
 
     def __post_init__(self) -> None:
         phases = tuple(self.phases)
@@ -104,7 +112,14 @@ class PlanningProblem:
         for i, phase in enumerate(phases):
             if not isinstance(phase, Phase):
                 raise InputError(f"phases[{i}] must be a Phase, got {phase!r}")
-        problem = phase_sequence_problem([p.kind for p in phases], [p.force_N for p in phases])
+        if self.initial_force_N is not None:
+            force = _finite("initial_force_N", self.initial_force_N, 0.0, MAX_FORCE_N)
+            if force <= 0.0:
+                raise InputError(f"initial_force_N = {force:g} N must be positive (0, {MAX_FORCE_N:g}] N")
+            object.__setattr__(self, "initial_force_N", force)
+        problem = phase_sequence_problem(
+            [p.kind for p in phases], [p.force_N for p in phases], initial_force_N=self.initial_force_N
+        )
         if problem is not None:
             i, key, message = problem
             raise InputError(f"phases[{i}]{'.force_N' if key == 'force_N' else ''}: {message}")

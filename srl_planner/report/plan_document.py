@@ -33,7 +33,7 @@ _SECTIONS = ("arm", "limits", "mount", "hydraulics", "line", "test_load")
 
 
 def params_document(params) -> dict[str, Any]:
-    """The design ``params`` (:class:`~srl_planner.params.SrlParams`) as ``{section: {key: {value, source}}}``."""
+    """The design ``params`` (:class:`~srl_planner.core.params.SrlParams`) as ``{section: {key: {value, source}}}``."""
     doc: dict[str, Any] = {"source_file": params.source_file}
     for section in _SECTIONS:
         values = dataclasses.asdict(getattr(params, section))

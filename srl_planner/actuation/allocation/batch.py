@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import InputError
-from ...feasibility import Limit, LimitPeak, Violation
-from ...params import SrlParams
+from ...core.errors import InputError
+from ...core.limits import Limit, LimitPeak, Violation
+from ...core.params import SrlParams
 from ..hydraulics import CYLINDERS, HydraulicChain, check_finite
 from .closed_form import closed_form_forces, closed_form_tick, coupled_forces
 from .osqp_backend import TickSolver

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import SolverError
+from ...core.errors import SolverError
 
 __all__ = ["closed_form_forces", "closed_form_tick", "coupled_forces", "joint_closed_form", "net_force_box"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import SolverError
+from ...core.errors import SolverError
 from .closed_form import closed_form_tick, coupled_forces
 from .problem import ACTIVE_TOL, AllocationProblem, Backend, Method
 

@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 
-from ...errors import ParameterError
-from ...feasibility import Limit
-from ...params import SrlParams
+from ...core.errors import ParameterError
+from ...core.limits import Limit
+from ...core.params import SrlParams
 from ..hydraulics import HydraulicChain
 
 __all__ = [

@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...errors import InputError
-from ...feasibility import Limit
-from ...params import SrlParams
+from ...core.errors import InputError
+from ...core.limits import Limit
+from ...core.params import SrlParams
 from ..hydraulics import HydraulicChain, check_finite
 from .osqp_backend import TickSolver
 from .problem import REACH_TOLERANCE_NM, AllocationProblem, Backend, Method, rate_limit_fraction
