@@ -3,10 +3,10 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from srl_planner.model.dynamics import rnea_with_base_acceleration
 
 from srl_planner import Arm
 from srl_planner.core.errors import InputError
+from srl_planner.model.dynamics import rnea_with_base_acceleration
 from srl_planner.model.symbolic import SymbolicArm
 
 TOL = 1e-9

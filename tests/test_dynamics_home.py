@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-import pytest
 from conftest import random_in_range
 
 from srl_planner.model.dynamics import ArmDynamics, rnea_with_base_acceleration

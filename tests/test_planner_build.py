@@ -5,11 +5,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from srl_planner.model.dynamics import rnea_with_base_acceleration
 
 from srl_planner import Arm
 from srl_planner.core.limits import Limit
 from srl_planner.core.params import SrlParams
+from srl_planner.model.dynamics import rnea_with_base_acceleration
 from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache
 
 R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD

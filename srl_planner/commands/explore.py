@@ -81,9 +81,9 @@ def run(args: argparse.Namespace) -> int:
     from ..core.resources import tasks_dir
     from ..design.pool import run_sweep
     from ..design.sweep import Evaluator, default_sweep, format_table, grid_sweep
-    from ..report.plots import plot_coverage
     from ..progress import Stages, stderr_is_tty
     from ..report.outputs import OutputDir
+    from ..report.plots import plot_coverage
     from ..tasks import task_files
 
     quiet = args.quiet or args.no_progress
