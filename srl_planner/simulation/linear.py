@@ -17,6 +17,17 @@ Margins by python-control (``stability_margins`` on the frequency response up to
 the gain limit by the closed-loop eigenvalues (both PI gains times a common factor, first
 factor that puts an eigenvalue on the unit circle), as on the bench
 (:func:`~srl_planner.actuation.force_control.max_stable_gain`).
+
+**Tuning on the arm** (:func:`tune_arm_pi`): ``kp`` and ``ki`` both free, minimising the arm's
+own objective on this linearisation: the contact-force error after a unit step of the
+normal-force demand (``sum e_k^2 dt`` to infinity, by a discrete Lyapunov equation; the step enters the load-cell PI
+as its reference, the pressure PI as the allocation's line references ``G J^T n``), plus for the
+load-cell PI the squared sensitivity ``|1 / (1 + L)|^2`` at the sway frequency (the plan's
+torques already carry the sway; what the loop can still do is shrink the open loop's residual
+error by ``|S|``). Constraint: closed loop stable with both gains doubled (a 6 dB gain margin),
+checked at the end by the full eigenvalue limit and python-control's margins. A coarse grid in
+``log kp, log ki`` (with the bench gains, scaled into the feasible set if needed, as one
+candidate), then Nelder-Mead from its best point.
 """
 
 from __future__ import annotations
@@ -31,7 +42,7 @@ from scipy import linalg, optimize
 from ..actuation.force_control import PIGains
 from .plant import CoupledArm
 
-__all__ = ["LoopMargins", "ArmLoops", "allocation_gain"]
+__all__ = ["LoopMargins", "ArmLoops", "ArmTuning", "allocation_gain", "tune_arm_pi"]
 
 
 def allocation_gain(plant: CoupledArm, tau_Nm: np.ndarray) -> np.ndarray:
@@ -106,6 +117,7 @@ class ArmLoops:
         self.C_force[2:4] = c.b_Ns_m * J[0]
         self.B_force = self.Bd @ allocation_gain(plant, tau_Nm) @ J[0]  # per newton of normal correction
         self.C_pressure = plant.P * plant.slave_area_m2  # (4, n): k1 (x1 - x2)
+        self.allocation_direction = allocation_gain(plant, tau_Nm) @ J[0]  # (4,) line references per newton
 
     # -- load-cell PI ------------------------------------------------------------
     def _closed_force(self, gains: PIGains) -> np.ndarray:
@@ -168,6 +180,67 @@ class ArmLoops:
                 worst = m
         return worst  # type: ignore[return-value]
 
+    # -- responses for the tuning ----------------------------------------------------
+    def _step_system(self, loop: str, gains: PIGains) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(M, g, c)``: closed loop ``x' = M x + g`` under a 1 N step of the normal-force demand, ``f = c x``.
+
+        ``loop``: ``"force"`` (the step is the load-cell PI's reference) or ``"pressure"`` (the
+        step enters as the allocation's line references ``G J^T n``, the lines' PIs follow them).
+        """
+        n, dt = self.Ad.shape[0], self.dt
+        K = gains.kp + gains.ki_per_s * dt
+        if loop == "force":
+            M = self._closed_force(gains)
+            g = np.zeros(n + 1)
+            g[:n], g[n] = K * self.B_force, dt
+        elif loop == "pressure":
+            M = self._closed_pressure(gains)
+            d = self.allocation_direction
+            g = np.zeros(n + 4)
+            g[:n], g[n:] = K * (self.Bd @ d), dt * d
+        else:
+            raise ValueError(f"loop must be 'force' or 'pressure', got {loop!r}")
+        c = np.zeros(M.shape[0])
+        c[:n] = self.C_force
+        return M, g, c
+
+    def step_error(self, loop: str, gains: PIGains, duration_s: float = 1.0) -> np.ndarray:
+        """Contact-force error [N] after a 1 N step of the normal-force demand, tick by tick (simulated)."""
+        M, g, c = self._step_system(loop, gains)
+        x = np.zeros(M.shape[0])
+        e = np.empty(int(round(duration_s / self.dt)))
+        for k in range(e.size):
+            e[k] = 1.0 - c @ x
+            x = M @ x + g
+        return e
+
+    def step_ise(self, loop: str, gains: PIGains) -> float:
+        """``sum e_k^2 dt`` [N²·s] of :meth:`step_error` over an infinite horizon (discrete Lyapunov equation).
+
+        With the integral action the force settles at the step: ``x_k - x_inf = M^k (-x_inf)``,
+        ``e_k = -c (x_k - x_inf)``, so the sum is ``dt x_inf^T W x_inf`` with ``W = M^T W M + c^T c``.
+        ``inf`` if the closed loop is unstable.
+        """
+        M, g, c = self._step_system(loop, gains)
+        if float(np.max(np.abs(np.linalg.eigvals(M)))) >= 1.0:
+            return math.inf
+        x_inf = np.linalg.solve(np.eye(M.shape[0]) - M, g)
+        W = linalg.solve_discrete_lyapunov(M.T, np.outer(c, c))
+        return float(x_inf @ W @ x_inf) * self.dt
+
+    def force_sensitivity(self, gains: PIGains, frequency_Hz: float) -> float:
+        """``|1 / (1 + L)|`` of the load-cell loop at ``frequency_Hz``."""
+        z = np.exp(1j * 2.0 * math.pi * frequency_Hz * self.dt)
+        n = self.Ad.shape[0]
+        P = self.C_force @ np.linalg.solve(z * np.eye(n) - self.Ad, self.B_force.astype(complex))
+        L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P
+        return float(abs(1.0 / (1.0 + L)))
+
+    def stable_at(self, loop: str, gains: PIGains) -> float:
+        """Spectral radius minus one of the closed loop (< 0: stable)."""
+        M = self._closed_force(gains) if loop == "force" else self._closed_pressure(gains)
+        return float(np.max(np.abs(np.linalg.eigvals(M)))) - 1.0
+
     # -- helpers -----------------------------------------------------------------
     def _omega(self) -> np.ndarray:
         return np.logspace(-1.0, math.log10(math.pi / self.dt * 0.999), 600)
@@ -197,3 +270,70 @@ class ArmLoops:
             if radius(hi) >= 0.0:
                 return float(optimize.brentq(radius, lo, hi, xtol=1e-10, rtol=1e-10))
         return math.inf
+
+
+@dataclass(frozen=True)
+class ArmTuning:
+    """Result of :func:`tune_arm_pi`.
+
+    Attributes:
+        gains: the tuned gains.
+        start: the starting gains (the bench's, scaled into the 6 dB set if needed).
+        cost: objective at the tuned gains; start_cost: at the start.
+        evaluations: objective evaluations.
+
+    """
+
+    gains: PIGains
+    start: PIGains
+    cost: float
+    start_cost: float
+    evaluations: int
+
+
+def tune_arm_pi(
+    loops: ArmLoops,
+    loop: str,
+    start: PIGains,
+    *,
+    gain_margin_factor: float = 2.0,
+    sway_Hz: float | None = None,
+) -> ArmTuning:
+    """``kp``, ``ki`` both free on the arm's linearisation (module docstring, **Tuning on the arm**).
+
+    Args:
+        loops: the arm's loops.
+        loop: ``"force"`` (load-cell PI) or ``"pressure"`` (pressure PI per line).
+        start: starting gains, stable at ``gain_margin_factor`` times themselves.
+        gain_margin_factor: both gains times this factor must still give a stable closed loop
+            (2: 6 dB).
+        sway_Hz: the task's sway frequency [Hz] (load-cell loop: its sensitivity is added), or ``None``.
+
+    """
+    count = [0]
+
+    def cost(g: PIGains) -> float:
+        j = loops.step_ise(loop, g)
+        if loop == "force" and sway_Hz is not None and sway_Hz > 0.0:
+            j += loops.force_sensitivity(g, sway_Hz) ** 2
+        return j
+
+    def objective(x: np.ndarray) -> float:
+        count[0] += 1
+        g = PIGains(math.exp(x[0]), math.exp(x[1]))
+        violation = loops.stable_at(loop, g.scaled(gain_margin_factor))
+        if violation >= -1e-6:
+            return 1e3 + 1e3 * violation
+        return cost(g)
+
+    # a coarse log grid (kp 1e-3..10, ki 0.1..1000 /s, 4 points a decade) finds the basin, Nelder-Mead refines it
+    x0 = np.log([start.kp, max(start.ki_per_s, 1e-6)])
+    candidates = [x0] + [np.log([kp, ki]) for kp in np.logspace(-3, 1, 17) for ki in np.logspace(-1, 3, 17)]
+    values = [objective(x) for x in candidates]
+    first = candidates[int(np.argmin(values))]
+    simplex = [first, first + [0.3, 0.0], first + [0.0, 0.3]]
+    options = {"xatol": 1e-3, "fatol": 1e-7, "maxiter": 300, "initial_simplex": simplex}
+    best = optimize.minimize(objective, first, method="Nelder-Mead", options=options)
+    x = best.x if best.fun <= min(values) else first
+    gains = PIGains(math.exp(x[0]), math.exp(x[1]))
+    return ArmTuning(gains=gains, start=start, cost=cost(gains), start_cost=cost(start), evaluations=count[0])

@@ -5,14 +5,19 @@ The contact segment of a planned trajectory is simulated at 1.5 kHz on the coupl
 acceleration, four Table-1 lines with their clutch lags, the four-clutch allocation every tick,
 a unilateral wall) under each controller, with the task's sway and, optionally, drilling.
 
-**Gains.** The bench tuning (:func:`~srl_planner.actuation.force_control.tune_pi` on the
-paper's one-DOF line with its compliant load) is kept where it transfers: a controller whose
-bench gains keep a gain margin of at least ``GAIN_MARGIN_DB`` (6 dB) on the coupled
-linearisation of the arm in contact (:class:`~srl_planner.simulation.linear.ArmLoops`,
-closed-loop eigenvalues, cross-checked with python-control's ``stability_margins``) keeps
-them; otherwise both gains are scaled by one factor to bring that margin to 6 dB (the PI's
-zero stays where the bench put it). The linearisation is taken at the first sample of the
-measured window.
+**Gains.** Tuned on the arm, not scaled from the bench: the bench gains
+(:func:`~srl_planner.actuation.force_control.tune_pi` on the paper's one-DOF line with its
+compliant load) are only the starting point (scaled by one factor into the 6 dB set when they
+are outside it); ``kp`` and ``ki`` are then both free and minimise the arm's own objective on
+the coupled linearisation of the arm in contact
+(:func:`~srl_planner.simulation.linear.tune_arm_pi`: contact-force error after a step of the
+normal-force demand, plus for the load-cell loop its sensitivity at the task's sway
+frequency) subject to a gain margin of at least ``GAIN_MARGIN_DB`` (6 dB; closed-loop
+eigenvalues, reported with python-control's ``stability_margins``). The bench's zero does not
+transfer: on the arm the load-cell loop's plant has a lightly damped mode near 25 Hz (the
+pad's reflected mass on the lines and the panel) with the clutch lag's phase on top, which
+bounds ``kp`` hard and leaves room for ``ki``. The linearisation is taken at the first sample
+of the measured window.
 
 **Numbers** (:meth:`TrackingReport.to_json`), per controller, over the measured window (the
 holds after ``SETTLE_S``, :mod:`~srl_planner.simulation.reference`): ``band_N`` = [below,
@@ -23,6 +28,7 @@ contact: ``contact_lost_s`` (first time the force drops to zero after it first r
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -37,7 +43,7 @@ from ..model.arm import Arm
 from ..model.geometry import MountMotion
 from ..simulation.contact import DrillingVibration, WallContact
 from ..simulation.controllers import ForceController, LoadCellPI, OpenLoop, PressurePI
-from ..simulation.linear import ArmLoops, LoopMargins
+from ..simulation.linear import ArmLoops, LoopMargins, tune_arm_pi
 from ..simulation.plant import CoupledArm, PlantOptions
 from ..simulation.reference import SETTLE_S, ContactReference, environment
 from ..simulation.run import CONTACT_MADE_N, Run, simulate
@@ -56,27 +62,37 @@ __all__ = [
 GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the bench)
 
 
-def arm_gains(loops: ArmLoops, params: SrlParams) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
-    """Bench gains, kept or scaled to ``GAIN_MARGIN_DB`` on the arm (module docstring).
+@functools.lru_cache(maxsize=8)
+def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
+    """The bench tuning of one loop (cached: it depends on the line's parameters only)."""
+    return tune_pi(bench, controller).gains
+
+
+def arm_gains(
+    loops: ArmLoops, params: SrlParams, *, sway_Hz: float | None = None
+) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
+    """PI gains tuned on the arm, from the bench gains (module docstring, **Gains**).
 
     Returns per PI controller ``(bench gains, arm gains, arm margins, how)``.
     """
     bench = LineModel.from_params(params)
+    target = 10.0 ** (GAIN_MARGIN_DB / 20.0)
     out = {}
-    for controller, margins_of in (
-        (Controller.FORCE_PI, loops.force_margins),
-        (Controller.PRESSURE_PI, loops.pressure_margins),
+    for controller, loop, margins_of in (
+        (Controller.FORCE_PI, "force", loops.force_margins),
+        (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
     ):
-        base = tune_pi(bench, controller).gains
+        base = _bench_gains(bench, controller)
         m = margins_of(base)
-        target = 10.0 ** (GAIN_MARGIN_DB / 20.0)
-        if m.max_gain_factor >= target:
-            out[controller] = (base, base, m, "bench gains (margin on the arm >= 6 dB)")
-        else:
-            factor = m.max_gain_factor / target
-            gains = base.scaled(factor)
-            scaled = margins_of(gains, m.max_gain_factor / factor)  # the eigenvalue limit scales exactly
-            out[controller] = (base, gains, scaled, f"bench gains x {factor:.3f} (6 dB on the arm)")
+        start = base if m.max_gain_factor >= target else base.scaled(0.999 * m.max_gain_factor / target)
+        tuned = tune_arm_pi(loops, loop, start, gain_margin_factor=target, sway_Hz=sway_Hz if loop == "force" else None)
+        margins = margins_of(tuned.gains)
+        how = (
+            f"kp, ki tuned on the arm's linearisation from the bench gains (x {start.kp / base.kp:.3f} to start): "
+            f"step{' + sway sensitivity' if loop == 'force' and sway_Hz else ''} objective "
+            f"{tuned.start_cost:.4g} -> {tuned.cost:.4g}, gain margin >= {GAIN_MARGIN_DB:g} dB"
+        )
+        out[controller] = (base, tuned.gains, margins, how)
     return out
 
 
@@ -188,7 +204,8 @@ class TrackingSetup:
         plant = CoupledArm(arm, params=params, contact=contact, wall_forward_m=float(pos[0] + offset), options=options)
         k = int(np.flatnonzero(reference.window)[0]) if np.any(reference.window) else len(reference) - 1
         loops = ArmLoops(plant, reference.q[k], reference.tau_Nm[k])
-        return cls(arm, params, plant, reference, loops, arm_gains(loops, params))
+        sway_Hz = mount_motion.frequency_Hz if mount_motion is not None else None
+        return cls(arm, params, plant, reference, loops, arm_gains(loops, params, sway_Hz=sway_Hz))
 
     def controller(self, controller: Controller | str) -> ForceController:
         """A fresh controller with the arm's gains."""
