@@ -19,11 +19,25 @@ environmental impedance"), taken as the panel + pad + wall stiffness along the n
 no moving mass of its own (the panel rests on the wall; its mass is the task's
 ``panel_mass_kg``, zero for the drilling task).
 
-**Drilling** (:class:`DrillingVibration`, assumption): a wall-normal sinusoidal displacement of
-the panel surface during ``hold`` phases, 0.2 mm at 40 Hz: 40 Hz is the rotation of a drill
-at 2 400 rpm (top speed of a cordless drill's second gear), 0.2 mm the order of the
-runout/chatter a twist bit transmits to a panel held by hand (the project's earlier
-assumption, kept unchanged).
+**Drilling** (:class:`DrillingVibration`, assumption with its rationale): a wall-normal
+sinusoidal motion of the panel surface during ``hold`` phases, stated as an acceleration
+amplitude at the pad at the drill's rotation frequency:
+
+* frequency: the bit's rotation, ``DRILL_SPEED_RPM`` = 1 800 rpm (assumption: the top of the
+  second gear of a typical 18 V cordless drill-driver, declared no-load speeds 0-450 /
+  0-1 800 rpm) -> 30 Hz; the imbalance and runout of bit and chuck act once a revolution;
+* amplitude: the vibration declared for drilling at the drill's HANDLE (EN 62841-2-1 /
+  ISO 28927-type declarations of cordless drills: ``a_h,D`` = 2.5 m/s², frequency-weighted rms
+  vector sum; also the daily exposure action value of the EU directive 2002/44/EC), taken off
+  the ISO 5349-1 hand-arm weighting ``W_h`` at 30 Hz (|W_h| = 0.55, :func:`hand_arm_weighting`:
+  the declaration discounts 30 Hz by that factor) -> 4.6 m/s² rms unweighted, all of it put on
+  the wall normal (conservative), -> 6.5 m/s² peak of a sinusoid. The panel, pressed onto the
+  wall and carrying the drill's reaction into it, moves less than the handle; the handle's
+  value is used unchanged as an upper bound for the pad (no transmissibility is claimed).
+  Displacement ``a / (2 pi f)^2`` = 0.18 mm.
+
+``benchmarks/bench_drilling.py`` prints the band against the frequency and the acceleration
+amplitude per controller (what the paper's ±2 N implies for the source).
 """
 
 from __future__ import annotations
@@ -36,7 +50,16 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.params import SrlParams
 
-__all__ = ["WallContact", "DrillingVibration", "normal_force"]
+__all__ = [
+    "WallContact",
+    "DrillingVibration",
+    "normal_force",
+    "hand_arm_weighting",
+    "DRILL_SPEED_RPM",
+    "DRILL_FREQUENCY_HZ",
+    "DECLARED_HANDLE_VIBRATION_M_S2",
+    "PAD_ACCELERATION_M_S2",
+]
 
 
 def _check(name: str, value: float, lo: float, hi: float = math.inf) -> float:
@@ -111,22 +134,60 @@ class WallContact:
         }
 
 
+def hand_arm_weighting(frequency_Hz) -> np.ndarray:
+    """``|W_h(f)|`` of ISO 5349-1 (hand-arm vibration weighting, the filter of ISO 8041).
+
+    Band limiting (2nd-order Butterworth high pass at ``f1 = 10^0.8`` = 6.31 Hz, low pass at
+    ``f2 = 10^3.1`` = 1 258.9 Hz) times the acceleration-velocity transition
+    ``(1 + s/w3) / (1 + s/(Q4 w4) + s²/w4²)`` with ``f3 = f4 = 100 / (2 pi)`` = 15.915 Hz,
+    ``Q4 = 0.64`` (ISO 8041 parameters). Gives 0.89 at 16 Hz, 0.55 at 30 Hz, 0.52 at 31.5 Hz;
+    proportional to 1/f (a velocity weighting) well above 16 Hz.
+    """
+    s = 2j * math.pi * np.asarray(frequency_Hz, dtype=float)
+    w1, w2, w4 = (2.0 * math.pi * f for f in (10.0**0.8, 10.0**3.1, 100.0 / (2.0 * math.pi)))
+    high = s * s / (s * s + math.sqrt(2.0) * w1 * s + w1 * w1)
+    low = 1.0 / (1.0 + math.sqrt(2.0) * s / w2 + (s / w2) ** 2)
+    transition = (1.0 + s / w4) / (1.0 + s / (0.64 * w4) + (s / w4) ** 2)
+    return np.abs(high * low * transition)
+
+
+DRILL_SPEED_RPM = 1800.0  # [rpm] top of a cordless drill-driver's second gear (assumption, module docstring)
+DRILL_FREQUENCY_HZ = DRILL_SPEED_RPM / 60.0  # [Hz] once a revolution: 30 Hz
+DECLARED_HANDLE_VIBRATION_M_S2 = 2.5  # [m/s²] weighted rms at the handle, drilling (EN 62841-2-1 declarations)
+PAD_ACCELERATION_M_S2 = (
+    math.sqrt(2.0) * DECLARED_HANDLE_VIBRATION_M_S2 / float(hand_arm_weighting(DRILL_FREQUENCY_HZ))
+)  # [m/s²] peak at the pad: the handle's, unweighted, as an upper bound (module docstring): 6.5 m/s²
+
+
 @dataclass(frozen=True)
 class DrillingVibration:
     """Wall-normal vibration of the panel surface while the wearer drills (assumption, module docstring).
 
     Attributes:
-        amplitude_m: displacement amplitude [m], in [0, 0.01].
-        frequency_Hz: frequency [Hz], in [0, 500].
+        amplitude_m: displacement amplitude [m], in [0, 0.01] (default: ``PAD_ACCELERATION_M_S2``
+            at ``DRILL_FREQUENCY_HZ``, 0.18 mm).
+        frequency_Hz: frequency [Hz], in [0, 500] (default: ``DRILL_FREQUENCY_HZ``, 30 Hz).
 
     """
 
-    amplitude_m: float = 2e-4
-    frequency_Hz: float = 40.0
+    amplitude_m: float = PAD_ACCELERATION_M_S2 / (2.0 * math.pi * DRILL_FREQUENCY_HZ) ** 2
+    frequency_Hz: float = DRILL_FREQUENCY_HZ
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude_m", _check("drilling.amplitude_m", self.amplitude_m, 0.0, 0.01))
         object.__setattr__(self, "frequency_Hz", _check("drilling.frequency_Hz", self.frequency_Hz, 0.0, 500.0))
+
+    @classmethod
+    def from_acceleration(cls, acceleration_m_s2: float, frequency_Hz: float) -> DrillingVibration:
+        """A vibration of peak acceleration ``acceleration_m_s2`` [m/s²] at ``frequency_Hz`` [Hz] (> 0)."""
+        f = _check("drilling.frequency_Hz", frequency_Hz, 1e-3, 500.0)
+        a = _check("drilling.acceleration_m_s2", acceleration_m_s2, 0.0, 1e4)
+        return cls(amplitude_m=a / (2.0 * math.pi * f) ** 2, frequency_Hz=f)
+
+    @property
+    def acceleration_m_s2(self) -> float:
+        """Peak acceleration of the panel surface [m/s²]."""
+        return self.amplitude_m * (2.0 * math.pi * self.frequency_Hz) ** 2
 
     def displacement(self, t_s) -> np.ndarray:
         """Panel surface displacement toward the wearer [m] at ``t_s`` [s] (time since drilling started)."""
@@ -143,9 +204,14 @@ class DrillingVibration:
         return -w * w * self.displacement(t_s)
 
     def to_json(self) -> dict:
-        """``{"amplitude_m", "frequency_Hz", "source"}``."""
+        """``{"amplitude_m", "frequency_Hz", "acceleration_m_s2", "source"}``."""
         return {
             "amplitude_m": self.amplitude_m,
             "frequency_Hz": self.frequency_Hz,
-            "source": "assumption: drill rotation 2400 rpm, 0.2 mm panel-surface runout, during hold phases",
+            "acceleration_m_s2": self.acceleration_m_s2,
+            "source": (
+                "assumption: bit rotation at 1800 rpm (30 Hz); the drill handle's declared 2.5 m/s2 "
+                "(weighted rms) unweighted by ISO 5349-1 W_h and taken as the pad's peak acceleration "
+                "(upper bound), during hold phases"
+            ),
         }
