@@ -11,16 +11,25 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from srl_planner.actuation.allocation import Allocator, TickAllocator
-from srl_planner.actuation.force_control import Controller
+from scipy import signal
+
+from srl_planner.actuation.force_control import Controller, PIGains
 from srl_planner.actuation.line_model import LineModel, LoadImpedance, Signal
 from srl_planner.model.arm import Arm
 from srl_planner.pipeline import Pipeline, problem_from_task
 from srl_planner.planning.trajectory import Trajectory
 from srl_planner.report.tracking_plot import plot_force_tracking
 from srl_planner.resources import tasks_dir
-from srl_planner.simulation.contact import DrillingVibration, WallContact, normal_force
+from srl_planner.simulation.contact import (
+    DRILL_FREQUENCY_HZ,
+    PAD_ACCELERATION_M_S2,
+    DrillingVibration,
+    WallContact,
+    hand_arm_weighting,
+    normal_force,
+)
 from srl_planner.simulation.controllers import ForceController, LineLoopController, LoadCellPI, Measurement
-from srl_planner.simulation.linear import ArmLoops
+from srl_planner.simulation.linear import ArmLoops, tune_arm_pi
 from srl_planner.simulation.plant import CoupledArm, PlantOptions
 from srl_planner.simulation.reference import ContactReference
 from srl_planner.simulation.run import simulate
@@ -68,7 +77,7 @@ def _hold(arm, q, force_N, duration_s=0.6, dt=0.01):
 
 @pytest.fixture(scope="module")
 def hold_gains(arm, q_panel):
-    """The arm's PI gains at the panel posture (bench gains, scaled to 6 dB on the arm where needed)."""
+    """The arm's PI gains at the panel posture (tuned on the arm from the bench gains, 6 dB)."""
     pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
     plant = CoupledArm(arm, wall_forward_m=pad[0])
     return arm_gains(ArmLoops(plant, q_panel, arm.static_torques(q_panel, (FORCE_N, 0.0))), arm.params)
@@ -89,6 +98,52 @@ def test_still_hold_delivers_the_reference_exactly(arm, q_panel, hold_gains, con
     run = setup.run(controller, setup.environment())
     assert np.max(np.abs(run.force_N - FORCE_N)) < 1e-6
     assert run.contact_lost_s is None and run.stable
+
+
+def test_step_objective_by_lyapunov_matches_the_simulated_step(arm, q_panel):
+    """The tuner's infinite-horizon step ISE (discrete Lyapunov) equals the summed simulated step error."""
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    loops = ArmLoops(CoupledArm(arm, wall_forward_m=pad[0]), q_panel, arm.static_torques(q_panel, (FORCE_N, 0.0)))
+    for loop, gains in (("force", PIGains(0.05, 30.0)), ("pressure", PIGains(0.5, 50.0))):
+        e = loops.step_error(loop, gains, duration_s=4.0)
+        assert abs(e[-1]) < 1e-6  # settled: the tail beyond 4 s is negligible
+        assert loops.step_ise(loop, gains) == pytest.approx(float(np.sum(e * e)) * loops.dt, rel=1e-8)
+
+
+def test_arm_tuning_improves_on_the_bench_start_and_keeps_6_dB(arm, q_panel, hold_gains):
+    """The arm's gains beat the (scaled) bench gains on the arm's objective, within the 6 dB margin."""
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    loops = ArmLoops(CoupledArm(arm, wall_forward_m=pad[0]), q_panel, arm.static_torques(q_panel, (FORCE_N, 0.0)))
+    for c, loop, margins_of in (
+        (Controller.FORCE_PI, "force", loops.force_margins),
+        (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
+    ):
+        bench = hold_gains[c][0]
+        start = bench.scaled(min(1.0, 0.999 * margins_of(bench).max_gain_factor / 2.0))
+        tuned = tune_arm_pi(loops, loop, start, sway_Hz=0.5 if loop == "force" else None)
+        assert tuned.cost < tuned.start_cost
+        assert margins_of(tuned.gains).eigen_gain_margin_dB >= 6.0 - 1e-6
+
+
+def test_hand_arm_weighting_is_the_iso_filter():
+    """|W_h| against the same filter built from polynomials by scipy (band limits x a-v transition)."""
+    w1, w2, w4 = 2 * np.pi * 10**0.8, 2 * np.pi * 10**3.1, 100.0
+    num = np.polymul(np.polymul([1.0, 0.0, 0.0], [w2 * w2]), np.array([1.0 / w4, 1.0]))
+    den = np.polymul(np.polymul([1.0, np.sqrt(2) * w1, w1 * w1], [1.0, np.sqrt(2) * w2, w2 * w2]), [1 / w4**2, 1 / (0.64 * w4), 1.0])
+    f = np.array([4.0, 16.0, 30.0, 31.5, 63.0, 500.0])
+    _, h = signal.freqs(num, den, worN=2 * np.pi * f)
+    np.testing.assert_allclose(hand_arm_weighting(f), np.abs(h), rtol=1e-10)
+    assert hand_arm_weighting(31.5) == pytest.approx(0.52, abs=0.01)
+
+
+def test_drilling_source_follows_its_rationale():
+    d = DrillingVibration()
+    assert d.frequency_Hz == pytest.approx(1800.0 / 60.0) == DRILL_FREQUENCY_HZ
+    assert d.acceleration_m_s2 == pytest.approx(np.sqrt(2) * 2.5 / hand_arm_weighting(30.0))
+    again = DrillingVibration.from_acceleration(PAD_ACCELERATION_M_S2, DRILL_FREQUENCY_HZ)
+    assert again.amplitude_m == pytest.approx(d.amplitude_m, rel=1e-12) and again.frequency_Hz == d.frequency_Hz
+    t = np.linspace(0.0, 0.1, 7)
+    np.testing.assert_allclose(d.acceleration(t), -((2 * np.pi * d.frequency_Hz) ** 2) * d.displacement(t))
 
 
 def test_contact_loss_is_detected_with_its_time(arm, q_panel, hold_gains):
@@ -333,13 +388,9 @@ def test_drilling_load_cell_band_no_wider_than_open_loop(panel_reports):
     assert hi_f - lo_f <= hi_o - lo_o
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 12 asks for ±2.5 N; the coupled model gives about ±3.8 N with the project's drilling source "
-    "(0.2 mm at 40 Hz), which sits on the pad's contact resonance (0.17 kg on 12 kN/m, 42 Hz) far above any "
-    "force loop's bandwidth; see the closing note of issue 12 part B",
-)
 def test_drilling_load_cell_band_within_the_paper(panel_reports):
+    """With the drilling source of ``simulation/contact.py`` (30 Hz, 6.5 m/s² at the pad, its rationale there)."""
     drilled, _ = panel_reports
+    assert drilled.drilling == DrillingVibration()
     lo, hi = drilled.result(Controller.FORCE_PI).run.band_N()
     assert -PAPER_BAND_TEST_N <= lo and hi <= PAPER_BAND_TEST_N

@@ -7,8 +7,9 @@ force is positive). The arm's state at the start is the plan's.
 
 **Measured window** (rule): the ``hold`` samples from ``SETTLE_S`` = 0.5 s after the hold
 begins to its end. 0.5 s is more than four times the slowest closed-loop time constant of
-the arm in contact (0.116 s, load-cell PI on the coupled linearisation of the panel task,
-:mod:`~srl_planner.simulation.linear`; 0.112 s pressure PI, 0.094 s open loop), so the press
+the arm in contact (0.120 s, load-cell PI at its arm-tuned gains on the coupled linearisation
+of the panel task, :mod:`~srl_planner.simulation.linear`; 0.100 s pressure PI, 0.094 s open
+loop), so the press
 transient's envelope has decayed below 2 % (e^-4) when the window opens; the press and its
 transient are outside the window and reported separately (``transient_band_N``).
 
