@@ -69,7 +69,11 @@ def main() -> None:
     setup = TrackingSetup.build(
         pipeline.arm, result.trajectory, contact=WallContact(friction=task.contact.friction), mount_motion=motion
     )
-    freqs = [10.0, 20.0, 25.0, 30.0, 40.0, 60.0] if args.quick else [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 80.0, 100.0]
+    freqs = (
+        [10.0, 20.0, 25.0, 30.0, 40.0, 60.0]
+        if args.quick
+        else [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 60.0, 80.0, 100.0]
+    )
     accels = [2.0, PAD_ACCELERATION_M_S2, 10.0] if args.quick else [1.0, 2.0, 4.0, PAD_ACCELERATION_M_S2, 10.0, 15.0]
     source = DrillingVibration()
     doc = {

@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from srl_planner.actuation.allocation import Allocator, TickAllocator
 from scipy import signal
 
+from srl_planner.actuation.allocation import Allocator, TickAllocator
 from srl_planner.actuation.force_control import Controller, PIGains
 from srl_planner.actuation.line_model import LineModel, LoadImpedance, Signal
 from srl_planner.model.arm import Arm
@@ -129,7 +128,9 @@ def test_hand_arm_weighting_is_the_iso_filter():
     """|W_h| against the same filter built from polynomials by scipy (band limits x a-v transition)."""
     w1, w2, w4 = 2 * np.pi * 10**0.8, 2 * np.pi * 10**3.1, 100.0
     num = np.polymul(np.polymul([1.0, 0.0, 0.0], [w2 * w2]), np.array([1.0 / w4, 1.0]))
-    den = np.polymul(np.polymul([1.0, np.sqrt(2) * w1, w1 * w1], [1.0, np.sqrt(2) * w2, w2 * w2]), [1 / w4**2, 1 / (0.64 * w4), 1.0])
+    den = np.polymul(
+        np.polymul([1.0, np.sqrt(2) * w1, w1 * w1], [1.0, np.sqrt(2) * w2, w2 * w2]), [1 / w4**2, 1 / (0.64 * w4), 1.0]
+    )
     f = np.array([4.0, 16.0, 30.0, 31.5, 63.0, 500.0])
     _, h = signal.freqs(num, den, worN=2 * np.pi * f)
     np.testing.assert_allclose(hand_arm_weighting(f), np.abs(h), rtol=1e-10)
