@@ -14,9 +14,10 @@ the coupled linearisation of the arm in contact
 normal-force demand, plus for the load-cell loop its sensitivity at the task's sway
 frequency) subject to a gain margin of at least ``GAIN_MARGIN_DB`` (6 dB; closed-loop
 eigenvalues, reported with python-control's ``stability_margins``). The bench's zero does not
-transfer: on the arm the load-cell loop's plant has a lightly damped mode near 25 Hz (the
-pad's reflected mass on the lines and the panel) with the clutch lag's phase on top, which
-bounds ``kp`` hard and leaves room for ``ki``. The linearisation is taken at the first sample
+transfer: on the arm the load-cell loop's plant (normal-force correction to load-cell force)
+has a lightly damped peak near 25 Hz (gain 3.4 at 24.7 Hz on the panel task, the arm in
+contact on its lines) with the clutch lag's phase on top, which bounds ``kp`` hard and leaves
+room for ``ki`` (the tuned loop is nearly a pure integrator). The linearisation is taken at the first sample
 of the measured window.
 
 **Numbers** (:meth:`TrackingReport.to_json`), per controller, over the measured window (the
