@@ -32,7 +32,7 @@ MAX_INTERVALS = 730
 def task_intervals(task: Task, knots_per_second: float = DEFAULT_KNOTS_PER_SECOND) -> int:
     """Number of planner grid intervals of ``task``: ``max(2, round(duration_s * knots_per_second))`` a phase.
 
-    The same count as :meth:`srl_planner.planning.Planner._intervals` (a test keeps them equal).
+    The same count as :func:`srl_planner.planning.config.intervals_for` (a test keeps them equal).
     """
     return sum(max(2, int(round(p.duration_s * knots_per_second))) for p in task.phases)
 

@@ -520,17 +520,14 @@ def test_oversize_task_refused_in_under_a_second(corpus, no_planning):
 
 
 def test_task_intervals_counts_as_the_planner(corpus):
-    from types import SimpleNamespace
-
-    from srl_planner.planning.ocp import Planner
+    from srl_planner.planning.config import intervals_for
     from srl_planner.planning.problem import Phase, PhaseKind
     from srl_planner.task_bounds import task_intervals
 
     task = load_task(next(p for p in corpus if p.name == "size_grid_20x60s.toml"))
     for kps in (1.0, 7.3, 100.0, 333.0):
-        grid = SimpleNamespace(knots_per_second=kps)
         phases = [Phase(PhaseKind(p.kind.value), p.duration_s, p.force_N) for p in task.phases]
-        assert task_intervals(task, kps) == sum(Planner._intervals(grid, ph) for ph in phases)
+        assert task_intervals(task, kps) == sum(intervals_for(ph, kps) for ph in phases)
 
 
 def test_bom_is_accepted(tmp_path):

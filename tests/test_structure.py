@@ -42,7 +42,11 @@ def _graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for name, path in modules.items():
         for target, names in _top_level_imports(path):
-            for candidate in [target] + [f"{target}.{n}" for n in names]:
+            submodules = [f"{target}.{n}" for n in names if f"{target}.{n}" in modules]
+            # ``from pkg import submodule`` depends on the submodule; pkg itself is already being
+            # initialised when one of its own modules runs, so that edge is no circle.
+            own_package = name.startswith(target + ".") and len(submodules) == len(names)
+            for candidate in ([] if own_package else [target]) + submodules:
                 if candidate in modules and candidate != name:
                     graph[name].add(candidate)
     return graph
