@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .actuation.allocation import BatchAllocation, allocate_batch
-from .core.controllers import Controller
+from .core.controllers import ExtraController
 from .core.errors import SrlError
 from .core.limits import Limit, LimitPeak, Verdict, Violation, trajectory_limit_table, violations_of
 from .core.params import SrlParams
@@ -26,6 +26,7 @@ from .model import JOINT_NAMES
 from .model.arm import Arm
 from .model.geometry import MountMotion, arm_plane
 from .model.wearer import Wearer
+from .mpc.options import MpcOptions
 from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
 from .tasks import Task, load_task
@@ -154,9 +155,17 @@ class PlanResult:
 DEFAULT_PLANNER_OPTIONS = {"solver": "ipopt"}
 
 
-def _line_controller(task: Task):
-    """The task's controller if the tracking report simulates it (not yet the MPC: srl_planner.mpc)."""
-    return task.controller if task.controller in tuple(Controller) else None
+def _tracking_extras(task: Task) -> dict:
+    """The MPC's options when the task selects it, and the wearer's unplanned motion when it asks for it."""
+    extras: dict = {}
+    if task.controller is ExtraController.MPC:
+        extras["mpc"] = task.mpc if task.mpc is not None else MpcOptions()
+    if task.wearer.motion == "random":
+        from .mpc.disturbance import RandomPelvisMotion
+
+        w = task.wearer
+        extras["unplanned_motion"] = RandomPelvisMotion(rms_m=w.random_rms_m, seed=w.random_seed)
+    return extras
 
 
 class Pipeline:
@@ -204,9 +213,10 @@ class Pipeline:
                     traj,
                     params=self.params,
                     drilling=drilling,
-                    selected=_line_controller(task),
+                    selected=task.controller,
                     mount_motion=problem.mount_motion,
                     friction=task.contact.friction,
+                    **_tracking_extras(task),
                 )
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.

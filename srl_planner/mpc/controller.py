@@ -2,8 +2,9 @@
 
 :class:`MpcModel` is built once per plan (the linearised plan and the QP structure, shared
 by every run); :class:`MpcController` is one run's controller: it implements the
-``ForceController`` protocol of ``srl_planner.simulation.controllers``
-(``name``, ``reset()``, ``joint_torque_demand(measurement)``) and reads the measurement's
+``LineLoopController`` protocol of ``srl_planner.simulation.controllers`` (``name``,
+``reset()``, ``joint_torque_demand(measurement)``, ``clutch_force_command_N``) and reads the
+:class:`~srl_planner.simulation.controllers.Measurement`'s
 ``t_s``, ``q``, ``v``, ``force_N``, ``pressure_Pa``, ``mount_offset_m``,
 ``mount_velocity_m_s``, ``mount_acceleration_m_s2``.
 
@@ -15,8 +16,20 @@ the QP of the window is written into the OSQP workspace set up once (``update`` 
 solution shifted by the knots elapsed. Between solves the input of the current knot is
 held (the model's zero-order hold). A solve that is not ``solved`` (infeasible, iteration
 cap, numerical trouble) falls back to the previous solution's inputs, shifted; before any
-solution, to the planned allocation. The torque returned is always ``B F`` of forces
-inside the static box and the motor budget, clipped to the joint torque limits.
+solution, to the planned allocation.
+
+**The applied input is the QP's input.** The QP's decision variables are the four cylinder
+forces, and its hard limits (preload and rating/clutch cap per cylinder, motor budget, joint
+torque ``|B F|``, the clutch lag's rate) are written on them. In the coupled simulation the
+controller therefore implements the line-loop variant of the protocol:
+``clutch_force_command_N(measurement, reference_force_N)`` returns the QP's forces of the
+current knot as the clutch commands, so the input the plant gets is the one the QP bounded.
+Returning only the torque ``B F`` would hand the forces to the allocator, which re-distributes
+them (its own co-contraction) and rate-limits them from its own previous output, so the QP's
+limits would no longer be the applied input's. ``joint_torque_demand`` still returns ``B F``
+(the simulation allocates it every tick, as for every controller, and logs it); a force vector
+outside the box or the budget (OSQP's tolerance) is pulled inside, and if its torque still
+exceeds a joint limit the command is the allocation of the clipped torque instead.
 """
 
 from __future__ import annotations
@@ -35,6 +48,8 @@ from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
 
 __all__ = ["MpcModel", "MpcController", "MpcReport", "MpcSolve"]
+
+_RHO_START = 0.1  # OSQP's default initial step size rho, restored for a retry
 
 
 @dataclass(frozen=True)
@@ -150,6 +165,7 @@ class MpcController:
             first.l,
             first.u,
             verbose=False,
+            rho=_RHO_START,
             warm_starting=True,
             polishing=False,
             eps_abs=self.options.eps_abs,
@@ -168,6 +184,7 @@ class MpcController:
         self._x: np.ndarray | None = None
         self._y: np.ndarray | None = None
         self._solves: list[MpcSolve] = []
+        self._command: np.ndarray | None = None
 
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
@@ -195,7 +212,22 @@ class MpcController:
             self._solve(t, dx0, dm, dmd, dma, force_now)
             self._next_solve_t = t + self._period
         k = min(int((t - self._solve_t) / self._dt + 1e-9), self.options.knots - 1)
-        return self._safe_torque(self._inputs[k])
+        force = self._safe_forces(self._inputs[k])
+        tau = self.model.chain.B @ force
+        limit = self.model.arm.torque_limit
+        self._command = force if np.all(np.abs(tau) <= limit) else None
+        return np.clip(tau, -limit, limit)
+
+    def clutch_force_command_N(self, measurement, reference_force_N: np.ndarray) -> np.ndarray:
+        """(4,) clutch commands [N] of this tick: the QP's forces of the current knot (module docstring).
+
+        Called by the simulation right after :meth:`joint_torque_demand` of the same tick with
+        ``reference_force_N`` (4,) [N], the allocation of that torque: the command only when the
+        QP's forces, pulled into the box and budget, would exceed a joint torque limit.
+        """
+        if self._command is None:
+            return np.asarray(reference_force_N, dtype=float)
+        return self._command
 
     def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
         """Low-pass the measured minus the model's exact normal force at the measured state."""
@@ -248,16 +280,26 @@ class MpcController:
         began = time.perf_counter()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
         layout = problem.layout
-        if self._x is not None:
+        plan_guess = np.zeros(layout.n_var)  # from the plan: its allocation, no deviation
+        plan_guess[layout.force_cols] = problem.force_ref[problem.window(start)[:-1]]
+        plan_guess /= layout.scale
+        warm = self._x is not None
+        if warm:
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
-        else:  # first solve of a run: from the plan (its allocation, no deviation)
-            plan_guess = np.zeros(layout.n_var)
-            plan_guess[layout.force_cols] = problem.force_ref[problem.window(start)[:-1]]
-            solver.warm_start(x=plan_guess / layout.scale, y=np.zeros(layout.n_row))
+        else:  # first solve of a run
+            solver.warm_start(x=plan_guess, y=np.zeros(layout.n_row))
         result = solver.solve(raise_error=False)
+        iterations = int(result.info.iter)
+        if warm and not self._solved(result):
+            # a warm start far from the new window's solution (after an impact on the wall) can
+            # make OSQP report a false infeasibility: one retry from the plan, without duals,
+            # from the initial step size
+            solver.update_settings(rho=_RHO_START)
+            solver.warm_start(x=plan_guess, y=np.zeros(layout.n_row))
+            result = solver.solve(raise_error=False)
+            iterations += int(result.info.iter)
         elapsed = time.perf_counter() - began
-        status = result.info.status_val
-        ok = status == osqp.SolverStatus.OSQP_SOLVED and result.x is not None and np.all(np.isfinite(result.x))
+        ok = self._solved(result)
         if ok:
             self._x, self._y = np.array(result.x), np.array(result.y)
             self._inputs = problem.unscale(self._x)[0]
@@ -271,19 +313,23 @@ class MpcController:
             MpcSolve(
                 t_s=t,
                 status=str(result.info.status),
-                iterations=int(result.info.iter),
+                iterations=iterations,
                 solve_time_s=elapsed,
                 fallback=not ok,
             )
         )
 
-    def _safe_torque(self, force_N: np.ndarray) -> np.ndarray:
-        """``B F`` of ``force_N`` pulled into the static box and the motor budget, then clipped to the limits."""
+    @staticmethod
+    def _solved(result) -> bool:
+        status = result.info.status_val
+        return status == osqp.SolverStatus.OSQP_SOLVED and result.x is not None and bool(np.all(np.isfinite(result.x)))
+
+    def _safe_forces(self, force_N: np.ndarray) -> np.ndarray:
+        """``force_N`` pulled into the static box and the motor budget [N]."""
         chain = self.model.chain
         lo, hi = chain.force_min_N, chain.force_max_N
         force = np.clip(force_N, lo, hi)
         total = force.sum()
         if total > chain.motor_force_budget_N:
             force = lo + (force - lo) * (chain.motor_force_budget_N - 4.0 * lo) / (total - 4.0 * lo)
-        limit = self.model.arm.torque_limit
-        return np.clip(chain.B @ force, -limit, limit)
+        return force

@@ -57,6 +57,19 @@ class PelvisMotionSamples:
             a[i] + frac * (a[i + 1] - a[i]) for a in (self.offset_m, self.velocity_m_s, self.acceleration_m_s2)
         )
 
+    def rows(self, t_s: np.ndarray) -> np.ndarray:
+        """(..., 6) offset, velocity, acceleration (forward, up) at times ``t_s`` [s], linear between samples.
+
+        The column order of the coupled simulation's environment rows (mount columns 0-5 of
+        :data:`~srl_planner.simulation.plant.ENV_COLUMNS`); outside the sampled span the end values.
+        """
+        t = np.asarray(t_s, dtype=float)
+        out = np.empty(t.shape + (6,))
+        for c, a in enumerate((self.offset_m, self.velocity_m_s, self.acceleration_m_s2)):
+            for j in range(2):
+                out[..., 2 * c + j] = np.interp(t, self.t_s, a[:, j])
+        return out
+
 
 @dataclass(frozen=True)
 class RandomPelvisMotion:

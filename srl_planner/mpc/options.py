@@ -158,3 +158,19 @@ class ContactModel:
             tangential_damping_Ns_m=load.b3_Ns_m,
             friction=friction,
         )
+
+    @classmethod
+    def from_wall(cls, wall) -> ContactModel:
+        """The coupled simulation's wall (:class:`~srl_planner.simulation.contact.WallContact`) as the MPC's contact.
+
+        The same normal and shear stiffness, damping and friction: the MPC predicts with the
+        contact the plant has (the wall's position is what it does not know; the force bias
+        estimate takes that up).
+        """
+        return cls(
+            normal_stiffness_N_m=wall.k_N_m,
+            normal_damping_Ns_m=wall.b_Ns_m,
+            tangential_stiffness_N_m=wall.tangential_k_N_m,
+            tangential_damping_Ns_m=wall.tangential_b_Ns_m,
+            friction=wall.friction,
+        )

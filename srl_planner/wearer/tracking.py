@@ -31,6 +31,7 @@ import numpy as np
 from ..actuation.force_control import Controller, PIGains, tune_pi
 from ..actuation.hydraulics import HydraulicChain
 from ..actuation.line_model import LineModel
+from ..core.controllers import ExtraController
 from ..core.errors import InputError
 from ..core.params import SrlParams
 from ..model.arm import Arm
@@ -90,6 +91,7 @@ class ControllerResult:
     bench_gains: PIGains | None
     margins: LoopMargins | None
     tuning: str
+    extra: dict | None = None  # further figures of this controller (the MPC's solver report)
 
     def to_json(self) -> dict:
         """Figures of the measured window (module docstring)."""
@@ -113,6 +115,7 @@ class ControllerResult:
             "bench_gains": gains(self.bench_gains),
             "tuning": self.tuning,
             "margins": None if self.margins is None else self.margins.to_json(),
+            **(self.extra or {}),
         }
 
 
@@ -123,11 +126,12 @@ class TrackingReport:
     results: tuple[ControllerResult, ...]
     drilling: DrillingVibration | None
     contact: WallContact
-    selected: Controller | None = None
+    selected: Controller | ExtraController | None = None
+    unplanned_motion: dict | None = None  # the wearer's unplanned motion applied, if any
 
-    def result(self, controller: Controller | str) -> ControllerResult:
+    def result(self, controller: Controller | ExtraController | str) -> ControllerResult:
         """The result of one controller."""
-        name = Controller(controller).value
+        name = _controller(controller).value
         for r in self.results:
             if r.name == name:
                 return r
@@ -142,6 +146,7 @@ class TrackingReport:
             "selected": None if self.selected is None else self.selected.value,
             "drilling": None if self.drilling is None else self.drilling.to_json(),
             "contact": self.contact.to_json(),
+            "unplanned_motion": self.unplanned_motion,
             "window": {
                 "rule": f"hold phases from {SETTLE_S:g} s after each hold begins",
                 "start_s": float(window[0]),
@@ -149,6 +154,10 @@ class TrackingReport:
             },
             "controllers": {r.name: r.to_json() for r in self.results},
         }
+
+
+def _controller(name: Controller | ExtraController | str) -> Controller | ExtraController:
+    return ExtraController.MPC if str(name) == ExtraController.MPC.value else Controller(name)
 
 
 @dataclass
@@ -230,6 +239,8 @@ def tracking_report(
     contact: WallContact | None = None,
     friction: float = 0.5,
     sway: bool = True,
+    mpc=None,
+    unplanned_motion=None,
 ) -> TrackingReport:
     """Simulate the contact of ``trajectory`` under each controller on the coupled arm (module docstring).
 
@@ -244,6 +255,10 @@ def tracking_report(
         contact: the wall (default: the paper's compliant load as the panel, with ``friction``).
         friction: the pad's Coulomb coefficient on the panel (the task's ``contact.friction``).
         sway: apply the mount motion.
+        mpc: :class:`~srl_planner.mpc.MpcOptions`: also simulate the receding-horizon MPC
+            (``controllers.mpc``, with its solver report), or ``None``.
+        unplanned_motion: :class:`~srl_planner.mpc.RandomPelvisMotion` added to the mount's
+            motion for every controller (the plan knows only the sway), or ``None``.
 
     Raises:
         InputError: no contact phase in ``trajectory``.
@@ -256,6 +271,17 @@ def tracking_report(
         contact = WallContact.from_params(params, friction=friction)
     setup = TrackingSetup.build(arm, trajectory, params=params, contact=contact, mount_motion=mount_motion)
     env = setup.environment(mount_motion=mount_motion, trajectory=trajectory, drilling=drilling, sway=sway)
+    unplanned = None
+    if unplanned_motion is not None:
+        from ..mpc.coupled import add_unplanned_motion
+
+        env, _ = add_unplanned_motion(env, setup.reference, setup.plant.options.substeps, unplanned_motion)
+        unplanned = {
+            "rms_m": list(unplanned_motion.rms_m),
+            "band_Hz": list(unplanned_motion.band_Hz),
+            "seed": unplanned_motion.seed,
+            "source": "assumption: band-limited random pelvis motion on top of the planned sway (srl_planner.mpc)",
+        }
     results = []
     for c in controllers:
         c = Controller(c)
@@ -270,9 +296,17 @@ def tracking_report(
                 tuning="planned torques through the allocation" if tuned is None else tuned[3],
             )
         )
+    if mpc is not None:
+        from ..mpc.coupled import mpc_model_for, simulate_mpc
+
+        run, solver = simulate_mpc(setup, mpc_model_for(setup, trajectory, mpc), env)
+        o = mpc
+        tuning = f"receding horizon {o.horizon_s:g} s, {o.knots} knots, re-solved at {o.rate_Hz:g} Hz (OSQP)"
+        results.append(ControllerResult("mpc", run, None, None, None, tuning, extra=solver.to_json()))
     return TrackingReport(
         results=tuple(results),
         drilling=drilling,
         contact=contact,
-        selected=None if selected is None else Controller(selected),
+        selected=None if selected is None else _controller(selected),
+        unplanned_motion=unplanned,
     )
