@@ -1,13 +1,19 @@
-"""The receding-horizon MPC: model, QP, limits, fallback, and behaviour in a small plant (tests/mpc_plant.py)."""
+"""The receding-horizon MPC: model, QP, limits, fallback, and behaviour in the coupled 1.5 kHz simulation.
+
+The behaviour tests run the MPC through :func:`srl_planner.simulation.run.simulate` on the
+coupled arm (:class:`~srl_planner.simulation.plant.CoupledArm`), with the simulation's own
+:class:`~srl_planner.simulation.controllers.Measurement` and its allocator every tick: a still
+hold at the panel posture, the wall placed so the plan is an exact equilibrium (as in
+``tests/test_tracking.py``).
+"""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from mpc_plant import Measurement, PlanOpenLoop, Plant, hold_setup, hold_trajectory, planned_forces, planned_mount
 
-from srl_planner.actuation.allocation import Allocator
+from srl_planner.actuation.hydraulics import HydraulicChain
 from srl_planner.errors import InputError
 from srl_planner.mpc import (
     ContactModel,
@@ -17,36 +23,78 @@ from srl_planner.mpc import (
     RandomPelvisMotion,
     linearise_knot,
 )
+from srl_planner.mpc.coupled import add_unplanned_motion, mpc_model_for, simulate_mpc
 from srl_planner.mpc.linearise import ND
+from srl_planner.planning.trajectory import Trajectory
+from srl_planner.simulation.contact import WallContact
+from srl_planner.simulation.controllers import LineLoopController, Measurement
+from srl_planner.simulation.plant import CoupledArm, PlantOptions
+from srl_planner.simulation.reference import ContactReference
+from srl_planner.wearer.tracking import TrackingSetup
 
-Q_HOLD = np.array([-0.714, 2.065])  # [rad] the panel task's hold posture
-T0, T1 = 0.4, 1.0  # [s] the hold window the tests run
+FORCE_N = 23.0  # [N] the paper's panel holding force
+HOLD_S = 0.6  # [s] length of the simulated hold
+SETTLE_S = 0.1  # [s] the first part of a disturbed run left out of the band (the motion starts moving)
 
 
 @pytest.fixture(scope="module")
-def hold_plan(arm):
-    return hold_trajectory(arm, Q_HOLD, force_N=23.0, press_s=0.3, hold_s=1.0)
+def q_hold(arm):
+    return arm.inverse_kinematics((0.43, 0.144))[0].q  # the panel task's hold posture
 
 
-@pytest.fixture(scope="module")
-def model(arm, hold_plan):
-    return MpcModel(arm, hold_plan, MpcOptions(), span_s=(T0, T1))
-
-
-def _plant(arm, plan, model, extra=None):
-    c = model.contact
-    q0, v0, wall, anchor = hold_setup(arm, plan, c, T0)
-    plant = Plant(
-        arm,
-        wall,
-        c.normal_stiffness_N_m,
-        c.normal_damping_Ns_m,
-        c.tangential_stiffness_N_m,
-        c.tangential_damping_Ns_m,
-        c.friction,
-        planned_mount(plan, extra),
+def _hold(arm, q, duration_s=HOLD_S, dt=0.01):
+    """A still hold at ``q`` pushing FORCE_N into the wall: static torques, no sway."""
+    t = np.arange(0.0, duration_s + 0.5 * dt, dt)
+    n = t.size
+    f = np.array([FORCE_N, 0.0])
+    return Trajectory(
+        t=t,
+        q=np.tile(q, (n, 1)),
+        v=np.zeros((n, 2)),
+        a=np.zeros((n, 2)),
+        tau=np.tile(arm.static_torques(q, f), (n, 1)),
+        force_on_env=np.tile(f, (n, 1)),
+        phase=np.array(["hold"] * n, dtype=object),
+        mount_offset=np.zeros((n, 2)),
+        mount_acceleration=np.zeros((n, 2)),
     )
-    return plant, q0, v0, anchor, planned_forces(arm.params, plan.tau[-1])
+
+
+@pytest.fixture(scope="module")
+def hold_plan(arm, q_hold):
+    return _hold(arm, q_hold)
+
+
+def _setup(arm, q, plan, ideal: bool) -> TrackingSetup:
+    contact = WallContact()
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q)
+    plant = CoupledArm(
+        arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m, options=PlantOptions(ideal_lines=ideal)
+    )
+    return TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(plan, plant.dt_s), None, {})
+
+
+@pytest.fixture(scope="module")
+def setups(arm, q_hold, hold_plan):
+    return {ideal: _setup(arm, q_hold, hold_plan, ideal) for ideal in (True, False)}
+
+
+@pytest.fixture(scope="module")
+def model(setups, hold_plan):
+    return mpc_model_for(setups[False], hold_plan, MpcOptions())
+
+
+def _measurement(t, q, v, force, pressure, mount=(0.0, 0.0), mount_acc=(0.0, 0.0)):
+    return Measurement(
+        t_s=t,
+        q=np.asarray(q, dtype=float),
+        v=np.asarray(v, dtype=float),
+        force_N=float(force),
+        pressure_Pa=np.asarray(pressure, dtype=float),
+        mount_offset_m=np.asarray(mount, dtype=float),
+        mount_velocity_m_s=np.zeros(2),
+        mount_acceleration_m_s2=np.asarray(mount_acc, dtype=float),
+    )
 
 
 def _forward_dynamics(arm, contact, q_ref, v_ref, tau, f_ref, acc, x, dtau, d):
@@ -89,13 +137,20 @@ def test_linearisation_matches_finite_differences(arm):
     assert np.allclose(lin.E[:, :7], E, rtol=1e-6, atol=1e-6 * np.abs(E).max())
 
 
-def test_no_disturbance_reproduces_the_plan(arm, hold_plan, model):
-    plant, q0, v0, anchor, force0 = _plant(arm, hold_plan, model)
-    controller = MpcController(model)
-    out = plant.run(controller, T0, T1, q0, v0, anchor, force0)
-    assert controller.report().fallbacks == 0
-    assert np.max(np.abs(out["f"][:, 0] - 23.0)) < 1e-3
-    assert np.max(np.abs(out["tau_demand"] - hold_plan.tau[-1])) < 1e-3
+@pytest.mark.parametrize("ideal", [True, False])
+def test_no_disturbance_reproduces_the_plan(setups, hold_plan, model, ideal):
+    """From the plan's equilibrium, with no disturbance: force and torques within 1e-3 of the plan."""
+    setup = setups[ideal]
+    run, report = simulate_mpc(setup, model, setup.environment())
+    assert not run.diverged and report.fallbacks == 0 and len(report.solves) > 50
+    assert np.max(np.abs(run.force_N - FORCE_N)) < 1e-3
+    assert np.max(np.abs(run.tau_demand_Nm - hold_plan.tau[0])) < 1e-3
+    assert run.contact_lost_s is None
+
+
+def test_mpc_is_a_line_loop_controller(model):
+    """The simulation sends the QP's forces as the clutch commands (the QP's limits are the applied input's)."""
+    assert isinstance(MpcController(model), LineLoopController)
 
 
 def _dense_qp(values):
@@ -110,7 +165,7 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     import osqp
 
     options = MpcOptions(horizon_s=0.04, knots=4)
-    small = MpcModel(arm, hold_plan, options, span_s=(T0, T0 + 0.1))
+    small = MpcModel(arm, hold_plan, options, span_s=(0.1, 0.2))
     rng = np.random.default_rng(seed)
     problem = small.problem
     disturbance = np.zeros((options.knots + 1, ND))
@@ -160,6 +215,14 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     assert np.allclose(forces_osqp, forces_exact, atol=1e-3)  # [N]
 
 
+def _assert_inside_the_limits(arm, forces_N: np.ndarray, chain: HydraulicChain) -> None:
+    forces_N = np.atleast_2d(forces_N)
+    assert np.all(np.isfinite(forces_N))
+    assert np.all(forces_N >= chain.force_min_N * (1 - 1e-12)) and np.all(forces_N <= chain.force_max_N * (1 + 1e-12))
+    assert np.all(forces_N.sum(axis=1) <= chain.motor_force_budget_N * (1 + 1e-12))
+    assert np.all(np.abs(forces_N @ chain.B.T) <= arm.torque_limit + 1e-9)
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     dq=st.tuples(*[st.floats(-0.05, 0.05)] * 2),
@@ -169,50 +232,73 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     mount=st.tuples(*[st.floats(-0.03, 0.03)] * 2),
     mount_acc=st.tuples(*[st.floats(-5.0, 5.0)] * 2),
 )
-def test_applied_input_never_exceeds_a_hard_limit(arm, model, dq, dv, force, pressure, mount, mount_acc):
+def test_commands_never_exceed_a_hard_limit(arm, q_hold, model, dq, dv, force, pressure, mount, mount_acc):
+    """Whatever the measurement, the clutch commands stay in the box, the motor budget and the torque limits."""
+    chain = HydraulicChain.from_params(arm.params)
     controller = MpcController(model)
-    allocator = Allocator(arm.params, rate_limit=False)
     for step in range(3):
-        m = Measurement(
-            t_s=T0 + 0.01 * step,
-            q=Q_HOLD + np.array(dq),
-            v=np.array(dv),
-            force_N=force,
-            pressure_Pa=np.array(pressure),
-            mount_offset_m=np.array(mount),
-            mount_velocity_m_s=np.zeros(2),
-            mount_acceleration_m_s2=np.array(mount_acc),
-        )
+        m = _measurement(0.1 + 0.01 * step, q_hold + np.array(dq), dv, force, pressure, mount, mount_acc)
         tau = controller.joint_torque_demand(m)
-        assert np.all(np.isfinite(tau))
+        command = controller.clutch_force_command_N(m, np.full(4, chain.force_min_N))
         assert np.all(np.abs(tau) <= arm.torque_limit + 1e-12)
-        assert all(allocator.allocate(tau).reached)  # inside the cylinders' box and the motor budget
+        _assert_inside_the_limits(arm, command, chain)
 
 
-def test_infeasible_qp_falls_back_and_says_so(arm, model):
+@pytest.fixture(scope="module")
+def disturbed_runs(setups, hold_plan, model):
+    """MPC and open loop on both line models under the unplanned motion of two seeds."""
+    out = {}
+    for seed in (3, 4):
+        motion = RandomPelvisMotion(seed=seed)
+        for ideal, setup in setups.items():
+            env, _ = add_unplanned_motion(setup.environment(), setup.reference, 1, motion)
+            run, report = simulate_mpc(setup, model, env)
+            out[seed, ideal] = {"mpc": run, "open_loop": setup.run("open_loop", env), "report": report}
+    return out
+
+
+def test_applied_input_never_exceeds_a_hard_limit_in_the_simulation(arm, disturbed_runs):
+    """Under the unplanned motion, every clutch command, joint angle and velocity the MPC produces is inside its limit."""
+    chain = HydraulicChain.from_params(arm.params)
+    for runs in disturbed_runs.values():
+        run = runs["mpc"]
+        assert not run.diverged and runs["report"].fallbacks == 0
+        _assert_inside_the_limits(arm, run.command_N, chain)
+        assert np.all(run.q >= arm.lower) and np.all(run.q <= arm.upper)
+        assert np.all(np.abs(run.v) <= arm.velocity_limit)
+        assert np.all(run.force_N > 0.0)
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_mpc_band_narrower_than_open_loop_under_unplanned_motion(disturbed_runs, seed):
+    """With the actuator the MPC models (ideal lines: force commands applied at once), its band beats open loop's."""
+    runs = disturbed_runs[seed, True]
+    late = runs["mpc"].reference.t_s >= SETTLE_S
+    width = {name: np.ptp(runs[name].error_N[late]) for name in ("mpc", "open_loop")}
+    assert width["mpc"] < width["open_loop"]
+
+
+def test_infeasible_qp_falls_back_and_says_so(arm, q_hold, model):
     controller = MpcController(model)
     fast = np.array([20.0, -20.0])  # [rad/s] far beyond the velocity limits: no input brings it back in 10 ms
-    m = Measurement(T0, Q_HOLD, fast, 23.0, np.full(4, 1e5), np.zeros(2), np.zeros(2), np.zeros(2))
+    m = _measurement(0.1, q_hold, fast, FORCE_N, np.full(4, 1e5))
     tau = controller.joint_torque_demand(m)
     report = controller.report()
-    assert report.fallbacks == 1 and report.fallback_times_s == (T0,)
+    assert report.fallbacks == 1 and report.fallback_times_s == (0.1,)
     assert report.solves[0].status != "solved"
     assert np.all(np.abs(tau) <= arm.torque_limit)
     assert report.to_json()["fallbacks"] == 1
 
 
-@pytest.mark.parametrize("seed", [3, 4])
-def test_mpc_band_narrower_than_open_loop_under_unplanned_motion(arm, hold_plan, model, seed):
-    motion = RandomPelvisMotion(seed=seed).sample(T1 - T0 + 0.01, t0_s=T0)
-    plant, q0, v0, anchor, force0 = _plant(arm, hold_plan, model, motion)
-    widths = {}
-    for controller in (PlanOpenLoop(hold_plan), MpcController(model)):
-        out = plant.run(controller, T0, T1, q0, v0, anchor, force0)
-        error = out["f"][out["t"] >= T0 + 0.1, 0] - 23.0
-        widths[controller.name] = error.max() - error.min()
-        assert np.all(np.abs(out["tau_demand"]) <= arm.torque_limit)
-        assert np.all(np.abs(out["v"]) <= arm.velocity_limit)
-    assert widths["mpc"] < widths["open_loop"]
+def test_iteration_cap_falls_back_through_a_whole_run(arm, setups, hold_plan):
+    """OSQP capped at 1 iteration: every solve falls back, the run completes and the report counts them."""
+    setup = setups[False]
+    capped = mpc_model_for(setup, hold_plan, MpcOptions(max_iter=1))
+    run, report = simulate_mpc(setup, capped, setup.environment())
+    assert report.fallbacks == len(report.solves) > 50
+    assert all(s.status == "maximum iterations reached" for s in report.solves)
+    assert not run.diverged and np.all(np.isfinite(run.force_N))
+    _assert_inside_the_limits(arm, run.command_N, HydraulicChain.from_params(arm.params))
 
 
 def test_options_are_validated():
