@@ -72,3 +72,60 @@ def test_bad_keys_are_named(mutate, match):
     mutate(d)
     with pytest.raises(TaskError, match=match):
         parse_task(d, "x.toml")
+
+
+def test_the_shipped_mpc_task_asks_for_the_mpc_and_the_unplanned_motion():
+    from srl_planner.mpc import RandomPelvisMotion
+    from srl_planner.pipeline import _tracking_extras
+    from srl_planner.tasks import load_task
+
+    task = load_task(tasks_dir() / "panel_hold_mpc_random.toml")
+    extras = _tracking_extras(task)
+    assert extras["mpc"] == MpcOptions(horizon_s=0.2, knots=20, rate_Hz=100.0)
+    assert extras["unplanned_motion"] == RandomPelvisMotion(rms_m=(0.005, 0.002), seed=0)
+    assert _tracking_extras(load_task(PANEL)) == {}
+
+
+def test_tracking_report_has_the_mpc_with_the_keys_of_the_other_controllers(arm, monkeypatch):
+    import json
+
+    from srl_planner.wearer import tracking
+
+    # only open loop and the MPC run here: skip the bench PI tuning (seconds) the setup does for the PIs
+    monkeypatch.setattr(tracking, "arm_gains", lambda loops, params: {})
+
+    import numpy as np
+
+    from srl_planner.core.controllers import Controller
+    from srl_planner.mpc import RandomPelvisMotion
+    from srl_planner.planning.trajectory import Trajectory
+    q = arm.inverse_kinematics((0.43, 0.144))[0].q
+    t = np.arange(0.0, 0.805, 0.01)
+    n = t.size
+    force = np.outer(np.clip(t / 0.2, 0.0, 1.0) * 23.0, (1.0, 0.0))  # press over 0.2 s, then hold
+    plan = Trajectory(
+        t=t,
+        q=np.tile(q, (n, 1)),
+        v=np.zeros((n, 2)),
+        a=np.zeros((n, 2)),
+        tau=np.array([arm.static_torques(q, f) for f in force]),
+        force_on_env=force,
+        phase=np.where(t < 0.2, "press", "hold").astype(object),
+        mount_offset=np.zeros((n, 2)),
+        mount_acceleration=np.zeros((n, 2)),
+    )
+    report = tracking.tracking_report(
+        arm,
+        plan,
+        controllers=(Controller.OPEN_LOOP,),
+        selected="mpc",
+        mpc=MpcOptions(),
+        unplanned_motion=RandomPelvisMotion(seed=1),
+    )
+    doc = json.loads(json.dumps(report.to_json()))
+    assert doc["selected"] == "mpc" and doc["unplanned_motion"]["seed"] == 1
+    mpc, open_loop = doc["controllers"]["mpc"], doc["controllers"]["open_loop"]
+    assert set(mpc) >= set(open_loop)
+    assert {"fallbacks", "solve_median_s", "solve_p99_s", "osqp_iterations_median"} <= set(mpc)
+    assert mpc["solves"] > 50 and mpc["fallbacks"] >= 0
+    assert report.result("mpc").run.controller == "mpc"
