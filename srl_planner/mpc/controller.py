@@ -16,7 +16,9 @@ the QP of the window is written into the OSQP workspace set up once (``update`` 
 solution shifted by the knots elapsed. Between solves the input of the current knot is
 held (the model's zero-order hold). A solve that is not ``solved`` (infeasible, iteration
 cap, numerical trouble) falls back to the previous solution's inputs, shifted; before any
-solution, to the planned allocation.
+solution, to the planned allocation. While the load cell reads no force (off the wall, where
+the model's wall would pull) the plan's torques are applied through the allocation and the
+force-bias estimate is held; the MPC re-solves at the first tick back in contact.
 
 **The applied input is the QP's input.** The QP's decision variables are the four cylinder
 forces, and its hard limits (preload and rating/clutch cap per cylinder, motor budget, joint
@@ -71,9 +73,11 @@ class MpcReport:
         solves: every re-solve, in time order.
         fallbacks: how many solves fell back to the previous plan's shifted input.
         fallback_times_s: when [s].
+        off_wall_s: time [s] the load cell read no force, the plan's torques applied instead.
     """
 
     solves: tuple[MpcSolve, ...]
+    off_wall_s: float = 0.0
 
     @property
     def fallbacks(self) -> int:
@@ -96,6 +100,7 @@ class MpcReport:
             "solve_median_s": float(np.median(times)),
             "solve_p99_s": float(np.percentile(times, 99)),
             "osqp_iterations_median": float(np.median(iters)),
+            "off_wall_s": self.off_wall_s,
         }
 
 
@@ -185,10 +190,11 @@ class MpcController:
         self._y: np.ndarray | None = None
         self._solves: list[MpcSolve] = []
         self._command: np.ndarray | None = None
+        self._off_wall_ticks = 0
 
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
-        return MpcReport(solves=tuple(self._solves))
+        return MpcReport(solves=tuple(self._solves), off_wall_s=self._off_wall_ticks / self.model.params.line.controller_rate_Hz)
 
     @property
     def force_bias_N(self) -> float:
@@ -207,6 +213,13 @@ class MpcController:
         dmd = np.asarray(measurement.mount_velocity_m_s, dtype=float) - ref[8:10]
         dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]
         self._update_bias(t, float(measurement.force_N), ref, dx0, dm, dmd)
+        if not measurement.force_N > 0.0:
+            # off the wall the model (the arm on a spring-damper wall) does not hold: the plan's
+            # torques, allocated, bring the pad back; the MPC re-solves once the load cell reads force
+            self._off_wall_ticks += 1
+            self._command = None
+            self._next_solve_t = -np.inf
+            return ref[12:14].copy()
         if t >= self._next_solve_t - 1e-12:
             force_now = np.asarray(measurement.pressure_Pa, dtype=float) * self._area
             self._solve(t, dx0, dm, dmd, dma, force_now)
@@ -230,11 +243,16 @@ class MpcController:
         return self._command
 
     def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
-        """Low-pass the measured minus the model's exact normal force at the measured state."""
+        """Low-pass the measured minus the model's exact normal force at the measured state.
+
+        Held while the load cell reads no force: off the wall the model's force (a spring that
+        would pull) says nothing about the contact, and integrating it would build a bias that
+        makes the MPC believe it pushes hard while it is off the wall.
+        """
         tc = self.options.force_bias_time_constant_s
         plan = self.model.plan
         j = plan.index(t)
-        if tc <= 0.0 or not plan.in_contact[j]:
+        if tc <= 0.0 or not plan.in_contact[j] or force_N <= 0.0:
             self._last_t = t
             return
         d = np.zeros(ND)
