@@ -74,9 +74,7 @@ def _prepare(args) -> dict:
     force0 = float(knots.force_on_env[0, 0])
     pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q0)
     wall = float(pad[0] + sway.position(knots.t[0])[0] - force0 / contact.k_N_m)  # the plan is an equilibrium at t0
-    plant = CoupledArm(
-        arm, contact=contact, wall_forward_m=wall, options=PlantOptions(ideal_lines=args.ideal_lines)
-    )
+    plant = CoupledArm(arm, contact=contact, wall_forward_m=wall, options=PlantOptions(ideal_lines=args.ideal_lines))
     reference = ContactReference.from_trajectory(knots, plant.dt_s)
     setup = TrackingSetup(arm, arm.params, plant, reference, None, gains)
     options = MpcOptions(horizon_s=args.horizon_s, knots=args.knots, rate_Hz=args.rate_Hz)

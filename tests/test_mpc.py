@@ -258,7 +258,7 @@ def disturbed_runs(setups, hold_plan, model):
 
 
 def test_applied_input_never_exceeds_a_hard_limit_in_the_simulation(arm, disturbed_runs):
-    """Under the unplanned motion, every clutch command, joint angle and velocity the MPC produces is inside its limit."""
+    """Under the unplanned motion, every clutch command, joint angle and velocity of the MPC's runs is in its limits."""
     chain = HydraulicChain.from_params(arm.params)
     for runs in disturbed_runs.values():
         run = runs["mpc"]

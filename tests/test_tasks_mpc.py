@@ -99,6 +99,7 @@ def test_tracking_report_has_the_mpc_with_the_keys_of_the_other_controllers(arm,
     from srl_planner.core.controllers import Controller
     from srl_planner.mpc import RandomPelvisMotion
     from srl_planner.planning.trajectory import Trajectory
+
     q = arm.inverse_kinematics((0.43, 0.144))[0].q
     t = np.arange(0.0, 0.805, 0.01)
     n = t.size

@@ -4,8 +4,9 @@ A linear time-varying MPC around the planned trajectory: the arm in contact line
 with Pinocchio's derivatives at every knot (:mod:`.linearise`), the four cylinder forces
 as inputs with the allocation's limits written into the QP (:mod:`.qp`, :mod:`.problem`),
 solved by OSQP set up once and updated in place (:mod:`.controller`). The controller
-implements the coupled simulation's ``ForceController`` protocol. :mod:`.disturbance`
-makes the unplanned pelvis motion it is tested against.
+implements the coupled simulation's line-loop controller protocol (the QP's forces are the
+clutch commands); :mod:`.coupled` runs it in :func:`srl_planner.simulation.run.simulate`.
+:mod:`.disturbance` makes the unplanned pelvis motion it is tested against.
 """
 
 import importlib

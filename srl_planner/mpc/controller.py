@@ -194,7 +194,8 @@ class MpcController:
 
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
-        return MpcReport(solves=tuple(self._solves), off_wall_s=self._off_wall_ticks / self.model.params.line.controller_rate_Hz)
+        rate = self.model.params.line.controller_rate_Hz
+        return MpcReport(solves=tuple(self._solves), off_wall_s=self._off_wall_ticks / rate)
 
     @property
     def force_bias_N(self) -> float:
