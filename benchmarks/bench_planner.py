@@ -34,7 +34,7 @@ from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
 from srl_planner.planning.cache import MEMORY as _MEMORY
 
 REPEATS = 11
-PEERS = next(  # ../shared/peers from the repository (or from its worktree folder)
+PEERS = next(  # ../shared/peers beside the repository
     (
         p / "shared" / "peers" / "crocoddyl_reference.py"
         for p in Path(__file__).resolve().parents[1:4]

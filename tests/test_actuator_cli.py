@@ -33,7 +33,7 @@ def test_json_has_the_issue_keys(json_run):
     assert set(report["tracking_rms_N"]) == {"open_loop", "force_pi", "pressure_pi"}
     assert 0.0 < report["backdrive_force_ratio"] < 1.0
     assert abs(report["bandwidth_Hz"]["blocked"] / 25.4 - 1.0) < 0.1
-    # the tuned loops' margins and figures (issue 12 A.3)
+    # the tuned loops' margins and figures
     for key in ("gain_margin_dB", "phase_margin_deg", "crossover_Hz", "kp", "ki"):
         assert set(report[key]) == {"force_pi", "pressure_pi"}, key
     assert set(report["overshoot_pct"]) == {"open_loop", "force_pi", "pressure_pi"}

@@ -36,7 +36,7 @@ from srl_planner.tasks import load_task
 from srl_planner.wearer.tracking import TrackingSetup, arm_gains, tracking_report
 
 FORCE_N = 23.0  # [N] the paper's panel holding force
-PAPER_BAND_TEST_N = 2.5  # [N] issue 12: the load-cell loop's drilling band within ±2.5 N
+PAPER_BAND_TEST_N = 2.5  # [N] the load-cell loop's drilling band must stay within ±2.5 N (the paper: about ±2 N)
 RELIN = 0.0001
 
 
