@@ -54,3 +54,23 @@ def library() -> PlannedLibrary:
         files[task.name] = path
         results[task.name] = pipeline.plan(task)
     return PlannedLibrary(pipeline=pipeline, files=files, results=results)
+
+
+def still_hold(arm: Arm, q, force_N: float, duration_s: float, dt: float = 0.01):
+    """A still hold at ``q`` [rad] pushing ``force_N`` [N] for ``duration_s`` [s]: static torques, no sway."""
+    from srl_planner.planning.trajectory import Trajectory
+
+    t = np.arange(0.0, duration_s + 0.5 * dt, dt)
+    n = t.size
+    f = np.array([force_N, 0.0])
+    return Trajectory(
+        t=t,
+        q=np.tile(q, (n, 1)),
+        v=np.zeros((n, 2)),
+        a=np.zeros((n, 2)),
+        tau=np.tile(arm.static_torques(q, f), (n, 1)),
+        force_on_env=np.tile(f, (n, 1)),
+        phase=np.array(["hold"] * n, dtype=object),
+        mount_offset=np.zeros((n, 2)),
+        mount_acceleration=np.zeros((n, 2)),
+    )

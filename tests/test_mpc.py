@@ -10,6 +10,7 @@ hold at the panel posture, the wall placed so the plan is an exact equilibrium (
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import still_hold
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -25,7 +26,6 @@ from srl_planner.mpc import (
 )
 from srl_planner.mpc.coupled import add_unplanned_motion, mpc_model_for, simulate_mpc
 from srl_planner.mpc.linearise import ND
-from srl_planner.planning.trajectory import Trajectory
 from srl_planner.simulation.contact import WallContact
 from srl_planner.simulation.controllers import LineLoopController, Measurement
 from srl_planner.simulation.plant import CoupledArm, PlantOptions
@@ -43,21 +43,8 @@ def q_hold(arm):
 
 
 def _hold(arm, q, duration_s=HOLD_S, dt=0.01):
-    """A still hold at ``q`` pushing FORCE_N into the wall: static torques, no sway."""
-    t = np.arange(0.0, duration_s + 0.5 * dt, dt)
-    n = t.size
-    f = np.array([FORCE_N, 0.0])
-    return Trajectory(
-        t=t,
-        q=np.tile(q, (n, 1)),
-        v=np.zeros((n, 2)),
-        a=np.zeros((n, 2)),
-        tau=np.tile(arm.static_torques(q, f), (n, 1)),
-        force_on_env=np.tile(f, (n, 1)),
-        phase=np.array(["hold"] * n, dtype=object),
-        mount_offset=np.zeros((n, 2)),
-        mount_acceleration=np.zeros((n, 2)),
-    )
+    """A still hold at ``q`` pushing FORCE_N into the wall."""
+    return still_hold(arm, q, FORCE_N, duration_s, dt)
 
 
 @pytest.fixture(scope="module")

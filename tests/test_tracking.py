@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import still_hold
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal
@@ -57,21 +58,8 @@ def _until(traj, t_end_s):
 
 
 def _hold(arm, q, force_N, duration_s=0.6, dt=0.01):
-    """A still hold at ``q`` pushing ``force_N`` into the wall: static torques, no sway."""
-    t = np.arange(0.0, duration_s + 0.5 * dt, dt)
-    n = t.size
-    f = np.array([force_N, 0.0])
-    return Trajectory(
-        t=t,
-        q=np.tile(q, (n, 1)),
-        v=np.zeros((n, 2)),
-        a=np.zeros((n, 2)),
-        tau=np.tile(arm.static_torques(q, f), (n, 1)),
-        force_on_env=np.tile(f, (n, 1)),
-        phase=np.array(["hold"] * n, dtype=object),
-        mount_offset=np.zeros((n, 2)),
-        mount_acceleration=np.zeros((n, 2)),
-    )
+    """A still hold at ``q`` pushing ``force_N`` into the wall."""
+    return still_hold(arm, q, force_N, duration_s, dt)
 
 
 @pytest.fixture(scope="module")
