@@ -1,6 +1,7 @@
 """Docs that run: every script in examples/ and every Python block of README.md."""
 
 import re
+import runpy
 import subprocess
 import sys
 from pathlib import Path
@@ -11,12 +12,23 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 
 
+# One example runs as its own process, as a user runs it; the others run as ``__main__`` in this
+# process (same script, same working folder, no arguments), which spares a Python start-up each.
+STANDALONE = "allocate_torques"
+
+
 @pytest.mark.parametrize("script", EXAMPLES, ids=[p.stem for p in EXAMPLES])
-def test_example_runs(script, tmp_path):
-    res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert res.stdout.strip(), "an example prints what it found"
-    assert "Traceback" not in res.stderr
+def test_example_runs(script, tmp_path, monkeypatch, capsys):
+    if script.stem == STANDALONE:
+        res = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        assert res.stdout.strip(), "an example prints what it found"
+        assert "Traceback" not in res.stderr
+        return
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [str(script)])
+    runpy.run_path(str(script), run_name="__main__")
+    assert capsys.readouterr().out.strip(), "an example prints what it found"
 
 
 def readme_blocks() -> list[str]:

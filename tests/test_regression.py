@@ -165,7 +165,7 @@ def test_pipeline_peaks_and_planner_verification_read_one_table(library):
 
 def test_pipeline_evaluator_row_agrees_with_check(library):
     """The pipeline evaluator's default row is the check's verdict, task by task."""
-    subset = [tasks_dir() / "contact_above_range.toml", tasks_dir() / "light_panel_hold.toml"]
+    subset = [tasks_dir() / "wall_out_of_reach.toml", tasks_dir() / "light_panel_hold.toml"]
     row = evaluate_design({}, subset, Evaluator.PIPELINE, pipeline=library.pipeline)
     assert list(row.tasks) == [p.stem for p in subset]
     assert list(row.feasible) == [library.results[p.stem].feasible for p in subset]
