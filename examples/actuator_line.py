@@ -5,8 +5,10 @@ Run: python examples/actuator_line.py
 
 import numpy as np
 
-from srl_planner.actuation.force_control import Controller, paper_experiment_reference, simulate
-from srl_planner.actuation.line_model import LineModel, LoadCase, force_bandwidth
+from srl_planner.actuation.bench_reference import paper_experiment_reference
+from srl_planner.actuation.force_control import Controller, simulate
+from srl_planner.actuation.line_model import LineModel, LoadCase
+from srl_planner.actuation.line_response import force_bandwidth
 
 line = LineModel.from_params(load_case=LoadCase.COMPLIANT)  # Table 1 + the paper's compliant test load
 print(f"open-loop force bandwidth on the compliant load: {force_bandwidth(line).bandwidth_Hz:.2f} Hz")

@@ -8,25 +8,23 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
+from srl_planner.actuation.bench_reference import paper_experiment_reference, rise_time_s, step_metrics
 from srl_planner.actuation.force_control import (
-    TUNING_GAIN_MARGIN_DB,
     Controller,
     PIGains,
     closed_loop,
+    open_loop_gain,
+    pressure_reference_gain,
+    simulate,
+)
+from srl_planner.actuation.line_model import LineModel, LoadCase, LoadImpedance, Signal
+from srl_planner.actuation.loop_analysis import (
     continuous_max_stable_gain,
     loop_frequency_response,
     max_stable_gain,
-    open_loop_gain,
-    paper_experiment_reference,
-    pressure_reference_gain,
-    rise_time_s,
-    simulate,
     spectral_radius,
-    step_metrics,
-    tune_pi,
 )
-from srl_planner.actuation.line_model import LineModel, LoadCase, LoadImpedance, Signal
-from srl_planner.actuation.pi_tuning import evaluate_gains, pareto_front
+from srl_planner.actuation.pi_tuning import TUNING_GAIN_MARGIN_DB, evaluate_gains, pareto_front, tune_pi
 from srl_planner.core.errors import InputError
 from srl_planner.core.params import SrlParams
 

@@ -8,18 +8,13 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from srl_planner.actuation.line_model import (
+from srl_planner.actuation.line_file import load_line_file
+from srl_planner.actuation.line_model import Input, LineModel, LoadCase, LoadImpedance, Signal, zoh_discretize
+from srl_planner.actuation.line_response import (
     BackdriveMotion,
-    Input,
-    LineModel,
-    LoadCase,
-    LoadImpedance,
-    Signal,
     backdrivability,
     force_bandwidth,
-    load_line_file,
     paper_transfer_functions,
-    zoh_discretize,
 )
 from srl_planner.core.errors import ParameterError
 from srl_planner.core.params import SrlParams

@@ -34,53 +34,6 @@ from ..core.controllers import Controller
 from ..core.errors import InputError
 from .line_model import Input, LineModel, Signal, StateSpace, modal_run
 
-_ELSEWHERE = {
-    "loop_analysis": (
-        "LoopMargins",
-        "spectral_radius",
-        "max_stable_gain",
-        "continuous_max_stable_gain",
-        "closed_loop_bandwidth",
-        "loop_system",
-        "loop_frequency_response",
-        "loop_margins",
-    ),
-    "bench_reference": (
-        "ExperimentReference",
-        "StepMetrics",
-        "paper_experiment_reference",
-        "step_metrics",
-        "rise_time_s",
-    ),
-    "pi_tuning": ("TunedPI", "TuningPoint", "ParetoPoint", "TUNING_GAIN_MARGIN_DB", "tune_pi", "pareto_front"),
-}
-
-__all__ = [
-    "Controller",
-    "PIGains",
-    "Simulation",
-    "MEASURED_SIGNAL",
-    "measured_signal",
-    "open_loop_gain",
-    "pressure_reference_gain",
-    "pi_system",
-    "closed_loop",
-    "simulate",
-    # re-exported (lazily) from the analysis, reference and tuning modules
-    *(name for names in _ELSEWHERE.values() for name in names),
-]
-
-
-def __getattr__(name: str):
-    """Names that live in the modules built on this one, re-exported lazily (no import circle)."""
-    for module, names in _ELSEWHERE.items():
-        if name in names:
-            import importlib
-
-            return getattr(importlib.import_module(f"{__package__}.{module}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 MEASURED_SIGNAL = {Controller.FORCE_PI: Signal.LOAD_CELL_FORCE, Controller.PRESSURE_PI: Signal.MASTER_FORCE}
 """The signal each PI loop feeds back (the pressure loop in newton-equivalent ``P A_slave``)."""
 _MEASURED = MEASURED_SIGNAL

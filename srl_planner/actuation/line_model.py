@@ -67,29 +67,6 @@ from ..core.errors import InputError
 from ..core.params import HydraulicParams, LineParams, SrlParams
 from .line_load import LoadCase, LoadImpedance, check_number
 
-_ELSEWHERE = {
-    "line_response": (
-        "Bandwidth",
-        "BackdriveMotion",
-        "Backdrivability",
-        "force_bandwidth",
-        "backdrivability",
-        "paper_transfer_functions",
-    ),
-    "line_file": ("load_line_file",),
-}
-
-
-def __getattr__(name: str):
-    """Names of the modules built on this one (responses, the line file), re-exported lazily."""
-    for module, names in _ELSEWHERE.items():
-        if name in names:
-            import importlib
-
-            return getattr(importlib.import_module(f"{__package__}.{module}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 __all__ = [
     "LoadCase",
     "Signal",
@@ -102,7 +79,6 @@ __all__ = [
     "modal_run",
     "check_number",
     # re-exported (lazily) from the response and file modules
-    *(name for names in _ELSEWHERE.values() for name in names),
 ]
 
 

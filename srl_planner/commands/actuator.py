@@ -4,7 +4,7 @@ Prints the model's numbers next to the paper's, writes Bode plots (blocked and c
 output, the model's named signals) and the step + chirp tracking plot of the three
 controllers as PNG files; ``--json`` prints one JSON object instead of the table.
 Line and load parameters come from ``robots/srl_2dof.toml`` and can be overridden by
-``--line FILE`` (format: :func:`srl_planner.actuation.line_model.load_line_file`).
+``--line FILE`` (format: :func:`srl_planner.actuation.line_file.load_line_file`).
 """
 
 from __future__ import annotations
@@ -27,14 +27,9 @@ from ..actuation.force_control import (
     pressure_reference_gain,
     simulate,
 )
-from ..actuation.line_model import (
-    LineModel,
-    LoadImpedance,
-    Signal,
-    backdrivability,
-    force_bandwidth,
-    load_line_file,
-)
+from ..actuation.line_file import load_line_file
+from ..actuation.line_model import LineModel, LoadImpedance, Signal
+from ..actuation.line_response import backdrivability, force_bandwidth
 from ..actuation.loop_analysis import closed_loop_bandwidth, continuous_max_stable_gain, max_stable_gain
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tune_pi
 from ..core.errors import InputError
@@ -95,7 +90,7 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], Actua
 
     Bandwidth (``bandwidth_Hz``): the -3 dB frequency of the load-cell force per clutch command
     relative to its static gain, capped at a resonance peak more than 3 dB high met first
-    (:class:`~srl_planner.actuation.line_model.Bandwidth`). The compliant load's load cell reads
+    (:class:`~srl_planner.actuation.line_response.Bandwidth`). The compliant load's load cell reads
     the force into the load's spring and damper; the force through k2 is reported apart.
     """
     models = _models(line_file)

@@ -33,7 +33,8 @@ def _save(fig, path: str | Path, dpi: int = 90) -> Path:
 
 def plot_line_bode(blocked: LineModel, compliant: LineModel, path: str | Path) -> Path:
     """Open-loop Bode of the master force, the force through k2 and the load-cell force, bandwidth marked."""
-    from ..actuation.line_model import Signal, force_bandwidth
+    from ..actuation.line_model import Signal
+    from ..actuation.line_response import force_bandwidth
 
     plt = pyplot()
     f = np.logspace(-1, 2, 600)

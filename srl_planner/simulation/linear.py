@@ -16,7 +16,7 @@ by zero-order hold at the controller period, with the PI of the controllers
 Margins by python-control (``stability_margins`` on the frequency response up to Nyquist);
 the gain limit by the closed-loop eigenvalues (both PI gains times a common factor, first
 factor that puts an eigenvalue on the unit circle), as on the bench
-(:func:`~srl_planner.actuation.force_control.max_stable_gain`).
+(:func:`~srl_planner.actuation.loop_analysis.max_stable_gain`).
 
 **Tuning on the arm** (:func:`tune_arm_pi`): ``kp`` and ``ki`` both free, minimising the arm's
 own objective on this linearisation: the contact-force error after a unit step of the

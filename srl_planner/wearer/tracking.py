@@ -6,7 +6,7 @@ acceleration, four Table-1 lines with their clutch lags, the four-clutch allocat
 a unilateral wall) under each controller, with the task's sway and, optionally, drilling.
 
 **Gains.** Tuned on the arm, not scaled from the bench: the bench gains
-(:func:`~srl_planner.actuation.force_control.tune_pi` on the paper's one-DOF line with its
+(:func:`~srl_planner.actuation.pi_tuning.tune_pi` on the paper's one-DOF line with its
 compliant load) are only the starting point (scaled by one factor into the 6 dB set when they
 are outside it); ``kp`` and ``ki`` are then both free and minimise the arm's own objective on
 the coupled linearisation of the arm in contact
@@ -35,9 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..actuation.force_control import Controller, PIGains, tune_pi
+from ..actuation.force_control import Controller, PIGains
 from ..actuation.hydraulics import HydraulicChain
 from ..actuation.line_model import LineModel
+from ..actuation.pi_tuning import tune_pi
 from ..core.controllers import ExtraController
 from ..core.errors import InputError
 from ..core.params import SrlParams
