@@ -29,6 +29,17 @@ from srl_planner.tasks import load_task
 HAND_MADE = Path(__file__).parent / "hostile"
 
 
+def _refused(content: bytes) -> bool:
+    """Whether the task reader refuses ``content`` (a generated case the schema accepts is not hostile)."""
+    from srl_planner.tasks import parse_task
+
+    try:
+        parse_task(tomllib.loads(content.decode()))
+    except (TaskError, tomllib.TOMLDecodeError):
+        return True
+    return False
+
+
 def _doc(mutate=None) -> dict:
     doc = copy.deepcopy(BASE)
     if mutate is not None:
@@ -205,11 +216,7 @@ def _generated() -> dict[str, bytes]:
             else:
                 doc = _doc(_set(path, value))
                 content = dump(doc).encode()
-            try:
-                from srl_planner.tasks import parse_task
-
-                parse_task(tomllib.loads(content.decode()))
-            except (TaskError, tomllib.TOMLDecodeError):
+            if _refused(content):
                 files[f"type_{label}_{kind}"] = content
             # a value the schema accepts (e.g. a string description) is not hostile: left out
     for value in ("1", "{}", '"joint_torque"', "[[]]"):
@@ -241,11 +248,7 @@ def _generated() -> dict[str, bytes]:
         for kind, value in candidates.items():
             doc = _doc(_set(path, value))
             content = dump(doc).encode()
-            try:
-                from srl_planner.tasks import parse_task
-
-                parse_task(tomllib.loads(content.decode()))
-            except (TaskError, tomllib.TOMLDecodeError):
+            if _refused(content):
                 files[f"range_{label}_{kind}"] = content
     files["range_wall_inside_mount"] = dump(_doc(_set(("wearer", "wall_distance_m"), 0.06))).encode()
     files["range_wall_at_mount"] = dump(_doc(_set(("wearer", "wall_distance_m"), 0.12))).encode()
