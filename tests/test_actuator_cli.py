@@ -47,6 +47,12 @@ def test_json_has_the_issue_keys(json_run):
     assert report["bandwidth_k2_force_Hz"]["compliant"] < report["bandwidth_Hz"]["compliant"]
     rise, rms = report["rise_time_s"], report["tracking_rms_N"]
     assert rise["force_pi"] < rise["open_loop"] and rms["force_pi"] < rms["open_loop"]
+    to_90 = report["time_to_90pct_s"]
+    assert set(to_90) == {"open_loop", "force_pi", "pressure_pi"}
+    for loop, t90 in to_90.items():  # the delay before the force moves comes on top of the 10-90 % rise
+        assert t90 > rise[loop] + 0.01, loop
+    modes = report["load_mode"]
+    assert modes["tight_pressure_loop"]["damping_ratio"] < modes["open_loop"]["damping_ratio"]
 
 
 def test_plots_are_png(json_run):

@@ -17,12 +17,14 @@ from srl_planner.actuation.force_control import (
     pressure_reference_gain,
     simulate,
 )
-from srl_planner.actuation.line_model import LineModel, LoadCase, LoadImpedance, Signal
+from srl_planner.actuation.line_model import Input, LineModel, LoadCase, LoadImpedance, Signal
 from srl_planner.actuation.loop_analysis import (
     continuous_max_stable_gain,
+    load_mode,
     loop_frequency_response,
     max_stable_gain,
     spectral_radius,
+    tight_loop_mode,
 )
 from srl_planner.actuation.pi_tuning import TUNING_GAIN_MARGIN_DB, evaluate_gains, pareto_front, tune_pi
 from srl_planner.core.errors import InputError
@@ -343,3 +345,39 @@ def test_open_loop_has_no_tuning(model):
 def test_bad_gains():
     with pytest.raises(InputError, match="kp"):
         PIGains(-1.0, 1.0)
+
+
+def test_load_modes_match_the_rigid_line_closed_forms():
+    """Open loop: the whole line on k3 damped by b1 + b2 + b3; a tight pressure loop: m2 + m3, b2 + b3 only.
+
+    k1 and k2 are 23 times stiffer than the load spring, so the rigid-line closed forms
+    ``f = sqrt(k3/M)/2π``, ``zeta = b/(2 sqrt(k3 M))`` hold to a few per cent.
+    """
+    m = LineModel.from_params()
+    p, load = m.line, m.load
+
+    def closed_form(mass, damping):
+        return math.sqrt(load.k3_N_m / mass) / (2 * math.pi), damping / (2 * math.sqrt(load.k3_N_m * mass))
+
+    f_ol, z_ol = closed_form(p.m1_kg + p.m2_kg + load.m3_kg, p.b1_Ns_m + p.b2_Ns_m + load.b3_Ns_m)
+    f_p, z_p = closed_form(p.m2_kg + load.m3_kg, p.b2_Ns_m + load.b3_Ns_m)
+    ol, tight = load_mode(m), tight_loop_mode(m, Controller.PRESSURE_PI)
+    assert ol.frequency_Hz == pytest.approx(f_ol, rel=0.03) and ol.damping_ratio == pytest.approx(z_ol, rel=0.05)
+    assert tight.frequency_Hz == pytest.approx(f_p, rel=0.03) and tight.damping_ratio == pytest.approx(z_p, rel=0.05)
+    # root locus: a large proportional gain on the continuous pressure loop (below its own instability
+    # it cannot go far, so check the direction) moves the load pair towards the zeros, losing damping
+    ss = m.state_space()
+    b = ss.B[:, Input.CLUTCH_FORCE_COMMAND]
+    c, _ = ss.output_row(Signal.MASTER_FORCE)
+    poles = np.linalg.eigvals(ss.A - 2.0 * np.outer(b, c))
+    slow = min((r for r in poles if r.imag > 0), key=abs)
+    assert tight.damping_ratio < -slow.real / abs(slow) < ol.damping_ratio
+
+
+def test_time_to_90_includes_the_delay():
+    dt, tau = 1e-4, 0.02
+    t = np.arange(0.0, 1.0, dt)
+    y = np.where(t < 0.1, 0.0, 1.0 - np.exp(-(t - 0.1) / tau))
+    m = step_metrics(t, y, 0.1, 0.0, 1.0)
+    assert m.time_to_90_s == pytest.approx(tau * math.log(10.0), abs=2 * dt)
+    assert m.rise_time_s == pytest.approx(tau * math.log(9.0), abs=2 * dt)

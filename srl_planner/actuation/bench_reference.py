@@ -80,12 +80,17 @@ class StepMetrics:
         rise_time_s: 10-90 % rise time [s] (sample resolution, ``dt``); ``nan`` if 90 % is never reached.
         overshoot_pct: peak above the final level, in % of the step height.
         peak_N: largest force in the window [N].
+        time_to_90_s: time from the step command to the first sample at 90 % of the step [s]
+            (``nan`` if never): the rise time including the delay before the force starts to move.
+            The paper does not define its rise time; read this way the model matches its open
+            loop and its load-cell loop (README, "Where the model departs from the bench").
 
     """
 
     rise_time_s: float
     overshoot_pct: float
     peak_N: float
+    time_to_90_s: float = math.nan
 
 
 def step_metrics(
@@ -105,10 +110,12 @@ def step_metrics(
         raise InputError(f"step window from {step_time_s!r} s to {end_s!r} s holds fewer than two samples")
     span = high - low
     shifted = y[window] - low
-    if not np.any(shifted >= 0.9 * span):
+    reached = shifted >= 0.9 * span
+    if not np.any(reached):
         return StepMetrics(math.nan, 0.0, float(y[window].max()))
     info = control.step_info(shifted, timepts=t[window] - step_time_s, final_output=span)
-    return StepMetrics(float(info["RiseTime"]), float(info["Overshoot"]), float(y[window].max()))
+    to_90 = float(t[window][int(np.argmax(reached))] - step_time_s)
+    return StepMetrics(float(info["RiseTime"]), float(info["Overshoot"]), float(y[window].max()), to_90)
 
 
 def rise_time_s(t_s: np.ndarray, y: np.ndarray, step_time_s: float, low: float, high: float) -> float:

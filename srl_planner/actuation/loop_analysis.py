@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
+from ..core.errors import InputError
 from .force_control import Controller, PIGains, closed_loop, measured_signal, pi_system
 from .line_model import Input, LineModel, Signal, siso
 
@@ -27,6 +28,9 @@ __all__ = [
     "max_stable_gain",
     "continuous_max_stable_gain",
     "closed_loop_bandwidth",
+    "Mode",
+    "load_mode",
+    "tight_loop_mode",
 ]
 
 
@@ -162,3 +166,58 @@ def closed_loop_bandwidth(model: LineModel, controller: Controller, gains: PIGai
         return math.inf
     i = int(below[0])
     return float(optimize.brentq(lambda x: relative(x) - 10 ** (-3.0 / 20.0), f[i - 1], f[i], xtol=1e-9))
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One lightly damped pole (or zero) pair ``s = -zeta w +- j w sqrt(1 - zeta²)``.
+
+    Attributes:
+        frequency_Hz: undamped natural frequency ``|s| / 2π`` [Hz].
+        damping_ratio: ``-Re(s) / |s|`` [-].
+
+    """
+
+    frequency_Hz: float
+    damping_ratio: float
+
+
+def _slowest_pair(roots: np.ndarray) -> Mode:
+    pairs = [r for r in np.asarray(roots) if np.isfinite(r) and r.imag > 1e-9 * max(1.0, abs(r))]
+    if not pairs:
+        raise InputError("the line model has no complex pole or zero pair (no oscillating load mode)")
+    r = min(pairs, key=abs)
+    return Mode(float(abs(r) / (2.0 * math.pi)), float(-r.real / abs(r)))
+
+
+def load_mode(model: LineModel) -> Mode:
+    """The slowest oscillating mode of the line and its load in open loop (continuous plant poles).
+
+    On the paper's compliant load this is the whole line (m1 + m2 + m3) on the load spring k3,
+    damped by b1 + b2 + b3: about 4.9 Hz, damping ratio 0.44.
+    """
+    return _slowest_pair(np.linalg.eigvals(model.state_space().A))
+
+
+def tight_loop_mode(model: LineModel, controller: Controller) -> Mode:
+    """The load mode a PI loop leaves as its gain grows without bound (root locus to the zeros).
+
+    As the loop gain goes to infinity the closed-loop poles go to the open-loop zeros of the
+    plant from the clutch command to the measured signal. For the pressure loop these are the
+    zeros of the master force: the fluid and the load (m2 + m3) on k3, damped by b2 + b3 only,
+    because the loop regulates the force on the fluid whatever the clutch rotor does, and so
+    takes b1 (the clutch's damping) out of the load's motion: about 5.1 Hz, damping ratio 0.16
+    on the paper's load. The invariant zeros are the finite generalised eigenvalues of the
+    Rosenbrock pencil ``[[A, b], [c, d]] - s [[I, 0], [0, 0]]`` (continuous plant).
+    """
+    from scipy import linalg
+
+    measured = measured_signal(controller)
+    ss = model.state_space()
+    n = ss.A.shape[0]
+    b = ss.B[:, [Input.CLUTCH_FORCE_COMMAND]]
+    c, d = ss.output_row(measured)
+    pencil = np.block([[ss.A, b], [c[None, :], np.array([[d[Input.CLUTCH_FORCE_COMMAND]]])]])
+    E = np.zeros((n + 1, n + 1))
+    E[:n, :n] = np.eye(n)
+    return _slowest_pair(linalg.eigvals(pencil, E))

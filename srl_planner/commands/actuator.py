@@ -30,7 +30,13 @@ from ..actuation.force_control import (
 from ..actuation.line_file import load_line_file
 from ..actuation.line_model import LineModel, LoadImpedance, Signal
 from ..actuation.line_response import backdrivability, force_bandwidth
-from ..actuation.loop_analysis import closed_loop_bandwidth, continuous_max_stable_gain, max_stable_gain
+from ..actuation.loop_analysis import (
+    closed_loop_bandwidth,
+    continuous_max_stable_gain,
+    load_mode,
+    max_stable_gain,
+    tight_loop_mode,
+)
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tune_pi
 from ..core.errors import InputError
 from ..core.params import SrlParams
@@ -124,6 +130,7 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], Actua
     report: dict[str, Any] = {
         "bandwidth_Hz": {k: float(v.bandwidth_Hz) for k, v in bw.items()},
         "rise_time_s": {k: _finite(v.rise_time_s) for k, v in step.items()},
+        "time_to_90pct_s": {k: _finite(v.time_to_90_s) for k, v in step.items()},
         "gain_margin_dB": per_loop(lambda t: t.margins.gain_margin_dB),
         "phase_margin_deg": per_loop(lambda t: t.margins.phase_margin_deg),
         "crossover_Hz": per_loop(lambda t: t.margins.crossover_Hz),
@@ -131,6 +138,13 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], Actua
         "kp": per_loop(lambda t: t.gains.kp),
         "ki": per_loop(lambda t: t.gains.ki_per_s),
         "tracking_rms_N": rms,
+        "load_mode": {
+            name: {"frequency_Hz": mode.frequency_Hz, "damping_ratio": mode.damping_ratio}
+            for name, mode in (
+                ("open_loop", load_mode(m)),
+                ("tight_pressure_loop", tight_loop_mode(m, Controller.PRESSURE_PI)),
+            )
+        },
         "backdrive_force_ratio": bd.ratio,
         "bandwidth_detail": {
             k: {
@@ -246,6 +260,25 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
                 f"step 50 -> 250 N, compliant load; overshoot {report['overshoot_pct'][c.value]:.1f} %",
             )
         )
+    for c in Controller:
+        rows.append(
+            (
+                f"step command to 90 %, {c.value}",
+                ms(report["time_to_90pct_s"][c.value]),
+                ms(P["rise_time_s"][c.value]),
+                "the rise time with the delay before the force moves (the paper does not define its rise time)",
+            )
+        )
+    ol_mode, tight = report["load_mode"]["open_loop"], report["load_mode"]["tight_pressure_loop"]
+    rows.append(
+        (
+            "load mode: open loop / tight pressure loop",
+            f"{ol_mode['frequency_Hz']:.2f} Hz, zeta {ol_mode['damping_ratio']:.2f} / "
+            f"{tight['frequency_Hz']:.2f} Hz, zeta {tight['damping_ratio']:.2f}",
+            "-",
+            "a pressure loop takes the clutch damping b1 out of the load's motion: faster only by ringing",
+        )
+    )
     for c in _PI:
         t = report["tuned_pi"][c.value]
         rows.append(
@@ -298,11 +331,11 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
         "- Bandwidth: -3 dB of the load-cell force per clutch command, capped at a resonance peak > 3 dB met first.",
         "- Tuning: kp and ki free, least RMS error on the step and on the chirp (each relative to the open loop),",
         "  gain margin >= 6 dB, current limits in the loop. Margins: python-control on the discrete loop.",
-        "- Rise times: the model's open loop is an exact static inverse of a linear line (no clutch hysteresis,",
-        "  no friction), so it rises faster than the bench's 81 ms. The load-cell PI beats it on rise and chirp.",
-        "  Holding the master pressure hides the clutch damping b1 from the fluid + load mode: a pressure PI",
-        "  rises faster than the open loop only with more overshoot (see the Pareto plot), so the tracking",
-        "  optimum is slower than the open loop.",
+        "- Rise times: the paper does not define them; the model gives both 10-90 % and step command to 90 %",
+        "  (on the Table-1 line the latter matches the bench's open loop and load-cell loop, README).",
+        "  A pressure loop takes the clutch",
+        "  damping b1 out of the fluid + load mode (load mode row): a pressure PI rises faster than the open",
+        "  loop only with more overshoot (see the Pareto plot), so the tracking optimum is slower.",
         "",
         "Plots: " + ", ".join(plots),
     ]
