@@ -138,3 +138,13 @@ def test_commands_accept_a_task_without_expect_and_refuse_it_when_too_long(tmp_p
     extra = ["--plan"] if command == "optimise" else []
     rc, _, err = run([command, str(path), *extra])
     assert rc == 2 and "task needs 3230 intervals (32.3 s at 100 knots per second); at most 730" in err
+
+
+def test_demo_refuses_an_unwritable_out_before_any_work(tmp_path):
+    target = tmp_path / "a_file"
+    target.write_text("not a folder")
+    rc, out, err = run(["demo", "--out", str(target)])
+    assert rc == 2
+    assert "Statics" not in out  # refused before the statics, let alone the plan
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and str(target) in lines[0] and "Traceback" not in err

@@ -78,26 +78,36 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if not math.isfinite(value) or value <= 0:
             raise InputError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+    from ..report.outputs import OutputDir
+
+    out = None if args.statics_only else OutputDir(args.out, command="demo").prepare()  # refused before any work
     arm = Arm.default()
     wearer = Wearer(arm)
     print("== Statics: the paper's panel-holding case ==")
     text, ok = statics_table(arm, wearer, args.force_N, args.height_m, args.wall_distance_m)
     print(text)
-    if args.statics_only:
+    if out is None:
         return 0 if ok else 1
 
     from ..core.resources import tasks_dir
     from ..pipeline import Pipeline
-    from ..report import summary, write_report
+    from ..progress import Stages
+    from ..report import summary
+    from ..report.plan_document import write_plan_outputs
+    from ..task_bounds import DEFAULT_KNOTS_PER_SECOND, task_intervals
     from ..tasks import load_task
 
     print()
-    print("== Pipeline: tasks/panel_hold_drilling.toml (plan -> allocation -> verdict) ==")
+    print("== Pipeline: tasks/panel_hold_drilling.toml (plan -> allocation -> verdict) ==", flush=True)
+    stages = Stages("demo")
     task = load_task(tasks_dir() / "panel_hold_drilling.toml")
-    pipeline = Pipeline(arm.params)
+    pipeline = Pipeline(arm.params, planner_options={"log": stages.start})
+    stages.start(f"planning {task.name}")
     result = pipeline.plan(task)
+    stages.start(f"writing into {out.path}")
+    written = write_plan_outputs(result, out, knots_per_second=DEFAULT_KNOTS_PER_SECOND, intervals=task_intervals(task))
+    stages.done()
     print(summary(result))
-    written = write_report(result, args.out)
     print()
     for name, path in written.items():
         print(f"wrote {name}: {path}")
