@@ -7,7 +7,7 @@ import pytest
 
 from srl_planner.core.errors import InputError, TaskError
 from srl_planner.core.limits import Capacity, Limit, trajectory_limit_table, violations_of
-from srl_planner.core.phases import MAX_FORCE_N, PhaseKind, phase_sequence_problem
+from srl_planner.core.phases import MAX_FORCE_N, PhaseKind, PhaseSpan, phase_sequence_problem, phase_spans
 from srl_planner.planning import Phase, PlanningProblem
 from srl_planner.planning import PhaseKind as PlanningPhaseKind
 from srl_planner.planning.trajectory import Trajectory
@@ -86,6 +86,20 @@ def _trajectory(tau, force, phase):
         mount_offset=zeros,
         mount_acceleration=zeros,
     )
+
+
+def test_phase_spans_run_from_a_phase_first_knot_to_the_next_phase_first_knot():
+    t = [0.0, 0.5, 1.0, 1.25, 1.5, 2.0]
+    labels = [PhaseKind.REACH, PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.HOLD, PhaseKind.RELEASE]
+    assert phase_spans(t, labels) == (
+        PhaseSpan("reach", 0.0, 1.0),
+        PhaseSpan("press", 1.0, 1.25),
+        PhaseSpan("hold", 1.25, 2.0),
+        PhaseSpan("release", 2.0, 2.0),
+    )
+    assert phase_spans([], []) == ()
+    with pytest.raises(InputError, match="2 knot times but 1 phase labels"):
+        phase_spans([0.0, 1.0], ["reach"])
 
 
 def test_limit_table_torque_bound_names_its_capacity_and_friction_is_in_newtons(arm):

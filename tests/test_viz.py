@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import sys
@@ -25,6 +26,7 @@ from srl_planner.viz import (  # noqa: E402
     build_scene,
     export_html,
     external_urls,
+    overlay_data,
     pelvis_forward_world_m,
     resolve_source,
     scene_pose,
@@ -327,6 +329,27 @@ def test_export_html_is_self_contained(wearer, short_trajectory, tmp_path):
     assert external_urls(html) == []
     assert "<script src" not in html.replace(" ", "")
     assert len(html) > 1_000_000  # the human meshes are inlined
+    # the overlay (colour legend, time and phase) sits in the page once, after the viewer, with the plan's data
+    assert html.count('id="srl-overlay"') == 1
+    assert html.index("MeshCat.Viewer(") < html.index('id="srl-overlay"') < html.rindex("</body>")
+    start = html.index('<script type="application/json" id="srl-overlay-data">')
+    text = html[html.index(">", start) + 1 : html.index("</script>", start)]
+    assert json.loads(text) == json.loads(json.dumps(overlay_data(short_trajectory, wearer)))
+
+
+def test_overlay_data_is_the_plan_phase_table_and_torque_ratios(wearer, short_trajectory):
+    traj = short_trajectory
+    data = overlay_data(traj, wearer)
+    assert (data["t0_s"], data["t_end_s"]) == (traj.t[0], traj.t[-1])
+    assert [p["kind"] for p in data["phases"]] == ["reach", "press", "hold", "release"]
+    for p in data["phases"]:  # each span starts at the first knot of its phase
+        first = int(np.flatnonzero(traj.phase == p["kind"])[0])
+        assert p["start_s"] == traj.t[first]
+    assert data["phases"][-1]["end_s"] == traj.t[-1]
+    limit = np.array(wearer.arm.params.limits.torque_Nm)  # [N·m] the design file's joint torque limits
+    np.testing.assert_allclose(np.array(data["ratio"]).T, np.abs(traj.tau) / limit, atol=5e-5)
+    np.testing.assert_allclose(data["force_N"], np.hypot(*traj.force_on_env.T), atol=5e-4)
+    assert max(data["force_N"]) == pytest.approx(23.0, abs=1e-3)  # the hand-made hold force
 
 
 def test_external_url_check_finds_network_resources():

@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Sequence
+from dataclasses import dataclass
+
+from .errors import InputError
 
 __all__ = [
     "PhaseKind",
@@ -26,6 +29,8 @@ __all__ = [
     "MAX_PHASES",
     "PHASE_RULE",
     "phase_sequence_problem",
+    "PhaseSpan",
+    "phase_spans",
 ]
 
 MAX_FORCE_N = 500.0  # [N] input sanity bound on a phase's normal force (assumption; far above the arm's capability)
@@ -138,3 +143,35 @@ def _first_broken_rule(
     if require_contact and len(kinds) < 2:
         return (len(kinds) - 1, "kind", "a task needs at least 'reach' and 'press' phases")
     return None
+
+
+@dataclass(frozen=True)
+class PhaseSpan:
+    """One phase of a planned trajectory on its time axis.
+
+    Attributes:
+        kind: the phase's label (a :class:`PhaseKind` value).
+        start_s: time [s] of its first knot.
+        end_s: time [s] of the next phase's first knot (of the last knot for the last phase).
+    """
+
+    kind: str
+    start_s: float
+    end_s: float
+
+
+def phase_spans(t_s: Sequence[float], labels: Sequence[str]) -> tuple[PhaseSpan, ...]:
+    """The runs of equal labels in knot order, each from its first knot to the next run's first knot.
+
+    Args:
+        t_s: (N,) knot times [s], increasing.
+        labels: (N,) each knot's phase label (``Trajectory.phase``).
+    """
+    if len(t_s) != len(labels):
+        raise InputError(f"phase_spans: {len(t_s)} knot times but {len(labels)} phase labels")
+    names = [str(label) for label in labels]
+    if not names:
+        return ()
+    starts = [0] + [i for i in range(1, len(names)) if names[i] != names[i - 1]]
+    ends = starts[1:] + [len(names) - 1]
+    return tuple(PhaseSpan(names[a], float(t_s[a]), float(t_s[b])) for a, b in zip(starts, ends, strict=True))

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core.errors import InputError
 from ..core.params import SrlParams
+from ..core.phases import phase_spans
 from ..model.arm import JOINT_NAMES
 
 if TYPE_CHECKING:
@@ -53,12 +54,10 @@ def save(fig, path: str | Path, title: str | None = None, **title_options) -> Pa
 
 def phase_bands(ax, traj) -> None:
     """Shade the phases alternately and label each at its start (labels staggered)."""
-    labels = traj.phase.astype(str)
-    bounds = [0] + [i for i in range(1, len(labels)) if labels[i] != labels[i - 1]] + [len(labels)]
-    for n, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=False)):
-        t0, t1 = traj.t[a], traj.t[min(b, len(labels) - 1)]
-        ax.axvspan(t0, t1, alpha=0.05 if n % 2 else 0.12, color="grey", lw=0)
-        ax.text(t0, 1.01 + 0.07 * (n % 2), labels[a], transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
+    for n, span in enumerate(phase_spans(traj.t, traj.phase)):
+        ax.axvspan(span.start_s, span.end_s, alpha=0.05 if n % 2 else 0.12, color="grey", lw=0)
+        y = 1.01 + 0.07 * (n % 2)
+        ax.text(span.start_s, y, span.kind, transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
 
 
 def plot_joint_torques(result: PlanResult, path: str | Path) -> Path:

@@ -8,10 +8,12 @@ from pathlib import Path
 
 from ..core.errors import InputError
 from ..model.wearer import Wearer
+from .overlay import scene_overlay
 from .scene import SceneStyle, animate, meshcat_module
-from .server import MeshcatServer, ServerError
+from .server import OVERLAY_COMMAND, MeshcatServer, ServerError
+from .source import resolve_source
 
-__all__ = ["LiveView", "connect", "show", "export_html", "static_page", "external_urls"]
+__all__ = ["LiveView", "connect", "show", "export_html", "static_page", "external_urls", "set_overlay"]
 
 _RECV_TIMEOUT_MS = 60_000  # [ms] a meshcat command that gets no answer within this fails instead of hanging
 
@@ -41,6 +43,26 @@ def connect(server: MeshcatServer):
             self.zmq_socket.close(linger=0)
 
     return meshcat.Visualizer(window=_Window(server.zmq_url, server.web_url))
+
+
+def set_overlay(vis, html: str) -> None:
+    """Make ``html`` the overlay of the pages served from here on by the server ``vis`` is connected to.
+
+    ``vis`` must come from :func:`connect` (the loopback server of :mod:`.server` keeps the overlay;
+    meshcat's own server does not know the command).
+    """
+    socket = vis.window.zmq_socket
+    socket.send_multipart([OVERLAY_COMMAND, html.encode("utf-8")])
+    answer = socket.recv()
+    if answer != b"ok":
+        raise ServerError(f"the meshcat server refused the overlay: {answer.decode('utf-8', errors='replace')}")
+
+
+def _draw(vis, source, wearer, wall_forward_world_m, play, style) -> None:
+    """Animate the plan in ``vis`` and give the server its overlay (time, phase, colour legend)."""
+    src = resolve_source(source, wearer, wall_forward_world_m)
+    animate(vis, src.trajectory, src.wearer, wall_forward_world_m=src.wall_forward_world_m, play=play, style=style)
+    set_overlay(vis, scene_overlay(src.trajectory, src.wearer, style))
 
 
 class LiveView:
@@ -100,7 +122,7 @@ def show(
     server = MeshcatServer(web_port=port)
     try:
         vis = connect(server)
-        animate(vis, source, wearer, wall_forward_world_m=wall_forward_world_m, play=play, style=style)
+        _draw(vis, source, wearer, wall_forward_world_m, play, style)
     except BaseException:
         server.close()
         raise
@@ -138,7 +160,7 @@ def static_page(
     with MeshcatServer() as server:
         vis = connect(server)
         try:
-            animate(vis, source, wearer, wall_forward_world_m=wall_forward_world_m, play=play, style=style)
+            _draw(vis, source, wearer, wall_forward_world_m, play, style)
             html = vis.static_html()
         finally:
             vis.close()

@@ -16,10 +16,15 @@ from ..core.errors import InputError
 from ..model.wearer import Wearer
 from .style import SceneStyle, torque_ratio_rgb
 
-__all__ = ["ARM_JOINTS", "ScenePose", "SceneKinematics", "scene_pose", "translation_matrix"]
+__all__ = ["ARM_JOINTS", "ScenePose", "SceneKinematics", "scene_pose", "torque_ratio", "translation_matrix"]
 
 ARM_JOINTS = ("shoulder", "elbow")
 _Y = np.array([0.0, 1.0, 0.0])
+
+
+def torque_ratio(arm, tau_Nm) -> np.ndarray:
+    """|tau| / torque limit per joint (unsaturated), for one (2,) or many (N, 2) torque rows [N·m]."""
+    return np.abs(np.asarray(tau_Nm, dtype=float)) / arm.torque_limit
 
 
 def _vec2(value, name: str) -> np.ndarray:
@@ -91,7 +96,7 @@ class SceneKinematics:
         ee = self.data.oMf[self.wearer.ee_frame_id].translation.copy()
         mount_rotation = self.data.oMf[self.wearer.mount_frame_id].rotation
         force_world = mount_rotation @ np.array([force[0], 0.0, force[1]])
-        ratio = np.abs(tau) / arm.torque_limit
+        ratio = torque_ratio(arm, tau)
         magnitude = float(np.linalg.norm(force_world))
         visible = magnitude > style.force_shown_above_N
         # hidden arrows keep a nominal shape (a zero length would make a singular transform)

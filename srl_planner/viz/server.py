@@ -3,8 +3,10 @@
 meshcat 0.3.2's own server binds its ZeroMQ socket to the host it is given
 (127.0.0.1 by default) but starts its web server with ``app.listen(port)``,
 which listens on every interface. The bridge built here keeps meshcat's
-bridge and handlers, makes the web server listen on 127.0.0.1 too, and replays
-a stored scene with the animations last (see ``_scene_commands``).
+bridge and handlers, makes the web server listen on 127.0.0.1 too, replays
+a stored scene with the animations last (see ``_scene_commands``), and keeps an
+HTML overlay (:mod:`.overlay`, sent with :data:`OVERLAY_COMMAND`) that it inserts
+into both pages it makes: the viewer page under ``/static/`` and the static page.
 
 :class:`MeshcatServer` runs :func:`main` in a child process, reads the two URLs
 it prints, and stops it on :meth:`MeshcatServer.close` (and at interpreter
@@ -18,13 +20,14 @@ import argparse
 import atexit
 import base64
 import os
+import re
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 
-__all__ = ["LOOPBACK_HOST", "MeshcatServer", "ServerError", "main"]
+__all__ = ["LOOPBACK_HOST", "OVERLAY_COMMAND", "MeshcatServer", "ServerError", "insert_overlay", "main"]
 
 from ..core.errors import SrlError
 
@@ -32,11 +35,18 @@ LOOPBACK_HOST = "127.0.0.1"
 _START_TIMEOUT_S = 30.0  # [s] for the child to print its URLs (it imports tornado and zmq first)
 _STOP_TIMEOUT_S = 5.0  # [s] after SIGTERM before SIGKILL
 _PARENT_POLL_S = 1.0  # [s] how often the child checks that its parent still lives
+OVERLAY_COMMAND = b"srl_overlay"  # ZeroMQ frames [OVERLAY_COMMAND, html]: the pages' overlay from now on
 _CHILD_CODE = "import sys; from srl_planner.viz.server import main; sys.exit(main(sys.argv[1:]))"
 
 
 class ServerError(SrlError, RuntimeError):
     """The meshcat server could not be started (port in use, child exited)."""
+
+
+def insert_overlay(page: str, overlay: str) -> str:
+    """``page`` with the HTML fragment ``overlay`` inserted before its last ``</body>`` (appended if none)."""
+    at = page.rfind("</body>")
+    return page + overlay if at < 0 else page[:at] + overlay + page[at:]
 
 
 def _bridge_class():
@@ -50,15 +60,30 @@ def _bridge_class():
         def listen(self, port, address=None, **kwargs):
             return super().listen(port, address=LOOPBACK_HOST, **kwargs)
 
+    class _ViewerPage(tornado.web.RequestHandler):
+        """meshcat's viewer page (``/static/``, ``/static/index.html``) with the bridge's overlay, never cached."""
+
+        def initialize(self, bridge):
+            self.bridge = bridge
+
+        def get(self):
+            with open(os.path.join(zmqserver.VIEWER_ROOT, zmqserver.VIEWER_HTML), encoding="utf-8") as f:
+                page = insert_overlay(f.read(), self.bridge.overlay)
+            self.set_header("Content-Type", "text/html; charset=utf-8")
+            self.set_header("Cache-Control", "no-store, no-cache, must-revalidate, max-age=0")
+            self.finish(page)
+
     class _LoopbackBridge(zmqserver.ZMQWebSocketBridge):
         """meshcat's ZeroMQ-to-websocket bridge with both sockets on 127.0.0.1."""
 
         def __init__(self, web_port: int | None = None):
+            self.overlay = ""  # HTML fragment inserted into the pages (set by OVERLAY_COMMAND)
             super().__init__(zmq_url=None, host=LOOPBACK_HOST, port=web_port)
 
         def make_app(self):
             return _LoopbackApplication(
                 [
+                    (rf"/static/(?:{re.escape(zmqserver.VIEWER_HTML)})?", _ViewerPage, {"bridge": self}),
                     (
                         r"/static/(.*)",
                         zmqserver.StaticFileHandlerNoCache,
@@ -92,12 +117,20 @@ def _bridge_class():
                 websocket.write_message(data, binary=True)
 
         def handle_zmq(self, frames):
+            if frames[0] == OVERLAY_COMMAND:
+                if len(frames) != 2:
+                    self.zmq_socket.send(b"error: expected 2 frames")
+                    return
+                self.overlay = frames[1].decode("utf-8")
+                self.zmq_socket.send(b"ok")
+                return
             if frames[0] != b"get_scene":
                 return super().handle_zmq(frames)
             commands = ",\n".join(f'"{base64.b64encode(data).decode("ascii")}"' for data in self._scene_commands())
             with open(os.path.join(zmqserver.VIEWER_ROOT, "main.min.js"), encoding="utf-8") as f:
                 script = f.read()
-            self.zmq_socket.send(_STATIC_PAGE.format(mainminjs=script, commands=commands).encode("utf-8"))
+            page = insert_overlay(_STATIC_PAGE.format(mainminjs=script, commands=commands), self.overlay)
+            self.zmq_socket.send(page.encode("utf-8"))
 
     return _LoopbackBridge
 
