@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -17,14 +18,19 @@ def json_run(tmp_path_factory):
     import contextlib
     import io
 
+    from plot_record import record_figures
+
+    from srl_planner.report import actuation_plots
+
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(buf):
+        figures = record_figures(mp, actuation_plots)
         code = main(["actuator", "--out", str(out), "--json"])
-    return code, buf.getvalue(), out
+    return code, buf.getvalue(), out, {f["name"]: f["axes"] for f in figures}
 
 
 def test_json_has_the_issue_keys(json_run):
-    code, text, _ = json_run
+    code, text, _, _ = json_run
     assert code == 0
     report = json.loads(text)  # exactly one JSON object: loads fails on trailing text
     assert set(report["bandwidth_Hz"]) == {"blocked", "compliant"}
@@ -50,13 +56,45 @@ def test_json_has_the_issue_keys(json_run):
 
 
 def test_plots_are_png(json_run):
-    _, text, out = json_run
+    _, text, out, _ = json_run
     plots = json.loads(text)["plots"]
     assert len(plots) == 4  # line Bode, tracking, loop Bode with margins, Pareto front
     for p in plots:
         with open(p, "rb") as fh:
             assert fh.read(8) == PNG_MAGIC
         assert str(out) in p
+
+
+def test_json_times_are_rounded_to_the_microsecond_like_plan_json(json_run):
+    _, text, _, _ = json_run
+    report = json.loads(text)
+    times = list(report["rise_time_s"].values()) + [
+        p["rise_time_s"] for front in report["pareto_rise_time_vs_gain_margin"].values() for p in front
+    ]
+    assert len(times) > 10 and all(isinstance(t, float) for t in times)
+    for t in times:
+        assert t == round(t, 6), t  # no 0.05199999999999999
+        samples = t * 1500.0  # rise times are whole controller samples (1/1500 s), up to the rounding
+        assert abs(samples - round(samples)) < 1500.0 * 5e-7 + 1e-9, t
+    assert re.findall(r'time_s": -?\d+\.\d{7,}', text) == []
+
+
+def test_bode_plots_name_the_margins_and_bandwidths_they_mark(json_run):
+    _, text, _, figures = json_run
+    report = json.loads(text)
+    # the loop Bode: one column per loop, magnitude axes first (row-major), then phase
+    magnitude, phase = figures["actuator_loops_bode.png"][:2], figures["actuator_loops_bode.png"][2:]
+    for col, loop in enumerate(("force_pi", "pressure_pi")):
+        t = report["tuned_pi"][loop]
+        gm = f"gain margin {t['gain_margin_dB']:.1f} dB at {t['phase_crossover_Hz']:.2f} Hz"
+        bw = f"closed-loop bandwidth {t['closed_loop_bandwidth_Hz']:.2f} Hz"
+        pm = f"phase margin {t['phase_margin_deg']:.1f} deg at {t['crossover_Hz']:.2f} Hz"
+        assert gm in magnitude[col]["labels"] and bw in magnitude[col]["labels"], magnitude[col]["labels"]
+        assert pm in phase[col]["labels"], phase[col]["labels"]
+    # the open line's Bode: the load-cell bandwidth of each output, and why it ends there
+    line = figures["actuator_bode.png"]
+    assert f"load-cell bandwidth {report['bandwidth_Hz']['blocked']:.2f} Hz (resonance peak" in line[0]["labels"][-1]
+    assert line[1]["labels"][-1] == f"load-cell bandwidth {report['bandwidth_Hz']['compliant']:.2f} Hz (-3 dB)"
 
 
 def test_table_with_stiffer_hose(tmp_path, capsys, json_run):

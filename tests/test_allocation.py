@@ -385,12 +385,22 @@ def test_batch_peaks_and_violations():
     assert {v.limit for v in both.violations()} == {Limit.MOTOR_TORQUE}
 
 
-def test_plot_allocation(tmp_path):
+def test_plot_allocation_names_its_capacities_beside_the_data(tmp_path, monkeypatch):
+    from plot_record import record_figures
+
+    from srl_planner.report import actuation_plots
+
+    figures = record_figures(monkeypatch, actuation_plots)
     t, tau = _trajectory(200)
     batch = allocate_batch(PARAMS, tau, t)
     path = plot_allocation(batch, t, str(tmp_path / "alloc.png"))
     with open(path, "rb") as fh:
         assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+    (figure,) = figures
+    pressure, torque = figure["axes"]
+    assert "pressure rating 3.1 MPa" in pressure["labels"]
+    assert "clutch capacity 14 N·m" in torque["labels"] and "motor capacity / 4 (30 N·m / 4)" in torque["labels"]
+    assert not pressure["legend_over_data"] and not torque["legend_over_data"], "a legend covers the plotted area"
 
 
 # -- bad input ------------------------------------------------------------------------------

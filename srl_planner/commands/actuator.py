@@ -34,6 +34,7 @@ from ..actuation.loop_analysis import closed_loop_bandwidth, continuous_max_stab
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tune_pi
 from ..core.errors import InputError
 from ..core.params import SrlParams
+from ..report.plan_document import round_times
 
 __all__ = ["add_arguments", "run", "actuator_report", "PAPER"]
 
@@ -329,6 +330,7 @@ def run(args: argparse.Namespace) -> int:
         ),
     ]
     report["plots"] = [str(p) for p in plots]
+    report = round_times(report)  # times to 1 µs, as plan.json (samples are 1/1500 s apart)
     if args.json:
         print(json.dumps(report, allow_nan=False))
     else:

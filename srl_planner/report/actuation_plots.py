@@ -32,7 +32,12 @@ def _save(fig, path: str | Path, dpi: int = 90) -> Path:
 
 
 def plot_line_bode(blocked: LineModel, compliant: LineModel, path: str | Path) -> Path:
-    """Open-loop Bode of the master force, the force through k2 and the load-cell force, bandwidth marked."""
+    """Open-loop Bode of the master force, the force through k2 and the load-cell force, bandwidth marked.
+
+    The line alone has no feedback, so no margins: those of the loops are in :func:`plot_loop_bode`.
+    The bandwidth marked is the load-cell force's (``force_bandwidth``: -3 dB, or a resonance peak
+    more than 3 dB high met first, as its label says).
+    """
     from ..actuation.line_model import Signal
     from ..actuation.line_response import force_bandwidth
 
@@ -47,35 +52,69 @@ def plot_line_bode(blocked: LineModel, compliant: LineModel, path: str | Path) -
             axes[1, col].semilogx(f, np.degrees(np.unwrap(np.angle(H))), style, label=sig.value)
         bw = force_bandwidth(m)
         axes[0, col].axhline(-3.0, color="grey", lw=0.8, ls=":", label="-3 dB")
+        why = "-3 dB" if bw.limited_by == "-3 dB" else f"resonance peak +{bw.peak_dB:.1f} dB"
         for ax in axes[:, col]:
-            ax.axvline(bw.bandwidth_Hz, color="r", lw=0.8, ls="-.", label=f"bandwidth {bw.bandwidth_Hz:.2f} Hz")
+            label = f"load-cell bandwidth {bw.bandwidth_Hz:.2f} Hz ({why})" if ax is axes[0, col] else None
+            ax.axvline(bw.bandwidth_Hz, color="r", lw=0.8, ls="-.", label=label)
             ax.grid(True, which="both", lw=0.3)
         axes[0, col].set_title(f"{name} output: force per clutch force command")
         axes[0, col].set_ylabel("magnitude [dB]")
         axes[1, col].set_ylabel("phase [deg]")
         axes[1, col].set_xlabel("frequency [Hz]")
         axes[0, col].legend(fontsize=8)
+    fig.suptitle("Actuation line, open loop (no controller, so no margins): force per clutch command", fontsize=11)
     return _save(fig, path)
 
 
 def plot_loop_bode(model: LineModel, tuned: dict[Controller, TunedPI], path: str | Path) -> Path:
-    """Bode of each tuned loop gain L = C P (python-control ``bode_plot``, margins displayed)."""
-    import control
+    """Bode of each tuned loop gain L = C P, its margins and the closed loop's bandwidth marked and named.
 
-    from ..actuation.loop_analysis import loop_system
+    Magnitude in dB and phase in degrees up to the Nyquist frequency of the controller. The gain margin
+    is drawn at the phase crossover (from |L| up to 0 dB), the phase margin at the gain crossover (from
+    -180 deg up to arg L), both from python-control (``TunedPI.margins``); the bandwidth is the -3 dB
+    frequency of the closed loop (load-cell force per reference, :func:`closed_loop_bandwidth`).
+    """
+    from ..actuation.loop_analysis import closed_loop_bandwidth, loop_frequency_response
 
     plt = pyplot()
-    nyquist_rad_s = np.pi / model.dt_s
-    omega = np.logspace(np.log10(2 * np.pi * 0.1), np.log10(nyquist_rad_s * 0.999), 800)
-    fig, axes = plt.subplots(2, len(tuned), figsize=(6 * len(tuned), 7), squeeze=False)
+    nyquist_Hz = 0.5 / model.dt_s
+    f = np.logspace(-1.0, np.log10(0.999 * nyquist_Hz), 800)
+    fig, axes = plt.subplots(2, len(tuned), figsize=(6 * len(tuned), 7), sharex=True, squeeze=False)
     for col, (controller, t) in enumerate(tuned.items()):
-        system = loop_system(model, controller, t.gains).copy(name=controller.value)
-        label = f"{controller.value}: kp {t.gains.kp:.3g}, ki {t.gains.ki_per_s:.3g}/s"
-        control.bode_plot(
-            system, omega, Hz=True, display_margins=True, ax=axes[:, col : col + 1], label=label, title=label
-        )
-        axes[0, col].legend(fontsize=8, loc="lower left")
-    fig.suptitle("Tuned loop gains (discrete, 1.5 kHz) with gain and phase margins", fontsize=10)
+        ax_m, ax_p = axes[0, col], axes[1, col]
+        m, g = t.margins, t.gains
+        L = loop_frequency_response(model, controller, g, f)
+        mag_dB, phase_deg = 20.0 * np.log10(np.abs(L)), np.degrees(np.unwrap(np.angle(L)))
+        ax_m.semilogx(f, mag_dB, color="C0", label="|L| = |C P|")
+        ax_p.semilogx(f, phase_deg, color="C0", label="arg L")
+        ax_m.axhline(0.0, color="k", lw=0.7, ls=":", label="0 dB")
+        if m.phase_crossover_Hz is not None and m.gain_margin_dB is not None:
+            at = float(np.interp(np.log(m.phase_crossover_Hz), np.log(f), mag_dB))
+            label = f"gain margin {m.gain_margin_dB:.1f} dB at {m.phase_crossover_Hz:.2f} Hz"
+            ax_m.plot([m.phase_crossover_Hz] * 2, [at, 0.0], color="C3", lw=2.5, label=label)
+        if m.crossover_Hz is not None and m.phase_margin_deg is not None:
+            at = float(np.interp(np.log(m.crossover_Hz), np.log(f), phase_deg))
+            reference = at - m.phase_margin_deg  # -180 deg, or the same angle one or more turns down
+            ax_p.axhline(reference, color="k", lw=0.7, ls=":", label=f"{reference:.0f} deg")
+            label = f"phase margin {m.phase_margin_deg:.1f} deg at {m.crossover_Hz:.2f} Hz"
+            ax_p.plot([m.crossover_Hz] * 2, [reference, at], color="C2", lw=2.5, label=label)
+        bandwidth_Hz = closed_loop_bandwidth(model, controller, g)
+        if np.isfinite(bandwidth_Hz):
+            for ax in (ax_m, ax_p):
+                label = f"closed-loop bandwidth {bandwidth_Hz:.2f} Hz" if ax is ax_m else None
+                ax.axvline(bandwidth_Hz, color="C1", lw=1.0, ls="-.", label=label)
+        ax_m.set_ylim(max(float(mag_dB.min()), -80.0) - 5.0, float(mag_dB.max()) + 5.0)  # the ZOH null clipped
+        ax_m.set_title(f"{controller.value}: kp {g.kp:.3g}, ki {g.ki_per_s:.3g}/s", fontsize=10)
+        ax_m.set_ylabel("magnitude [dB]")
+        ax_p.set_ylabel("phase [deg]")
+        ax_p.set_xlabel(f"frequency [Hz] (up to Nyquist, {nyquist_Hz:.0f} Hz)")
+        for ax in (ax_m, ax_p):
+            ax.grid(True, which="both", lw=0.3)
+            ax.legend(fontsize=8, loc="lower left")
+    fig.suptitle(
+        f"Tuned loop gains L = C P (discrete, {1.0 / model.dt_s:.0f} Hz): margins and closed-loop bandwidth",
+        fontsize=11,
+    )
     return _save(fig, path)
 
 
@@ -141,20 +180,23 @@ def plot_allocation(batch: BatchAllocation, t: np.ndarray | None, path: str | Pa
         raise InputError(f"t: expected shape {batch.t_s.shape}, got {time.shape}")
     plt = pyplot()
     chain = batch.chain
-    fig, (ax_p, ax_t) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    fig, (ax_p, ax_t) = plt.subplots(2, 1, sharex=True, figsize=(10, 6))
     for i, name in enumerate(CYLINDERS):
         ax_p.plot(time, batch.pressure_Pa[:, i] / 1e6, label=name)
-        ax_t.plot(time, batch.clutch_torque_Nm[:, i], label=name)
-    ax_p.axhline(chain.pressure_rating_Pa / 1e6, color="k", ls="--", label="pressure rating")
-    ax_p.axhline(chain.preload_Pa / 1e6, color="0.5", ls=":", label="preload")
-    ax_t.axhline(chain.clutch_torque_max_Nm, color="k", ls="--", label="clutch capacity")
+        ax_t.plot(time, batch.clutch_torque_Nm[:, i], label=f"{name} clutch")
+    rating_MPa, preload_MPa = chain.pressure_rating_Pa / 1e6, chain.preload_Pa / 1e6
+    ax_p.axhline(rating_MPa, color="k", ls="--", label=f"pressure rating {rating_MPa:.3g} MPa")
+    ax_p.axhline(preload_MPa, color="0.5", ls=":", label=f"preload {preload_MPa:.3g} MPa")
+    clutch_Nm, motor_Nm = chain.clutch_torque_max_Nm, chain.motor_torque_max_Nm
+    ax_t.axhline(clutch_Nm, color="k", ls="--", label=f"clutch capacity {clutch_Nm:.3g} N·m")
     ax_t.plot(time, batch.motor_torque_Nm / 4.0, color="0.3", ls="-.", label="motor torque / 4")
-    ax_t.axhline(chain.motor_torque_max_Nm / 4.0, color="r", ls="--", label="motor capacity / 4")
+    ax_t.axhline(motor_Nm / 4.0, color="r", ls="--", label=f"motor capacity / 4 ({motor_Nm:.3g} N·m / 4)")
     ax_p.set_title("Allocation: line pressures and clutch torques against their capacities")
     ax_p.set_ylabel("line pressure [MPa]")
-    ax_t.set_ylabel("clutch torque [N·m]")
+    ax_t.set_ylabel("torque [N·m]")
     ax_t.set_xlabel("time [s]")
-    ax_p.legend(fontsize=7, ncol=3)
-    ax_t.legend(fontsize=7, ncol=3)
+    for ax in (ax_p, ax_t):  # beside the axes, where no legend can hide a curve or a capacity line
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        ax.grid(True, lw=0.3)
     _save(fig, path, dpi=100)
     return str(path)

@@ -26,7 +26,7 @@ from typing import Any
 from .outputs import OutputDir, package_version
 from .trajectory_csv import trajectory_csv
 
-__all__ = ["plan_document", "params_document", "write_plan_outputs", "TIME_DECIMALS"]
+__all__ = ["plan_document", "params_document", "write_plan_outputs", "round_times", "TIME_DECIMALS"]
 
 TIME_DECIMALS = 6  # times in the document are rounded to 1 µs (knots are >= 1 ms apart)
 _SECTIONS = ("arm", "limits", "mount", "hydraulics", "line", "test_load")
@@ -45,11 +45,16 @@ def params_document(params) -> dict[str, Any]:
     return doc
 
 
-def _round_times(node: Any, key: str = "") -> Any:
+def round_times(node: Any, key: str = "") -> Any:
+    """``node`` (JSON-ready) with every float under a key ending in ``time_s`` rounded to ``TIME_DECIMALS``.
+
+    The values of a list or a dict under such a key are times too (``"rise_time_s": {"open_loop": 0.052}``).
+    """
+    time_key = key.endswith("time_s")
     if isinstance(node, dict):
-        return {k: _round_times(v, str(k)) for k, v in node.items()}
+        return {k: round_times(v, key if time_key else str(k)) for k, v in node.items()}
     if isinstance(node, list | tuple):
-        return [_round_times(v, key) for v in node]
+        return [round_times(v, key) for v in node]
     if isinstance(node, float) and key.endswith("time_s"):
         return round(node, TIME_DECIMALS)
     return node
@@ -84,7 +89,7 @@ def plan_document(result, *, knots_per_second: float | None = None, intervals: i
     doc = {**head, **doc}
     doc["planner"] = {"knots_per_second": knots_per_second, "intervals": intervals}
     doc["params"] = params_document(params)
-    return _round_times(doc)
+    return round_times(doc)
 
 
 def write_plan_outputs(
