@@ -10,6 +10,7 @@ from srl_planner.core.limits import Limit
 from srl_planner.core.params import SrlParams
 from srl_planner.model.statics import static_torques_batch
 from srl_planner.planning import (
+    DEFAULT_Q_REST,
     MountMotion,
     Phase,
     PhaseKind,
@@ -41,7 +42,7 @@ def test_reach_ends_on_target_at_rest(arm, planner):
     traj = out.trajectory
     np.testing.assert_allclose(arm.forward_kinematics(traj.q[-1]), [0.6, 0.1], atol=1e-6)
     np.testing.assert_allclose(traj.v[-1], 0.0, atol=1e-6)
-    np.testing.assert_allclose(traj.q[0], (-1.0, 1.7), atol=1e-9)
+    np.testing.assert_allclose(traj.q[0], DEFAULT_Q_REST, atol=1e-9)
     np.testing.assert_allclose(traj.v[0], 0.0, atol=1e-9)
     assert out.verification.passed and out.verification.torque_error_Nm <= 1e-8
     _limits_hold(arm, traj, planner.torque_bound)
@@ -109,7 +110,7 @@ def test_stroke_and_release(arm, planner):
     np.testing.assert_allclose(ee[stroke, 0], 0.6, atol=1e-6)
     assert np.all(np.diff(ee[stroke, 1]) >= -1e-9)
     assert ee[np.flatnonzero(stroke)[-1], 1] == pytest.approx(0.35, abs=1e-6)
-    np.testing.assert_allclose(traj.q[-1], (-1.0, 1.7), atol=1e-6)
+    np.testing.assert_allclose(traj.q[-1], DEFAULT_Q_REST, atol=1e-6)
     np.testing.assert_allclose(traj.v[-1], 0.0, atol=1e-6)
     np.testing.assert_allclose(traj.force_on_env[-1], 0.0, atol=1e-12)
     _limits_hold(arm, traj, planner.torque_bound)
@@ -189,11 +190,11 @@ def test_fatrop_failure_handed_to_ipopt_only_when_verified(arm):
 
 def test_solver_cached_per_structure_and_fatrop_agrees(arm, planner):
     a = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
-    b = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.55, contact_up_m=0.2, friction=0.5)
+    b = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.5, contact_up_m=0.2, friction=0.5)
     planner.solve(a)
     out = planner.solve(b)
     assert out.feasible and out.stats.cached
-    np.testing.assert_allclose(arm.forward_kinematics(out.trajectory.q[-1]), [0.55, 0.2], atol=1e-6)
+    np.testing.assert_allclose(arm.forward_kinematics(out.trajectory.q[-1]), [0.5, 0.2], atol=1e-6)
     assert out.stats.solver == "fatrop"
     ipopt = Planner(arm, knots_per_second=KPS, solver="ipopt").solve(b)
     assert ipopt.feasible and ipopt.stats.solver == "ipopt"

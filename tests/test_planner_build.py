@@ -1,5 +1,6 @@
 """The planner's built problems: mapped transcription vs the first release, caches, design parameters, walls."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -15,9 +16,10 @@ from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cac
 R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD
 KPS = 20.0
 OLD = json.loads((Path(__file__).parent / "golden" / "planner_transcription_v1.json").read_text())["tasks"]
-REACH = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
+Q_REST_V1 = (-1.0, 1.7)  # [rad] the first release's rest posture (its end-effector 0.587 m forward: behind 0.6 m)
+REACH = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5, q_rest=Q_REST_V1)
 PRESS_HOLD = PlanningProblem(
-    (Phase(R, 1.0), Phase(P, 0.5, 23.0), Phase(H, 0.5, 23.0)), 0.6, 0.1, 0.5, panel_mass_kg=1.0
+    (Phase(R, 1.0), Phase(P, 0.5, 23.0), Phase(H, 0.5, 23.0)), 0.6, 0.1, 0.5, panel_mass_kg=1.0, q_rest=Q_REST_V1
 )
 
 
@@ -31,12 +33,18 @@ def fresh(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("name, problem", [("reach", REACH), ("press_hold", PRESS_HOLD)])
 def test_mapped_transcription_matches_the_first_release(name, problem):
-    """Same task, same grid: the stage-mapped NLP finds the first release's per-knot SX solution."""
+    """Same task, same grid: the stage-mapped NLP finds the first release's per-knot SX solution.
+
+    The NLP now also keeps the links out of the wall over the whole motion; those rows are nearly
+    active where the end-effector arrives at the wall, and IPOPT's barrier on them moves the joint
+    angles by up to 6e-5 rad (1.1e-5 rad without the rows inside the intervals, under 1e-5 rad
+    without any): hence 1e-4 rad on q, while the torques still agree to 1e-4 N·m.
+    """
     out = Planner(Arm.default(), knots_per_second=KPS, solver="ipopt").solve(problem)
     assert out.feasible and out.verification.torque_error_Nm <= 1e-8
     old = OLD[name]
     np.testing.assert_allclose(out.trajectory.t, old["t"], atol=1e-12)
-    np.testing.assert_allclose(out.trajectory.q, old["q"], atol=1e-5)
+    np.testing.assert_allclose(out.trajectory.q, old["q"], atol=1e-4)
     np.testing.assert_allclose(out.trajectory.tau, old["tau"], atol=1e-4)
 
 
@@ -80,8 +88,10 @@ def test_a_changed_design_never_reuses_another_designs_constants(fresh):
     base = SrlParams.default()
     longer = base.with_overrides({"arm.link1_length_m": 0.50, "arm.link1_mass_kg": 1.3, "arm.total_mass_kg": 2.9})
     arm_a, arm_b = Arm.from_params(base), Arm.from_params(longer)
-    a = Planner(arm_a, knots_per_second=KPS, warm_start=False).solve(REACH)
-    b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(REACH)
+    # The default (folded) rest posture: the first release's puts the longer arm's end-effector in the wall.
+    reach = dataclasses.replace(REACH, q_rest=None)
+    a = Planner(arm_a, knots_per_second=KPS, warm_start=False).solve(reach)
+    b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(reach)
     assert len(cache.MEMORY) == 1 and b.stats.cached  # one structure, one build
     assert a.feasible and b.feasible
     for arm, out in ((arm_a, a), (arm_b, b)):
@@ -91,7 +101,7 @@ def test_a_changed_design_never_reuses_another_designs_constants(fresh):
         np.testing.assert_allclose(arm.forward_kinematics(tr.q[-1]), [0.6, 0.1], atol=1e-6)
     assert np.max(np.abs(a.trajectory.q - b.trajectory.q)) > 1e-2
     cache.MEMORY.clear()
-    fresh_b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(REACH)
+    fresh_b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(reach)
     np.testing.assert_allclose(fresh_b.trajectory.tau, b.trajectory.tau, atol=1e-6)
 
 

@@ -65,6 +65,8 @@ class Violation:
         time_s: time of the worst case [s] (``None`` for a static check).
         unit: the SI unit of ``value`` and ``bound``.
         relaxed: found on the relaxed plan of an infeasible task (e.g. its allocation).
+        time_span_s: ``(start, end)`` [s] of the phase the case must happen in, when no plan
+            gives its instant (``time_s`` is then ``None``): e.g. a reach that cannot avoid the wall.
     """
 
     limit: Limit
@@ -74,6 +76,7 @@ class Violation:
     time_s: float | None = None
     unit: str = ""
     relaxed: bool = False
+    time_span_s: tuple[float, float] | None = None
 
     @property
     def exceedance(self) -> float:
@@ -85,6 +88,8 @@ class Violation:
     def message(self) -> str:
         """Readable sentence, e.g. "shoulder joint_torque would need 47.2 N·m at t = 1.31 s (limit 39 N·m)"."""
         at = f" at t = {self.time_s:.2f} s" if self.time_s is not None else ""
+        if self.time_s is None and self.time_span_s is not None:
+            at = f" during t = {self.time_span_s[0]:.2f}-{self.time_span_s[1]:.2f} s"
         unit = f" {self.unit}" if self.unit else ""
         relaxed = " in the relaxed plan" if self.relaxed else ""
         return (
@@ -93,7 +98,7 @@ class Violation:
         )
 
     def to_json(self) -> dict:
-        """JSON-ready dict ``{"limit", "where", "value", "bound", "unit", "time_s", "relaxed"}``."""
+        """JSON-ready dict ``{"limit", "where", "value", "bound", "unit", "time_s", "relaxed"[, "time_span_s"]}``."""
         return {
             "limit": self.limit.value,
             "where": self.where,
@@ -102,6 +107,7 @@ class Violation:
             "unit": self.unit,
             "time_s": None if self.time_s is None else float(self.time_s),
             "relaxed": self.relaxed,
+            **({} if self.time_span_s is None else {"time_span_s": [float(x) for x in self.time_span_s]}),
         }
 
 

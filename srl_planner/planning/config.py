@@ -149,6 +149,11 @@ class TranscriptionConfig:
                 out[k] = Role.FREE
         return out
 
+    def free_intervals(self) -> np.ndarray:
+        """(N,) bool: whether interval k (knot k to k + 1) is free motion (its segment has no contact)."""
+        seg_of, _ = self.knot_segments()
+        return np.array([self.segments[si].contact is Contact.FREE for si in seg_of[1:]], dtype=bool)
+
     def sticking(self) -> np.ndarray:
         """Per knot: whether it sticks to the wall (the friction cone applies)."""
         seg_of, _ = self.knot_segments()

@@ -6,7 +6,7 @@ over the whole horizon::
 
     |tau_j| <= tau_max_j + s_tau_j,   lower_j - s_range_j <= q_j <= upper_j + s_range_j,
     |v_j| <= v_max_j + s_vel_j,        |contact residual| <= s_reach,
-    link point forward - wall <= s_wall,
+    link point forward - wall <= s_wall (every knot and inside every interval),
 
 and minimises ``sum(s / scale)`` with an exact-penalty weight over the plan's
 own objective, so a slack is zero unless its limit must give way, and then it
@@ -33,7 +33,7 @@ from ..model.arm import JOINT_NAMES, Arm
 from .config import KnotValues
 from .layout import SLACKS
 from .trajectory import Trajectory
-from .verify import link_points, wall_collision
+from .verify import link_depths, link_points, wall_collision
 
 __all__ = [
     "SLACK_RELATIVE_TOLERANCE",
@@ -63,8 +63,15 @@ def reach_slack_allowed(arm: Arm, knots: KnotValues) -> bool:
     return bool(rows.size and np.max(outside) > 0.0)
 
 
-def feasible_slacks(arm: Arm, traj: Trajectory, knots: KnotValues, torque_bound, wall_forward_m: float):
-    """Slacks that make the trajectory ``traj`` feasible for the relaxed problem (an interior start)."""
+def feasible_slacks(
+    arm: Arm, traj: Trajectory, jerk: np.ndarray, knots: KnotValues, free_interval: np.ndarray, torque_bound,
+    wall_forward_m: float,
+):  # fmt: skip
+    """Slacks that make the trajectory ``traj`` (its intervals' ``jerk``) feasible for the relaxed problem.
+
+    The wall slack covers the deepest point of the dense check (:func:`.verify.link_depths`), which
+    samples every interval more finely than the relaxed problem's rows.
+    """
     need = np.concatenate(
         [
             np.max(np.abs(traj.tau), axis=0) - torque_bound,
@@ -72,12 +79,11 @@ def feasible_slacks(arm: Arm, traj: Trajectory, knots: KnotValues, torque_bound,
             np.max(np.abs(traj.v), axis=0) - arm.velocity_limit,
         ]
     )
-    points = link_points(arm, traj.q)
     mask = knots.contact_mask
-    ee = points[:, 1] + traj.mount_offset
+    ee = link_points(arm, traj.q)[:, 1] + traj.mount_offset
     reach = float(np.max(np.abs(ee - knots.target)[mask])) if mask.any() else 0.0
-    depth = np.where(mask.any(axis=1), points[:, 0, 0] + traj.mount_offset[:, 0] - wall_forward_m, -np.inf)
-    slack = np.maximum(np.concatenate([need, [reach, float(np.max(depth))]]), 0.0) * 1.01 + 1e-6
+    depth = float(np.max(link_depths(arm, traj, jerk, knots, free_interval, wall_forward_m)[1]))
+    slack = np.maximum(np.concatenate([need, [reach, depth]]), 0.0) * 1.01 + 1e-6
     return slack
 
 
@@ -89,6 +95,8 @@ def relaxation_violations(
     torque_limits: tuple[Limit, Limit],
     knots: KnotValues,
     wall_forward_m: float,
+    jerk: np.ndarray,
+    free_interval: np.ndarray,
 ) -> list[Violation]:
     """Violations of the relaxed solution ``traj`` with slacks ``slack`` (:data:`.layout.SLACKS`).
 
@@ -100,6 +108,8 @@ def relaxation_violations(
         torque_limits: the limit name of each joint's torque bound (``joint_torque`` or the actuator's).
         knots: the knot values (wall targets, which coordinates are pinned, mount offsets).
         wall_forward_m: the wall plane [m].
+        jerk: (N, 2) the relaxed solution's jerk per interval [rad/s³] (the dense wall check).
+        free_interval: (N,) which intervals are free motion.
 
     """
     out = []
@@ -130,7 +140,7 @@ def relaxation_violations(
         bound = outer if r[i] > outer else inner
         out.append(Violation(Limit.REACH, "contact", float(r[i]), float(bound), float(traj.t[rows[i]]), "m"))
     if slack[SLACKS.slice("wall")][0] > WALL_SLACK_TOLERANCE_M:
-        collision = wall_collision(arm, traj, wall_forward_m, knots.contact_mask)
+        collision = wall_collision(arm, traj, jerk, knots, free_interval, wall_forward_m)
         if collision is not None:
             out.append(collision)
     return out

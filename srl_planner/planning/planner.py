@@ -15,6 +15,7 @@ from ..core.limits import Limit, Violation
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
 from . import cache
+from .clearance import wall_verdict
 from .config import KnotValues, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
 from .guess import initial_guess
@@ -27,7 +28,11 @@ from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify
 
 __all__ = ["Planner", "PlanOutcome", "PlanStats", "DEFAULT_Q_REST", "TORQUE_TOLERANCE_NM"]
 
-DEFAULT_Q_REST = (-1.0, 1.7)  # [rad] arm folded down in front of the hip
+# [rad] rest posture (assumption): the upper link hanging 24° forward of vertical beside the thigh, the
+# forearm folded up along it (-65.9°, +143.2°); the end-effector 0.282 m forward of the shoulder axis,
+# 0.028 m above it, the elbow 0.184 m forward: behind the wall of every task whose wall stands more than
+# 0.40 m ahead of the pelvis (the shoulder axis is 0.12 m ahead of it).
+DEFAULT_Q_REST = (-1.15, 2.5)
 
 
 @dataclass(frozen=True)
@@ -259,6 +264,9 @@ class Planner:
                 f"[{self.arm.lower[1]:.4f}, {self.arm.upper[1]:.4f}] rad"
             )
         config = self.config_for(problem)
+        unreachable = self._unreachable(problem, config, q_rest)
+        if unreachable is not None:
+            return unreachable
         primary = SolverName.IPOPT if config in self._ipopt_structures else self.solver_name
         built, cached = self._built(config, primary)
         task = self._task(problem, config, q_rest)
@@ -280,6 +288,16 @@ class Planner:
             if outcome is not None:
                 return outcome
         return self._diagnose(task, guess, stats, friction, primary, run)
+
+    def _unreachable(self, problem: PlanningProblem, config: TranscriptionConfig, q_rest) -> PlanOutcome | None:
+        """The verdict of a task no motion can do outside the wall (:mod:`.clearance`), before any build."""
+        g = float(-self.arm.model.gravity.linear[2])
+        found = wall_verdict(self.arm, config, knot_values(config, problem, g), problem.wall_forward_m, q_rest)
+        if found is None:
+            return None
+        violation, note = found
+        stats = PlanStats("not_solved_wall_blocks_the_transit", False, 0, 0.0, 0.0, 0.0, self.solver_name.value, False)
+        return PlanOutcome(False, None, False, stats, (violation,), None, (note,))
 
     def _accept(self, built, task: _Task, x, stats, friction, notes) -> PlanOutcome | None:
         """Outcome of a successful solve, or ``None`` when its verification fails on the motion."""
@@ -317,9 +335,10 @@ class Planner:
             return PlanOutcome(False, None, True, stats, (friction,) if friction else (), None, tuple(notes))
         traj = self._trajectory(rb, rtask, best.x)
         ver = self._verify(task, traj, best.x[rb_offset(rconfig) :])
+        _, _, _, _, jerk, slack = unpack(rconfig, best.x)
         violations = relaxation_violations(
-            self.arm, traj, unpack(rconfig, best.x)[5], self.torque_bound, self.torque_limit_names, task.knots,
-            task.problem.wall_forward_m,
+            self.arm, traj, slack, self.torque_bound, self.torque_limit_names, task.knots,
+            task.problem.wall_forward_m, jerk, rconfig.free_intervals(),
         )  # fmt: skip
         if not violations and not run.success:
             # No relaxation needed, yet the solver failed: fatrop can stall where contacts pin the state,
@@ -348,8 +367,9 @@ class Planner:
         x = np.concatenate([np.zeros(rb_offset(rtask.config)), start])
         traj = self._trajectory(rb, rtask, x)
         x[: rb_offset(rtask.config)] = feasible_slacks(
-            self.arm, traj, rtask.knots, self.torque_bound, rtask.problem.wall_forward_m
-        )
+            self.arm, traj, unpack(rtask.config, x)[4], rtask.knots, rtask.config.free_intervals(),
+            self.torque_bound, rtask.problem.wall_forward_m,
+        )  # fmt: skip
         return x
 
 

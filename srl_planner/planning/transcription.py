@@ -19,14 +19,20 @@ Torques are the inverse dynamics at each knot,
 (:class:`~srl_planner.model.symbolic.SymbolicArm`, the arm's design vector a
 parameter), ``|tau| <= tau_max``; joint ranges and velocity limits are
 variable bounds. Contact knots keep the end-effector on its wall point in the
-world (position and velocity; :mod:`.config` for the roles). While the
-end-effector is on the wall (every contact knot), every point of both links
-stays on the wearer's side of the wall plane: the links are straight
-segments ending at the contact point, so the elbow suffices; margin 0 m (an
-assumption: the links' thickness is not modelled). The free reach and return
-are not checked: the task gives the wall's plane, not its extent, and the
-default rest posture (-1.0, 1.7) rad puts the end-effector 0.587 m forward,
-past most task walls, so the arm is taken to move beside or below the surface.
+world (position and velocity; :mod:`.config` for the roles).
+
+Links out of the wall, over the whole motion: every point of both links stays
+on the wearer's side of the wall plane, ``forward + mount - wall <= 0``, at
+every knot and at :data:`SUBKNOT_FRACTIONS` of every interval (the cubic
+above, the mount by its Taylor polynomial from the knot), so the motion
+cannot cross the wall between knots. The links are straight segments from
+the shoulder (behind the wall) to the elbow and the end-effector, so those two
+points bound every point of both. The end-effector is excepted at contact
+knots and inside intervals between two contact knots (the contact point
+itself); margin 0 m (an assumption: the links' thickness is not modelled).
+The planner's dense check (:mod:`.verify`) samples each interval more finely
+with Pinocchio, and :mod:`.clearance` decides beforehand whether the contact
+posture can be reached from rest through free space at all.
 Objective: ``sum h (tau/tau_max)²`` plus ``w h (|j_k|² + |(a_k - a_prev_k)/h|²)``.
 
 Each piece is one CasADi function of one knot (``stage`` per role: gap and path rows; ``torque``,
@@ -48,15 +54,22 @@ from ..model.symbolic import SymbolicArm
 from .config import Role, TranscriptionConfig
 from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
 
-__all__ = ["Transcription", "build_transcription", "unpack", "variable_bounds"]
+__all__ = ["Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS"]
 
 _INF = np.inf
+SUBKNOT_FRACTIONS = (0.25, 0.5, 0.75)  # where inside each interval the links are kept out of the wall
+_CONTACT_ROLES = (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE)
+# [rad] the relaxed problem widens a joint range by at most a quarter turn (assumption): beyond it a
+# joint would swing the link round through the wearer (e.g. the shoulder backwards past the wall).
+MAX_RANGE_SLACK_RAD = np.pi / 2
 
 
-def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool):
+def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, free_interval: bool = False):
     """One knot's constraint rows (the interval's gap first, then the path rows) and their constant bounds.
 
     ``stage(z, x_next, pk, pg, s) -> rows``; the last knot: ``stage(z, pk, pg, s)`` (no interval).
+    ``free_interval``: the interval after the knot is free motion (the end-effector is not on the wall
+    inside it).
     """
     G = global_layout(sym.design_size)
     z = ca.SX.sym("z", STAGE.size)
@@ -99,10 +112,21 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
     else:
         add(tau / L, -1.0, 1.0)
     points = sym.joint_positions_expr(q, P["design"])
-    if role in (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE):  # on the wall: links out of it (see module doc)
-        for point in points[:-1]:  # the contact point itself is excepted
-            depth = point[0] + K["m"][0] - P["wall"]
-            add(depth - S["wall"] if relaxed else depth, -_INF, 0.0)
+
+    def out_of_wall(point, mount):
+        depth = point[0] + mount[0] - P["wall"]
+        add(depth - S["wall"] if relaxed else depth, -_INF, 0.0)
+
+    for point in points[:-1] if role in _CONTACT_ROLES else points:  # the contact point itself is excepted
+        out_of_wall(point, K["m"])
+    if not last:  # inside the interval: the cubic, the mount's Taylor polynomial
+        for frac in SUBKNOT_FRACTIONS:
+            dt = frac * h
+            q_sub = q + dt * v + dt**2 / 2 * a + dt**3 / 6 * j
+            m_sub = K["m"] + dt * K["md"] + dt**2 / 2 * K["mdd"]
+            inner = sym.joint_positions_expr(q_sub, P["design"])
+            for point in inner if free_interval else inner[:-1]:
+                out_of_wall(point, m_sub)
     ee = points[-1]
     p_world = ee + K["m"]
     v_world = ca.jacobian(ee, q) @ v + K["md"]
@@ -125,7 +149,8 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
         add(q - P["q_rest"], 0.0, 0.0)
         add(v, 0.0, 0.0)
     inputs = [z, pk, pg, s] if last else [z, x_next, pk, pg, s]
-    fn = ca.Function(f"stage_{role.name.lower()}{'_last' if last else ''}", inputs, [ca.vertcat(*rows)])
+    name = f"stage_{role.name.lower()}{'_free' if free_interval else ''}{'_last' if last else ''}"
+    fn = ca.Function(name, inputs, [ca.vertcat(*rows)])
     return fn, np.array(lb), np.array(ub)
 
 
@@ -144,8 +169,8 @@ def _knot_functions(config: TranscriptionConfig, sym: SymbolicArm):
     return ca.Function("torque", [z, pk, pg], [tau]), ca.Function("cost", [z, pk, pg], [cost])
 
 
-def _runs(roles: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs ``[start, stop)`` of equal roles over the knots 0..N-1."""
+def _runs(roles) -> list[tuple[int, int]]:
+    """Maximal runs ``[start, stop)`` of equal keys (a knot's role and interval kind) over the knots 0..N-1."""
     out, start = [], 0
     for k in range(1, len(roles) + 1):
         if k == len(roles) or roles[k] != roles[start]:
@@ -196,13 +221,15 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
         scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
         objective += config.slack_weight * ca.sum1(S / scale)
     roles = config.roles()
+    free = config.free_intervals()
+    keys = [(Role(roles[k]), bool(free[k])) for k in range(N)]
     Xnext = ca.horzcat(Z[:STATE_SIZE, 1:], xN)
     g, lbg, ubg, stages = [], [], [], {}
-    for a, b in _runs(roles[:N]):  # a run of stages maps one function; its rows come out stage by stage
-        role = Role(roles[a])
-        if (role, False) not in stages:
-            stages[(role, False)] = _stage(config, sym, role, last=False)
-        fn, lb, ub = stages[(role, False)]
+    for a, b in _runs(keys):  # a run of stages maps one function; its rows come out stage by stage
+        role, free_k = keys[a]
+        if keys[a] not in stages:
+            stages[keys[a]] = _stage(config, sym, role, last=False, free_interval=free_k)
+        fn, lb, ub = stages[keys[a]]
         n = b - a
         out = fn.map(n)(Z[:, a:b], Xnext[:, a:b], PK[:, a:b], ca.repmat(pg, 1, n), ca.repmat(S, 1, n))
         g.append(ca.vec(out))
@@ -232,12 +259,17 @@ def unpack(config: TranscriptionConfig, x: np.ndarray):
 
 
 def variable_bounds(config: TranscriptionConfig, lower, upper, v_max, reach_slack_allowed: bool = True):
-    """(lbx, ubx): joint ranges and velocity limits on every knot (the relaxed problem: slacks >= 0 only)."""
+    """(lbx, ubx): joint ranges and velocity limits on every knot.
+
+    The relaxed problem bounds only its slacks: non-negative, the range slack at most
+    :data:`MAX_RANGE_SLACK_RAD`, the reach slack zero unless ``reach_slack_allowed``.
+    """
     N = config.n_intervals
     if config.relaxed:
         lo = np.full(SLACKS.size + STAGE.size * N + STATE_SIZE, -_INF)
         hi = np.full_like(lo, _INF)
         lo[: SLACKS.size] = 0.0
+        hi[SLACKS.slice("range")] = MAX_RANGE_SLACK_RAD
         if not reach_slack_allowed:
             hi[SLACKS.slice("reach")] = 0.0
         return lo, hi

@@ -27,12 +27,16 @@ __all__ = [
     "CONTACT_TOLERANCE_M",
     "FRICTION_FAILURE",
     "WALL_WHERE",
+    "DENSE_SAMPLES",
+    "link_depths",
 ]
 
 TORQUE_TOLERANCE_NM = 1e-8  # [N·m] planned torque vs Pinocchio RNEA
 CONTACT_TOLERANCE_M = 1e-6  # [m] end-effector distance from its wall point; link depth past the wall
 FRICTION_FAILURE = "contact friction"
-WALL_WHERE = "upper and lower link at the elbow"  # the links' deepest point past the wall: the elbow
+DENSE_SAMPLES = 8  # samples per interval of the wall check (the planner constrains the knot and 3 inside)
+# The links' points that bound their depth past the wall: the elbow (both links), the end-effector (lower link).
+WALL_WHERE = ("upper and lower link at the elbow", "lower link at the end-effector")
 
 
 @dataclass(frozen=True)
@@ -71,20 +75,69 @@ def link_points(arm: Arm, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def wall_collision(arm: Arm, traj: Trajectory, wall_forward_m: float, contact_mask: np.ndarray) -> Violation | None:
-    """Deepest point of a link past the wall plane while the end-effector is on the wall, or ``None``.
+def _hermite(t: np.ndarray, t0: np.ndarray, h: np.ndarray, p0, v0, p1, v1) -> np.ndarray:
+    """Cubic Hermite interpolation of positions ``p`` with velocities ``v`` at ``t0 + s h``."""
+    s = ((t - t0) / h)[:, None]
+    h = h[:, None]
+    return (
+        (2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * h * v0
+        + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * h * v1
+    )  # fmt: skip
 
-    Checked on the contact knots (``contact_mask``), as the planner constrains them
-    (:mod:`.transcription`). Links are straight segments ending at the contact point
-    (excepted), so the elbow bounds every point of both. The violation's value is the
-    elbow's depth [m] past the plane, its bound 0 m.
+
+def link_depths(
+    arm: Arm, traj: Trajectory, jerk: np.ndarray, knots: KnotValues, free_interval: np.ndarray,
+    wall_forward_m: float, samples: int = DENSE_SAMPLES,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Depth past the wall plane of the elbow and the end-effector along the whole motion.
+
+    Each interval is sampled at ``samples`` evenly spaced times (its start knot included; then
+    the last knot): the joint angles by the interval's cubic (``q, v, a`` at the knot and the
+    interval's ``jerk``), the links' points by Pinocchio (:func:`link_points`), the mount by
+    cubic Hermite interpolation of its knot positions and velocities.
+
+    Returns:
+        ``(t, depth)``: (M,) sample times [s] and (M, 2) depths [m] of (elbow, end-effector),
+        positive past the wall; the end-effector's depth is ``-inf`` where it is the contact
+        point (a contact knot, or inside an interval between two contact knots).
     """
-    depth = link_points(arm, traj.q)[:, 0, 0] + traj.mount_offset[:, 0] - wall_forward_m
-    depth = np.where(np.asarray(contact_mask).any(axis=1), depth, -np.inf)
-    k = int(np.argmax(depth))
-    if not depth[k] > CONTACT_TOLERANCE_M:
+    q, v, a, t = traj.q, traj.v, traj.a, traj.t
+    n = len(t) - 1
+    s = np.arange(samples) / samples
+    h = np.diff(t)
+    k = np.repeat(np.arange(n), samples)
+    dt = np.tile(s, n) * h[k]
+    qs = q[k] + dt[:, None] * v[k] + dt[:, None] ** 2 / 2 * a[k] + dt[:, None] ** 3 / 6 * jerk[k]
+    ts = t[k] + dt
+    pm, vm = knots.mount, knots.mount_velocity
+    m = _hermite(ts, t[k], h[k], pm[k], vm[k], pm[k + 1], vm[k + 1])
+    qs, ts = np.vstack([qs, q[-1:]]), np.append(ts, t[-1])
+    m = np.vstack([m, knots.mount[-1:]])
+    depth = link_points(arm, qs)[:, :, 0] + m[:, :1] - wall_forward_m
+    contact = knots.contact_mask.any(axis=1)
+    at_knot = np.append(dt == 0.0, True)
+    on_wall = np.where(at_knot, contact[np.append(k, n)], ~np.asarray(free_interval, dtype=bool)[np.append(k, n - 1)])
+    depth[on_wall, 1] = -np.inf
+    return ts, depth
+
+
+def wall_collision(
+    arm: Arm, traj: Trajectory, jerk: np.ndarray, knots: KnotValues, free_interval: np.ndarray,
+    wall_forward_m: float,
+) -> Violation | None:  # fmt: skip
+    """Deepest point of a link past the wall plane along the whole motion, or ``None``.
+
+    Sampled densely (:func:`link_depths`, finer than the planner's constraint points). The
+    links are straight segments from the shoulder (behind the wall) to the elbow and the
+    end-effector, so those two points bound every point of both; the contact point itself is
+    excepted. The violation names the point (:data:`WALL_WHERE`), its depth [m] past the plane
+    (bound 0 m) and the time.
+    """
+    ts, depth = link_depths(arm, traj, jerk, knots, free_interval, wall_forward_m)
+    i, which = np.unravel_index(int(np.argmax(depth)), depth.shape)
+    if not depth[i, which] > CONTACT_TOLERANCE_M:
         return None
-    return Violation(Limit.WALL_COLLISION, WALL_WHERE, float(depth[k]), 0.0, float(traj.t[k]), "m")
+    return Violation(Limit.WALL_COLLISION, WALL_WHERE[which], float(depth[i, which]), 0.0, float(ts[i]), "m")
 
 
 def verify(
@@ -101,7 +154,11 @@ def verify(
     torque_bound: np.ndarray,
     torque_limits: tuple[Limit, Limit],
 ) -> Verification:
-    """Check ``traj`` against Pinocchio, its integrator and start, its contacts, the wall and the limits."""
+    """Check ``traj`` against Pinocchio, its integrator and start, its contacts, the wall and the limits.
+
+    The wall: every point of both links on the wearer's side along the whole motion, sampled
+    :data:`DENSE_SAMPLES` times per interval (:func:`wall_collision`).
+    """
     failures = []
     err = 0.0
     for k in range(len(traj)):
@@ -143,7 +200,7 @@ def verify(
         if pk.exceeded:
             what = f"{FRICTION_FAILURE}: tangential" if pk.limit is Limit.FRICTION else f"{pk.where} {pk.limit.value}"
             failures.append(f"{what} {pk.peak:.6g} {pk.unit} exceeds {pk.bound:.6g} at t = {pk.time_s:.3f} s")
-    collision = wall_collision(arm, traj, wall_forward_m, mask)
+    collision = wall_collision(arm, traj, jerk, knots, config.free_intervals(), wall_forward_m)
     if collision is not None:
         failures.append(
             f"the {collision.where} is {collision.value:.3g} m past the wall at t = {collision.time_s:.3f} s"

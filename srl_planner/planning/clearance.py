@@ -1,0 +1,230 @@
+"""Free space of the links, before anything is built: is the contact reachable from rest outside the wall.
+
+The arm is planar and the wall a plane, so a configuration ``q`` (within the
+joint ranges) keeps both links out of the wall when its elbow and its
+end-effector are on the wearer's side: ``depth(q) = max(elbow, end-effector)
+forward + mount - wall <= 0`` (the links are straight segments from the
+shoulder, which is behind the wall). Each free transit of a task (the reach
+from rest to the first contact posture; a release's return from the last
+contact posture to rest) must join its two postures by a path of such
+configurations. Whether one exists is decided on a grid of the joint ranges
+(:data:`GRID_STEP_RAD`) by labelling the connected free cells (4-connected,
+:func:`scipy.ndimage.label`):
+
+- A cell counts as free when ``depth`` at its centre is at most the Lipschitz
+  bound of ``depth`` over half a cell (``|d depth/d q1| <= l1 + l2``,
+  ``|d depth/d q2| <= l2``): every configuration of a continuous free path
+  lies in such a cell, and two consecutive cells of the path share a side or
+  a corner (a corner's four cells are all free), so "not connected" on the
+  grid proves that no continuous path exists.
+- When the postures are not connected, the least-deep crossing is the
+  smallest wall offset ``d`` that connects them on the grid (bisection on
+  ``depth <= d`` at the cell centres): the depth any motion must reach past
+  the wall, and the configuration and link where it happens. At such a
+  bottleneck ``depth`` is stationary along the path, so the grid's value is
+  within ``O(step²)`` of the continuous one.
+
+The wall is taken at its farthest from the mount during the transit (the
+mount's sway brings it no farther), so a disconnected transit is disconnected
+at every instant: the verdict is sound. The contact point itself is excepted
+at the contact posture (its end-effector is on the wall).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from ..core.errors import ReachError
+from ..core.limits import Limit, Violation
+from ..model.arm import Arm
+from ..model.statics import forward_kinematics_batch
+from .config import Contact, KnotValues, TranscriptionConfig
+from .verify import CONTACT_TOLERANCE_M, WALL_WHERE
+
+__all__ = ["GRID_STEP_RAD", "Crossing", "least_crossing", "wall_verdict"]
+
+GRID_STEP_RAD = math.radians(0.25)  # [rad] grid step of the joint ranges
+_DEPTH_TOLERANCE_M = 1e-6  # [m] the bisection's resolution of the crossing depth
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """The least-deep way through the wall between two postures.
+
+    Attributes:
+        depth_m: how far past the wall plane the deepest point of the best motion must go [m].
+        where: which point of the links that is (:data:`.verify.WALL_WHERE`).
+        q: the configuration of that point [rad].
+    """
+
+    depth_m: float
+    where: str
+    q: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Grid:
+    q1: np.ndarray
+    q2: np.ndarray
+    elbow: np.ndarray  # (n1, n2) forward [m] in the mount frame
+    ee: np.ndarray
+    lipschitz_m: float  # bound of |depth(q) - depth(centre)| over a cell [m]
+
+    def index(self, q) -> tuple[int, int]:
+        i = int(np.clip(np.rint((q[0] - self.q1[0]) / GRID_STEP_RAD), 0, len(self.q1) - 1))
+        j = int(np.clip(np.rint((q[1] - self.q2[0]) / GRID_STEP_RAD), 0, len(self.q2) - 1))
+        return i, j
+
+
+_GRIDS: dict[tuple, _Grid] = {}
+
+
+def _grid(arm: Arm) -> _Grid:
+    c = arm.chain
+    key = (c.l1, c.l2, *arm.lower, *arm.upper)
+    if key not in _GRIDS:
+        q1 = np.arange(arm.lower[0], arm.upper[0] + GRID_STEP_RAD / 2, GRID_STEP_RAD)
+        q2 = np.arange(arm.lower[1], arm.upper[1] + GRID_STEP_RAD / 2, GRID_STEP_RAD)
+        Q1, Q2 = np.meshgrid(q1, q2, indexing="ij")
+        ee = forward_kinematics_batch(arm, np.column_stack([Q1.ravel(), Q2.ravel()]))[:, 0].reshape(Q1.shape)
+        elbow = c.l1 * np.cos(Q1)  # link 1 along its own axis, q1 from the forward axis
+        lipschitz = (c.l1 + c.l2) * GRID_STEP_RAD / 2 + c.l2 * GRID_STEP_RAD / 2
+        _GRIDS[key] = _Grid(q1, q2, elbow, ee, lipschitz)
+    return _GRIDS[key]
+
+
+def _connected(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    if not (free[a] and free[b]):
+        return False
+    labels, _ = ndimage.label(free)
+    return bool(labels[a] == labels[b])
+
+
+def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = True) -> Crossing | None:
+    """``None`` when ``q_from`` and ``q_to`` are joined outside the wall, else the least-deep crossing.
+
+    Args:
+        arm: the arm (link lengths, joint ranges).
+        wall_m: the wall plane's forward distance from the shoulder axis [m] (mount offset included).
+        q_from: the posture the motion starts from [rad] (within range).
+        q_to: the posture it ends at [rad] (within range).
+        excepted_to: ``q_to``'s end-effector is the contact point (on the wall, excepted).
+    """
+    g = _grid(arm)
+    depth = np.maximum(g.elbow, g.ee) - wall_m
+    a, b = g.index(q_from), g.index(q_to)
+    if _connected(depth <= g.lipschitz_m + CONTACT_TOLERANCE_M, a, b):
+        return None
+    # The endpoints at their own depth (the contact point excepted).
+    ends = depth.copy()
+    ends[a] = _posture_depth(arm, q_from, wall_m, False)
+    ends[b] = _posture_depth(arm, q_to, wall_m, excepted_to)
+    lo, hi = 0.0, float(np.max(ends)) + _DEPTH_TOLERANCE_M
+    while hi - lo > _DEPTH_TOLERANCE_M:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if _connected(ends <= mid, a, b) else (mid, hi)
+    labels, _ = ndimage.label(ends <= hi)
+    band = (labels == labels[a]) & (ends > lo)  # the cells of the crossing: between the two thresholds
+    # Of the crossing's cells, the one its elbow limits most (the elbow cannot be folded away).
+    i, j = np.unravel_index(int(np.argmax(np.where(band, g.elbow - g.ee, -np.inf))), ends.shape)
+    q = np.array([g.q1[i], g.q2[j]])
+    where = WALL_WHERE[0] if g.elbow[i, j] >= g.ee[i, j] - _DEPTH_TOLERANCE_M else WALL_WHERE[1]
+    return Crossing(float(ends[i, j]), where, q)
+
+
+def _posture_depth(arm: Arm, q, wall_m: float, excepted: bool) -> float:
+    elbow = arm.chain.l1 * math.cos(q[0])
+    if excepted:
+        return elbow - wall_m
+    return max(elbow, float(forward_kinematics_batch(arm, np.atleast_2d(q))[0, 0])) - wall_m
+
+
+def _transits(config: TranscriptionConfig) -> list[tuple[int, int, bool]]:
+    """Free segments as (first knot, last knot, whether the segment ends in contact)."""
+    out, k = [], 0
+    for s in config.segments:
+        if s.contact is Contact.FREE:
+            out.append((k, k + s.n, not s.ends_at_rest))
+        k += s.n
+    return out
+
+
+def wall_verdict(
+    arm: Arm, config: TranscriptionConfig, knots: KnotValues, wall_forward_m: float, q_rest: np.ndarray
+) -> tuple[Violation, str] | None:
+    """The wall verdict of a task no motion can do without a link in the wall, or ``None``.
+
+    Per elbow branch (the branch cannot change while the end-effector is on the wall inside
+    the annulus): the contact postures at the pinned contact knots are the inverse kinematics
+    of the wall point from the mount; a branch outside the joint ranges at one of them is left
+    out (the range is then the relaxed solve's to name). For a branch within range, the
+    elbow's depth at those postures (exact, at the knot's time), then every free transit
+    (:func:`least_crossing`, the transit's time span). ``None`` when a branch keeps the links
+    out everywhere, when no branch is within range, or when a wall point is out of reach.
+
+    Returns:
+        the violation of the branch that needs the least depth (the point, the depth [m], the
+        time or time span) and a note saying what blocks it; or ``None``.
+    """
+    pinned = np.flatnonzero(knots.contact_mask.all(axis=1))
+    if pinned.size == 0:
+        return None
+    found: list[tuple[float, Violation, str]] = []
+    for branch in (0, 1):
+        postures = []
+        for k in pinned:
+            try:
+                solution = arm.inverse_kinematics(knots.target[k] - knots.mount[k])[branch]
+            except ReachError:  # outside the annulus: the reach limit, not this check
+                return None
+            if not solution.within_range:
+                break
+            postures.append(solution.q)
+        else:
+            result = _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, np.array(postures))
+            if result is None:
+                return None  # this branch keeps the links out of the wall
+            found.append(result)
+    if not found:
+        return None
+    _, violation, note = min(found, key=lambda f: f[0])
+    if len(found) == 1:
+        note += "; the other elbow branch is outside the joint ranges"
+    return violation, note
+
+
+def _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, postures):
+    """(depth, violation, note) of one elbow branch's contact postures and transits, or ``None``."""
+    elbow = arm.chain.l1 * np.cos(postures[:, 0]) + knots.mount[pinned, 0] - wall_forward_m
+    i = int(np.argmax(elbow))
+    if elbow[i] > CONTACT_TOLERANCE_M:
+        t = float(knots.t[pinned[i]])
+        deg = np.degrees(postures[i])
+        note = (
+            f"on the contact point the only in-range posture of this elbow branch, q = ({deg[0]:.1f}, {deg[1]:.1f})"
+            f" deg, puts the elbow {elbow[i]:.4f} m past the wall plane at t = {t:.2f} s"
+        )
+        return float(elbow[i]), Violation(Limit.WALL_COLLISION, WALL_WHERE[0], float(elbow[i]), 0.0, t, "m"), note
+    at = dict(zip(pinned.tolist(), postures, strict=True))
+    worst = None
+    for start, stop, to_contact in _transits(config):
+        q_contact = at[stop if to_contact else start]
+        wall_m = wall_forward_m - float(np.min(knots.mount[start : stop + 1, 0]))  # the wall at its farthest
+        crossing = least_crossing(arm, wall_m, q_rest, q_contact, excepted_to=True)
+        if crossing is not None and (worst is None or crossing.depth_m > worst[0].depth_m):
+            worst = (crossing, float(knots.t[start]), float(knots.t[stop]))
+    if worst is None:
+        return None
+    crossing, t0, t1 = worst
+    deg = np.degrees(crossing.q)
+    violation = Violation(Limit.WALL_COLLISION, crossing.where, crossing.depth_m, 0.0, None, "m", time_span_s=(t0, t1))
+    note = (
+        f"no motion between the rest posture and the contact keeps the links out of the wall: the least-deep way"
+        f" takes the {crossing.where} {crossing.depth_m:.4f} m past the wall plane at q = ({deg[0]:.1f},"
+        f" {deg[1]:.1f}) deg, during t = {t0:.2f}-{t1:.2f} s"
+    )
+    return crossing.depth_m, violation, note
