@@ -23,6 +23,7 @@ from srl_planner.commands.check import CheckRow, compare_with_golden
 from srl_planner.core.phases import PhaseKind
 from srl_planner.core.resources import tasks_dir
 from srl_planner.design.sweep import Evaluator, evaluate_design
+from srl_planner.pipeline import problem_from_task
 from srl_planner.report import limit_names
 from srl_planner.tasks import task_files
 
@@ -175,3 +176,46 @@ def test_an_infeasible_verdict_lists_every_limit_its_relaxed_plan_exceeds(rows):
     # 120 N at chest height: the elbow torque, and on the relaxed plan the elbow- line's pressure
     # (5.65 MPa vs 3.1), its clutch (28 vs 14 N·m) and the motor (33 vs 30 N·m).
     assert {"joint_torque", "line_pressure", "clutch_torque", "motor_torque"} <= set(rows["too_much_force"].limits)
+
+
+def _link_points_by_pinocchio(arm, q):
+    """(M, 2) forward [m] of the elbow joint and the end-effector frame in the mount frame (Pinocchio placements)."""
+    import pinocchio as pin
+
+    model, data = arm.model, arm.model.createData()
+    elbow = model.getJointId("elbow")
+    out = np.empty((len(q), 2))
+    for i, qi in enumerate(q):
+        pin.framesForwardKinematics(model, data, qi)
+        out[i] = data.oMi[elbow].translation[0], data.oMf[arm.ee_frame_id].translation[0]
+    return out
+
+
+@pytest.mark.parametrize("task", FEASIBLE)
+def test_feasible_plans_keep_every_link_point_behind_the_wall(library, task):
+    """Ten samples per interval of the whole motion, on the cubic the plan's knots define.
+
+    The jerk of each interval follows from its position gap (q_{k+1} = q_k + h v_k + h²/2 a_k + h³/6 j_k);
+    the mount is interpolated linearly (its sway bends by under 1e-7 m within a 10 ms interval). The
+    links are segments from the shoulder (behind the wall) to the elbow and the end-effector, so those
+    bound every point; the end-effector is excepted where it is the contact point (a loaded knot, and
+    between two knots on the wall).
+    """
+    result = library.results[task]
+    traj, arm = result.trajectory, library.pipeline.arm
+    wall = problem_from_task(result.task, library.pipeline.wearer).wall_forward_m
+    t, q, v, a = traj.t, traj.q, traj.v, traj.a
+    h = np.diff(t)[:, None]
+    jerk = 6 * (q[1:] - q[:-1] - h * v[:-1] - h**2 / 2 * a[:-1]) / h**3
+    s = np.linspace(0.0, 1.0, 11)[:, None, None]  # (11, 1, 1): both ends of every interval and 9 inside
+    dt = s * h[None]
+    qs = (q[:-1] + dt * v[:-1] + dt**2 / 2 * a[:-1] + dt**3 / 6 * jerk).reshape(-1, 2)
+    mount = (traj.mount_offset[:-1, 0] + s[:, :, 0] * np.diff(traj.mount_offset[:, 0])).reshape(-1)
+    depth = _link_points_by_pinocchio(arm, qs) + mount[:, None] - wall
+    # On the wall: an interval whose both knots are on the wall point (the end-effector within 1 µm of it).
+    on_wall = np.abs(_link_points_by_pinocchio(arm, q)[:, 1] + traj.mount_offset[:, 0] - wall) <= 1e-6
+    contact_interval = np.tile(on_wall[:-1] & on_wall[1:], (11, 1)).reshape(-1)
+    assert np.max(depth[:, 0]) <= 1e-6, f"{task}: elbow {np.max(depth[:, 0]):.3g} m past the wall"
+    free_ee = np.where(contact_interval, -np.inf, depth[:, 1])
+    assert np.max(free_ee) <= 1e-6, f"{task}: end-effector {np.max(free_ee):.3g} m past the wall"
+    assert np.any(~contact_interval)  # the free reach is checked

@@ -127,10 +127,14 @@ def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = Tr
     while hi - lo > _DEPTH_TOLERANCE_M:
         mid = (lo + hi) / 2
         lo, hi = (lo, mid) if _connected(ends <= mid, a, b) else (mid, hi)
-    labels, _ = ndimage.label(ends <= hi)
-    band = (labels == labels[a]) & (ends > lo)  # the cells of the crossing: between the two thresholds
-    # Of the crossing's cells, the one its elbow limits most (the elbow cannot be folded away).
-    i, j = np.unravel_index(int(np.argmax(np.where(band, g.elbow - g.ee, -np.inf))), ends.shape)
+    # The bottleneck: the cells between the two thresholds next to both postures' sides at the lower one.
+    labels, _ = ndimage.label(ends <= lo)
+    band = (ends > lo) & (ends <= hi)
+    near_a = ndimage.binary_dilation(labels == labels[a]) & band if labels[a] else band
+    near_b = ndimage.binary_dilation(labels == labels[b]) & band if labels[b] else band
+    pinch = near_a & near_b if np.any(near_a & near_b) else near_a
+    # Of those, the one its elbow limits most (the elbow cannot be folded away).
+    i, j = np.unravel_index(int(np.argmax(np.where(pinch, g.elbow - g.ee, -np.inf))), ends.shape)
     q = np.array([g.q1[i], g.q2[j]])
     where = WALL_WHERE[0] if g.elbow[i, j] >= g.ee[i, j] - _DEPTH_TOLERANCE_M else WALL_WHERE[1]
     return Crossing(float(ends[i, j]), where, q)
