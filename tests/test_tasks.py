@@ -22,7 +22,9 @@ def test_library_loads_and_has_expectations():
     files = task_files()
     assert len(files) >= 8
     tasks = [load_task(f) for f in files]
-    assert sum(t.expect.feasible for t in tasks) >= 4
+    # Three feasible since the links are kept out of the wall over the whole motion: press_high_wall's
+    # every motion crosses its wall, grind_knee_height's return to the folded rest is too fast for the elbow.
+    assert sum(t.expect.feasible for t in tasks) >= 3
     assert sum(not t.expect.feasible for t in tasks) >= 4
     for t in tasks:
         assert t.name == t.file.rsplit("/", 1)[-1].removesuffix(".toml")
