@@ -11,7 +11,7 @@ from srl_planner import Arm
 from srl_planner.core.limits import Limit
 from srl_planner.core.params import SrlParams
 from srl_planner.model.dynamics import rnea_with_base_acceleration
-from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache
+from srl_planner.planning import DEFAULT_Q_REST, Phase, PhaseKind, Planner, PlanningProblem, cache
 
 R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD
 KPS = 20.0
@@ -123,19 +123,24 @@ def test_only_in_range_posture_through_the_wall_is_infeasible_with_wall_collisio
     """Wall 0.15 m in front of the shoulder (0.27 m from the pelvis), contact 0.6 m above the shoulder.
 
     The elbow-up branch is outside the shoulder range; the elbow-down posture puts the elbow at
-    0.39 m forward, 0.24 m past the wall plane.
+    0.39 m forward, 0.24 m past the wall plane (a hold that starts on the contact). From the folded
+    rest the rest itself is in that wall already: its end-effector 0.282 m forward, at t = 0.
     """
     arm = Arm.default()
     (down, up) = arm.inverse_kinematics([0.15, 0.6])
     assert down.within_range and not up.within_range
     depth = arm.params.arm.link1_length_m * np.cos(down.q[0]) - 0.15
-    problem = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 10.0), Phase(H, 0.5, 10.0)), 0.15, 0.6, 0.5)
+    problem = PlanningProblem((Phase(H, 0.5, 10.0),), 0.15, 0.6, 0.5, initial_force_N=10.0)
     out = Planner(arm, knots_per_second=KPS).solve(problem)
     assert not out.feasible
     (wall,) = [v for v in out.violations if v.limit is Limit.WALL_COLLISION]
     assert "link" in wall.where and wall.unit == "m" and wall.bound == 0.0
-    assert wall.value == pytest.approx(depth, abs=2e-3) and wall.time_s >= 1.0
+    assert wall.value == pytest.approx(depth, abs=1e-9) and wall.time_s == 0.0
     assert Limit.REACH not in {v.limit for v in out.violations}
+    reach = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 10.0), Phase(H, 0.5, 10.0)), 0.15, 0.6, 0.5)
+    (rest,) = Planner(arm, knots_per_second=KPS).solve(reach).violations
+    assert rest.where == "lower link at the end-effector" and rest.time_s == 0.0
+    assert rest.value == pytest.approx(arm.forward_kinematics(DEFAULT_Q_REST)[0] - 0.15, abs=1e-12)
 
 
 def test_large_force_inside_reach_is_not_a_reach_violation():

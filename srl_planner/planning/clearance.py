@@ -40,7 +40,7 @@ from scipy import ndimage
 
 from ..core.errors import ReachError
 from ..core.limits import Limit, Violation
-from ..model.arm import Arm
+from ..model.arm import JOINT_NAMES, RANGE_TOLERANCE_RAD, Arm
 from ..model.statics import forward_kinematics_batch
 from .config import Contact, KnotValues, TranscriptionConfig
 from .verify import CONTACT_TOLERANCE_M, WALL_WHERE
@@ -159,37 +159,48 @@ def _transits(config: TranscriptionConfig) -> list[tuple[int, int, bool]]:
 
 def wall_verdict(
     arm: Arm, config: TranscriptionConfig, knots: KnotValues, wall_forward_m: float, q_rest: np.ndarray
-) -> tuple[Violation, str] | None:
-    """The wall verdict of a task no motion can do without a link in the wall, or ``None``.
+) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+    """The verdict of a task no motion can do without a link in the wall, or ``None``.
 
-    Per elbow branch (the branch cannot change while the end-effector is on the wall inside
-    the annulus): the contact postures at the pinned contact knots are the inverse kinematics
-    of the wall point from the mount; a branch outside the joint ranges at one of them is left
-    out (the range is then the relaxed solve's to name). For a branch within range, the
-    elbow's depth at those postures (exact, at the knot's time), then every free transit
-    (:func:`least_crossing`, the transit's time span). ``None`` when a branch keeps the links
-    out everywhere, when no branch is within range, or when a wall point is out of reach.
+    In order:
+
+    1. The rest posture, where the task holds it (its start, a release's end): a link past the
+       wall there and no motion can start or end; the contact's joint ranges are then named too
+       (:func:`_range_violations`) and nothing else is examined.
+    2. Per elbow branch (the branch cannot change while the end-effector is on the wall inside
+       the annulus): the contact postures at the pinned contact knots are the inverse kinematics
+       of the wall point from the mount. For a branch within range, the elbow's depth at those
+       postures (exact, at the knot's time), then every free transit (:func:`least_crossing`,
+       the transit's time span).
+
+    ``None`` when a branch keeps the links out everywhere, when no branch is within range (the
+    range is the relaxed solve's to name), or when a wall point is out of reach.
 
     Returns:
-        the violation of the branch that needs the least depth (the point, the depth [m], the
-        time or time span) and a note saying what blocks it; or ``None``.
+        the violations and notes saying what blocks the task; or ``None``.
     """
     pinned = np.flatnonzero(knots.contact_mask.all(axis=1))
     if pinned.size == 0:
         return None
-    found: list[tuple[float, Violation, str]] = []
-    for branch in (0, 1):
-        postures = []
-        for k in pinned:
-            try:
-                solution = arm.inverse_kinematics(knots.target[k] - knots.mount[k])[branch]
-            except ReachError:  # outside the annulus: the reach limit, not this check
-                return None
-            if not solution.within_range:
-                break
-            postures.append(solution.q)
-        else:
-            result = _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, np.array(postures))
+    try:
+        branches = [
+            np.array([arm.inverse_kinematics(knots.target[k] - knots.mount[k])[b].q for k in pinned]) for b in (0, 1)
+        ]
+    except ReachError:  # outside the annulus: the reach limit, not this check
+        branches = None
+    rest = _rest_in_wall(arm, config, knots, wall_forward_m, q_rest)
+    if rest is not None:
+        ranges = _range_violations(arm, knots, pinned, branches) if branches is not None else ()
+        return (rest[0], *ranges), (
+            rest[1],
+            "the other limits were not examined: no motion starts or ends at this rest",
+        )
+    if branches is None:
+        return None
+    found = []
+    for postures in branches:
+        if all(arm.in_range(q) for q in postures):
+            result = _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, postures)
             if result is None:
                 return None  # this branch keeps the links out of the wall
             found.append(result)
@@ -198,7 +209,50 @@ def wall_verdict(
     _, violation, note = min(found, key=lambda f: f[0])
     if len(found) == 1:
         note += "; the other elbow branch is outside the joint ranges"
-    return violation, note
+    return (violation,), (note,)
+
+
+def _rest_in_wall(arm, config, knots, wall_forward_m, q_rest) -> tuple[Violation, str] | None:
+    """The deepest link point of the rest posture past the wall where the task holds it, or ``None``."""
+    held = [] if config.starts_in_contact else [0]
+    if config.segments[-1].ends_at_rest:
+        held.append(len(knots.t) - 1)
+    if not held:
+        return None
+    elbow = arm.chain.l1 * math.cos(q_rest[0])
+    ee = float(forward_kinematics_batch(arm, np.atleast_2d(q_rest))[0, 0])
+    depth = max(elbow, ee) + knots.mount[held, 0] - wall_forward_m
+    i = int(np.argmax(depth))
+    if not depth[i] > CONTACT_TOLERANCE_M:
+        return None
+    where = WALL_WHERE[0] if elbow >= ee else WALL_WHERE[1]
+    t = float(knots.t[held[i]])
+    deg = np.degrees(q_rest)
+    note = (
+        f"the rest posture q = ({deg[0]:.1f}, {deg[1]:.1f}) deg puts the {where} {depth[i]:.4f} m past the wall"
+        f" plane at t = {t:.2f} s: the wall stands too close to the wearer for it"
+    )
+    return Violation(Limit.WALL_COLLISION, where, float(depth[i]), 0.0, t, "m"), note
+
+
+def _range_violations(arm: Arm, knots: KnotValues, pinned, branches) -> tuple[Violation, ...]:
+    """The joint ranges the contact postures of the branch closest to its ranges would need (none if one fits).
+
+    Exact: the inverse kinematics at the pinned contact knots; per joint, its worst angle past a stop.
+    """
+    lower, upper = np.asarray(arm.lower), np.asarray(arm.upper)
+    excess = [np.maximum(np.maximum(q - upper, lower - q), 0.0) for q in branches]  # (K, 2) [rad] each
+    best = int(np.argmin([float(np.max(e.sum(axis=1))) for e in excess]))
+    q, e = branches[best], excess[best]
+    out = []
+    for j, name in enumerate(JOINT_NAMES):
+        k = int(np.argmax(e[:, j]))
+        if e[k, j] > RANGE_TOLERANCE_RAD:
+            bound = upper[j] if q[k, j] > upper[j] else lower[j]
+            out.append(
+                Violation(Limit.JOINT_RANGE, name, float(q[k, j]), float(bound), float(knots.t[pinned[k]]), "rad")
+            )
+    return tuple(out)
 
 
 def _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, postures):

@@ -295,9 +295,9 @@ class Planner:
         found = wall_verdict(self.arm, config, knot_values(config, problem, g), problem.wall_forward_m, q_rest)
         if found is None:
             return None
-        violation, note = found
-        stats = PlanStats("not_solved_wall_blocks_the_transit", False, 0, 0.0, 0.0, 0.0, self.solver_name.value, False)
-        return PlanOutcome(False, None, False, stats, (violation,), None, (note,))
+        violations, notes = found
+        stats = PlanStats("not_solved_the_wall_blocks_the_task", False, 0, 0.0, 0.0, 0.0, self.solver_name.value, False)
+        return PlanOutcome(False, None, False, stats, violations, None, notes)
 
     def _accept(self, built, task: _Task, x, stats, friction, notes) -> PlanOutcome | None:
         """Outcome of a successful solve, or ``None`` when its verification fails on the motion."""

@@ -23,13 +23,15 @@ world (position and velocity; :mod:`.config` for the roles).
 
 Links out of the wall, over the whole motion: every point of both links stays
 on the wearer's side of the wall plane, ``forward + mount - wall <= 0``, at
-every knot and at :data:`SUBKNOT_FRACTIONS` of every interval (the cubic
-above, the mount by its Taylor polynomial from the knot), so the motion
+every knot and at :data:`SUBKNOT_FRACTIONS` of every free interval (the cubic
+above, the mount by its Taylor polynomial from the knot), so the free motion
 cannot cross the wall between knots. The links are straight segments from
 the shoulder (behind the wall) to the elbow and the end-effector, so those two
 points bound every point of both. The end-effector is excepted at contact
-knots and inside intervals between two contact knots (the contact point
-itself); margin 0 m (an assumption: the links' thickness is not modelled).
+knots (the contact point itself). Between two contact knots the posture is
+pinned by the contact at both ends and moves only with the mount's sway, so
+the knots' rows carry the elbow (the dense check confirms it in between);
+margin 0 m (an assumption: the links' thickness is not modelled).
 The planner's dense check (:mod:`.verify`) samples each interval more finely
 with Pinocchio, and :mod:`.clearance` decides beforehand whether the contact
 posture can be reached from rest through free space at all.
@@ -57,7 +59,7 @@ from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
 __all__ = ["Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS"]
 
 _INF = np.inf
-SUBKNOT_FRACTIONS = (0.25, 0.5, 0.75)  # where inside each interval the links are kept out of the wall
+SUBKNOT_FRACTIONS = (0.25, 0.5, 0.75)  # where inside each free interval the links are kept out of the wall
 _CONTACT_ROLES = (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE)
 # [rad] the relaxed problem widens a joint range by at most a quarter turn (assumption): beyond it a
 # joint would swing the link round through the wearer (e.g. the shoulder backwards past the wall).
@@ -119,13 +121,12 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
 
     for point in points[:-1] if role in _CONTACT_ROLES else points:  # the contact point itself is excepted
         out_of_wall(point, K["m"])
-    if not last:  # inside the interval: the cubic, the mount's Taylor polynomial
+    if free_interval:  # inside the interval: the cubic, the mount's Taylor polynomial
         for frac in SUBKNOT_FRACTIONS:
             dt = frac * h
             q_sub = q + dt * v + dt**2 / 2 * a + dt**3 / 6 * j
             m_sub = K["m"] + dt * K["md"] + dt**2 / 2 * K["mdd"]
-            inner = sym.joint_positions_expr(q_sub, P["design"])
-            for point in inner if free_interval else inner[:-1]:
+            for point in sym.joint_positions_expr(q_sub, P["design"]):
                 out_of_wall(point, m_sub)
     ee = points[-1]
     p_world = ee + K["m"]

@@ -34,7 +34,7 @@ __all__ = [
 TORQUE_TOLERANCE_NM = 1e-8  # [N·m] planned torque vs Pinocchio RNEA
 CONTACT_TOLERANCE_M = 1e-6  # [m] end-effector distance from its wall point; link depth past the wall
 FRICTION_FAILURE = "contact friction"
-DENSE_SAMPLES = 8  # samples per interval of the wall check (the planner constrains the knot and 3 inside)
+DENSE_SAMPLES = 8  # samples per interval of the wall check (the planner constrains the knots, and 3 inside free ones)
 # The links' points that bound their depth past the wall: the elbow (both links), the end-effector (lower link).
 WALL_WHERE = ("upper and lower link at the elbow", "lower link at the end-effector")
 
