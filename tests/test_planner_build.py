@@ -1,5 +1,6 @@
 """The planner's built problems: mapped transcription vs the first release, caches, design parameters, walls."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,14 +11,15 @@ from srl_planner import Arm
 from srl_planner.core.limits import Limit
 from srl_planner.core.params import SrlParams
 from srl_planner.model.dynamics import rnea_with_base_acceleration
-from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache
+from srl_planner.planning import DEFAULT_Q_REST, Phase, PhaseKind, Planner, PlanningProblem, cache
 
 R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD
 KPS = 20.0
 OLD = json.loads((Path(__file__).parent / "golden" / "planner_transcription_v1.json").read_text())["tasks"]
-REACH = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
+Q_REST_V1 = (-1.0, 1.7)  # [rad] the first release's rest posture (its end-effector 0.587 m forward: behind 0.6 m)
+REACH = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5, q_rest=Q_REST_V1)
 PRESS_HOLD = PlanningProblem(
-    (Phase(R, 1.0), Phase(P, 0.5, 23.0), Phase(H, 0.5, 23.0)), 0.6, 0.1, 0.5, panel_mass_kg=1.0
+    (Phase(R, 1.0), Phase(P, 0.5, 23.0), Phase(H, 0.5, 23.0)), 0.6, 0.1, 0.5, panel_mass_kg=1.0, q_rest=Q_REST_V1
 )
 
 
@@ -31,12 +33,18 @@ def fresh(monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("name, problem", [("reach", REACH), ("press_hold", PRESS_HOLD)])
 def test_mapped_transcription_matches_the_first_release(name, problem):
-    """Same task, same grid: the stage-mapped NLP finds the first release's per-knot SX solution."""
+    """Same task, same grid: the stage-mapped NLP finds the first release's per-knot SX solution.
+
+    The NLP now also keeps the links out of the wall over the whole motion; those rows are nearly
+    active where the end-effector arrives at the wall, and IPOPT's barrier on them moves the joint
+    angles by up to 6e-5 rad (1.1e-5 rad without the rows inside the intervals, under 1e-5 rad
+    without any): hence 1e-4 rad on q, while the torques still agree to 1e-4 N·m.
+    """
     out = Planner(Arm.default(), knots_per_second=KPS, solver="ipopt").solve(problem)
     assert out.feasible and out.verification.torque_error_Nm <= 1e-8
     old = OLD[name]
     np.testing.assert_allclose(out.trajectory.t, old["t"], atol=1e-12)
-    np.testing.assert_allclose(out.trajectory.q, old["q"], atol=1e-5)
+    np.testing.assert_allclose(out.trajectory.q, old["q"], atol=1e-4)
     np.testing.assert_allclose(out.trajectory.tau, old["tau"], atol=1e-4)
 
 
@@ -80,8 +88,10 @@ def test_a_changed_design_never_reuses_another_designs_constants(fresh):
     base = SrlParams.default()
     longer = base.with_overrides({"arm.link1_length_m": 0.50, "arm.link1_mass_kg": 1.3, "arm.total_mass_kg": 2.9})
     arm_a, arm_b = Arm.from_params(base), Arm.from_params(longer)
-    a = Planner(arm_a, knots_per_second=KPS, warm_start=False).solve(REACH)
-    b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(REACH)
+    # The default (folded) rest posture: the first release's puts the longer arm's end-effector in the wall.
+    reach = dataclasses.replace(REACH, q_rest=None)
+    a = Planner(arm_a, knots_per_second=KPS, warm_start=False).solve(reach)
+    b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(reach)
     assert len(cache.MEMORY) == 1 and b.stats.cached  # one structure, one build
     assert a.feasible and b.feasible
     for arm, out in ((arm_a, a), (arm_b, b)):
@@ -91,7 +101,7 @@ def test_a_changed_design_never_reuses_another_designs_constants(fresh):
         np.testing.assert_allclose(arm.forward_kinematics(tr.q[-1]), [0.6, 0.1], atol=1e-6)
     assert np.max(np.abs(a.trajectory.q - b.trajectory.q)) > 1e-2
     cache.MEMORY.clear()
-    fresh_b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(REACH)
+    fresh_b = Planner(arm_b, knots_per_second=KPS, warm_start=False).solve(reach)
     np.testing.assert_allclose(fresh_b.trajectory.tau, b.trajectory.tau, atol=1e-6)
 
 
@@ -113,19 +123,24 @@ def test_only_in_range_posture_through_the_wall_is_infeasible_with_wall_collisio
     """Wall 0.15 m in front of the shoulder (0.27 m from the pelvis), contact 0.6 m above the shoulder.
 
     The elbow-up branch is outside the shoulder range; the elbow-down posture puts the elbow at
-    0.39 m forward, 0.24 m past the wall plane.
+    0.39 m forward, 0.24 m past the wall plane (a hold that starts on the contact). From the folded
+    rest the rest itself is in that wall already: its end-effector 0.282 m forward, at t = 0.
     """
     arm = Arm.default()
     (down, up) = arm.inverse_kinematics([0.15, 0.6])
     assert down.within_range and not up.within_range
     depth = arm.params.arm.link1_length_m * np.cos(down.q[0]) - 0.15
-    problem = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 10.0), Phase(H, 0.5, 10.0)), 0.15, 0.6, 0.5)
+    problem = PlanningProblem((Phase(H, 0.5, 10.0),), 0.15, 0.6, 0.5, initial_force_N=10.0)
     out = Planner(arm, knots_per_second=KPS).solve(problem)
     assert not out.feasible
     (wall,) = [v for v in out.violations if v.limit is Limit.WALL_COLLISION]
     assert "link" in wall.where and wall.unit == "m" and wall.bound == 0.0
-    assert wall.value == pytest.approx(depth, abs=2e-3) and wall.time_s >= 1.0
+    assert wall.value == pytest.approx(depth, abs=1e-9) and wall.time_s == 0.0
     assert Limit.REACH not in {v.limit for v in out.violations}
+    reach = PlanningProblem((Phase(R, 1.0), Phase(P, 0.5, 10.0), Phase(H, 0.5, 10.0)), 0.15, 0.6, 0.5)
+    (rest,) = Planner(arm, knots_per_second=KPS).solve(reach).violations
+    assert rest.where == "lower link at the end-effector" and rest.time_s == 0.0
+    assert rest.value == pytest.approx(arm.forward_kinematics(DEFAULT_Q_REST)[0] - 0.15, abs=1e-12)
 
 
 def test_large_force_inside_reach_is_not_a_reach_violation():
