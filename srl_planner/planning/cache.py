@@ -10,11 +10,18 @@ the CasADi version and the source of the modules that build the problem.
 
 On disk: one file per key in the cache folder (``$SRL_CACHE``, default
 ``~/.cache/srl_planner``): a JSON header line ``{"format", "key", "sha256"}``
-then the payload (the CasADi serialisation of the functions, and the constraint
-bounds). A file whose header, key or checksum does not match, or that fails to
-deserialise, is rebuilt and overwritten, never trusted. Files are written to a
-temporary name and renamed, so concurrent processes never read half a file.
-Any failure to read or write the folder falls back to building in memory.
+then the payload (the constraint bounds, the torque function's CasADi
+serialisation, and either the solver's serialisation or, for a compiled solver
+(:mod:`.compiled`), the name and SHA-256 of its shared library ``<key>.so``
+beside it and the solver's options). A file whose header, key or checksum does
+not match, whose library's checksum does not match, or that fails to load, is
+rebuilt and overwritten, never trusted. Files are written to a temporary name
+and renamed, so concurrent processes never read half a file. Any failure to
+read or write the folder falls back to building in memory.
+
+Sizes and times (``benchmarks/bench_planner.py``): an expanded SX solver's
+serialisation is 20-230 MB and loads no faster than it builds; a compiled
+solver is a 0.3-1 MB library that loads in milliseconds.
 """
 
 from __future__ import annotations
@@ -29,10 +36,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["Built", "enabled_by_default", "cache_dir", "cache_key", "load_built", "store_built", "MEMORY"]
+__all__ = [
+    "Built", "enabled_by_default", "cache_dir", "cache_key", "library_path", "load_built", "store_built", "MEMORY",
+]  # fmt: skip
 
-FORMAT = "srl_planner-built-1"
-_SOURCES = ("config.py", "layout.py", "transcription.py", "solve.py", "../model/symbolic.py")
+FORMAT = "srl_planner-built-2"
+_SOURCES = (
+    "config.py", "layout.py", "transcription.py", "oracle.py", "compiled.py", "solve.py", "../model/symbolic.py",
+)  # fmt: skip
 
 
 @dataclass
@@ -46,6 +57,8 @@ class Built:
         tau: ``tau(w, p) -> (N + 1, 2)`` planned torques [N·m].
         build_time_s: time spent building, or loading from disk [s].
         from_disk: whether it was loaded from the disk cache.
+        library: the compiled functions' shared library the solver runs on, ``None`` when interpreted.
+        options: the solver's ``nlpsol`` options (needed to load a compiled solver again).
         last_x: the last successful solution (warm start of the next solve of this structure).
     """
 
@@ -56,6 +69,8 @@ class Built:
     tau: ca.Function
     build_time_s: float = 0.0
     from_disk: bool = False
+    library: Path | None = None
+    options: dict = field(default_factory=dict, repr=False)
     last_x: np.ndarray | None = field(default=None, repr=False)
 
 
@@ -91,6 +106,24 @@ def _path(key: str) -> Path:
     return cache_dir() / f"{key}.casadi.json"
 
 
+def library_path(key: str) -> Path:
+    """Where the compiled library of ``key`` lives."""
+    return cache_dir() / f"{key}.so"
+
+
+def _sha256_file(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _solver(data: dict, name: str) -> tuple[ca.Function, Path | None]:
+    if "library" not in data:
+        return ca.Function.deserialize(data["solver"]), None
+    lib = cache_dir() / data["library"]
+    if _sha256_file(lib) != data["library_sha256"]:
+        raise ValueError("library checksum mismatch")
+    return ca.nlpsol(name, data["plugin"], str(lib), data["options"]), lib
+
+
 def load_built(key: str) -> Built | None:
     """The built solver stored under ``key``, or ``None`` (missing, stale or corrupted: the file is removed)."""
     path = _path(key)
@@ -106,19 +139,23 @@ def load_built(key: str) -> Built | None:
         if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
             raise ValueError("checksum mismatch")
         data = json.loads(payload)
+        solver, library = _solver(data, str(data.get("name", "plan")))
         built = Built(
-            solver=ca.Function.deserialize(data["solver"]),
+            solver=solver,
             plugin=str(data["plugin"]),
             lbg=np.array(data["lbg"], dtype=float),
             ubg=np.array(data["ubg"], dtype=float),
             tau=ca.Function.deserialize(data["tau"]),
             from_disk=True,
+            library=library,
+            options=dict(data.get("options", {})),
         )
     except Exception:  # noqa: BLE001 - any defect of a cache file means: rebuild it
-        try:
-            path.unlink()
-        except OSError:
-            pass
+        for stale in (path, library_path(key)):
+            try:
+                stale.unlink()
+            except OSError:
+                pass
         return None
     return built
 
@@ -126,15 +163,20 @@ def load_built(key: str) -> Built | None:
 def store_built(key: str, built: Built) -> bool:
     """Write ``built`` under ``key`` (atomically); ``False`` when the folder is not writable."""
     try:
-        payload = json.dumps(
-            {
-                "solver": built.solver.serialize(),
-                "plugin": built.plugin,
-                "lbg": built.lbg.tolist(),
-                "ubg": built.ubg.tolist(),
-                "tau": built.tau.serialize(),
-            }
-        ).encode()
+        data = {
+            "name": built.solver.name(),
+            "plugin": built.plugin,
+            "lbg": built.lbg.tolist(),
+            "ubg": built.ubg.tolist(),
+            "tau": built.tau.serialize(),
+        }
+        if built.library is not None:
+            data.update(
+                library=built.library.name, library_sha256=_sha256_file(built.library), options=built.options
+            )
+        else:
+            data["solver"] = built.solver.serialize()
+        payload = json.dumps(data).encode()
         header = json.dumps({"format": FORMAT, "key": key, "sha256": hashlib.sha256(payload).hexdigest()}).encode()
         folder = cache_dir()
         folder.mkdir(parents=True, exist_ok=True)

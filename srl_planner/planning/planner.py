@@ -14,13 +14,14 @@ from ..core.errors import InputError
 from ..core.limits import Limit, Violation
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
-from . import cache
+from . import cache, compiled
 from .config import KnotValues, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
 from .guess import initial_guess
 from .layout import KNOT, SLACKS, global_layout
+from .oracle import build_oracle
 from .problem import PlanningProblem
-from .solve import DEFAULT_SOLVER, SolverName, SolveRun, run_solver, solver_options
+from .solve import DEFAULT_SOLVER, SolverName, SolveRun, compiled_options, run_solver, solver_options, use_compiled
 from .trajectory import Trajectory
 from .transcription import build_transcription, unpack, variable_bounds
 from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify
@@ -104,8 +105,8 @@ class Planner:
         linear_solver: IPOPT linear solver (``"mumps"`` or ``"spral"``).
         verbose: print the solver's iteration log.
         disk_cache: keep built solvers in :func:`.cache.cache_dir` across processes; ``None`` (default):
-            only when ``$SRL_CACHE`` names the folder. Off otherwise because, for expanded SX solvers,
-            CasADi's deserialisation is no faster than the build here (:mod:`.cache`).
+            only when ``$SRL_CACHE`` names the folder. With it, and a C compiler, the solvers run on
+            compiled functions, built once and loaded in milliseconds (policy: :mod:`.solve`).
         log: called with a stage name (``"building"``, ``"solving"``) as the planner enters it.
     """
 
@@ -185,24 +186,41 @@ class Planner:
         """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
         name = SolverName.IPOPT if config.relaxed else solver
         probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
-        key = cache.cache_key(config, name.value, probe)
+        compile_it = use_compiled(config, self.disk_cache)
+        key = cache.cache_key(config, name.value, {**probe, "functions": compiled.signature() if compile_it else "sx"})
         if key in cache.MEMORY:
             return cache.MEMORY[key], True
         if self.log:
             self.log("building")
         t0 = time.perf_counter()
         built = cache.load_built(key) if self.disk_cache else None
+        if built is None and compile_it:
+            built = self._compile(config, name, probe, key)
         if built is None:
             tr = build_transcription(config, self.symbolic)
             roles_eq = tr.lbg == tr.ubg
             plugin, opts = solver_options(name, relaxed=config.relaxed, equality=roles_eq, **probe)
             solver = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, tr.nlp, opts)
             built = cache.Built(solver, plugin, tr.lbg, tr.ubg, tr.tau)
-            if self.disk_cache:
-                cache.store_built(key, built)
+        if self.disk_cache and not built.from_disk:
+            cache.store_built(key, built)
         built.build_time_s = time.perf_counter() - t0
         cache.MEMORY[key] = built
         return built, False
+
+    def _compile(self, config: TranscriptionConfig, name: SolverName, probe: dict, key: str) -> cache.Built | None:
+        """The solver on compiled functions (:mod:`.compiled`), or ``None`` when compiling fails."""
+        fns, lbg, ubg = build_oracle(config, self.symbolic, name.value)
+        plugin, opts = solver_options(name, relaxed=False, equality=lbg == ubg, **probe)
+        opts = compiled_options(opts)
+        library = cache.library_path(key)
+        try:
+            compiled.compile_functions(fns, library)
+            solver = ca.nlpsol("plan", plugin, str(library), opts)
+        except (OSError, RuntimeError):
+            return None
+        tau = build_transcription(config, self.symbolic).tau
+        return cache.Built(solver, plugin, lbg, ubg, tau, library=library, options=opts)
 
     def _task(self, problem: PlanningProblem, config: TranscriptionConfig, q_rest: np.ndarray) -> _Task:
         g = float(-self.arm.model.gravity.linear[2])

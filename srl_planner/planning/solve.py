@@ -2,6 +2,12 @@
 
 Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
 
+0. Functions (:func:`use_compiled`): with the disk cache on and a C compiler present
+   (:func:`.compiled.compiler`), every primary (unrelaxed) problem runs on compiled functions
+   (:mod:`.oracle`, :mod:`.compiled`): compiled once per structure, solver and compiler, then loaded
+   from the cache in milliseconds. Otherwise (no compiler, no disk cache, or the relaxed problem,
+   whose slacks couple every knot) CasADi's interpreted functions of the expanded graph: no compile
+   cost, a slower solve. Both give the same iterates (``tests/test_planner_build.py``).
 1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one) solves the
    task, warm-started from the last solution of the same structure when there is one;
    a failed warm start is retried once from the initial guess. The primary solve stops at
@@ -33,6 +39,8 @@ __all__ = [
     "FATROP_MAX_ITERATIONS",
     "PRIMARY_IPOPT_MAX_ITERATIONS",
     "solver_options",
+    "use_compiled",
+    "compiled_options",
     "SolveRun",
     "run_solver",
 ]
@@ -52,6 +60,19 @@ FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it work
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 
 
+def use_compiled(config, disk_cache: bool) -> bool:
+    """Step 0 of the policy: whether ``config`` runs on compiled functions."""
+    from .compiled import compiler
+    from .oracle import separable
+
+    return bool(disk_cache) and separable(config) and compiler() is not None
+
+
+def compiled_options(options: dict) -> dict:
+    """``options`` for a solver loaded from a compiled library (nothing to expand)."""
+    return {k: v for k, v in options.items() if k != "expand"}
+
+
 def solver_options(
     name: SolverName, *, relaxed: bool, equality: np.ndarray, max_iterations: int, linear_solver: str, verbose: bool
 ) -> tuple[str, dict]:
@@ -62,6 +83,7 @@ def solver_options(
             "equality": [bool(e) for e in equality],
             "expand": True,
             "print_time": False,
+            "calc_lam_p": False,  # the parameters' multipliers are never used
             "fatrop.print_level": 10 if verbose else 0,
             "fatrop.tol": 1e-8,
             "fatrop.mu_init": 1e-2,
@@ -70,6 +92,7 @@ def solver_options(
     return "ipopt", {
         "expand": True,
         "print_time": False,
+        "calc_lam_p": False,
         "ipopt.print_level": 5 if verbose else 0,
         "ipopt.sb": "yes",
         "ipopt.tol": 1e-8,

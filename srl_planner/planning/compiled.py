@@ -1,0 +1,88 @@
+"""The NLP's functions compiled to machine code: C generated from :mod:`.oracle`, built once by the C compiler.
+
+The generated C holds one function per role and derivative (sizes independent of the horizon) and
+the constant index data of the horizon: about 0.4 MB of C for 100 knots, 1-2 s with ``gcc -O1``
+(``benchmarks/bench_planner.py``). The solver then loads the shared library by name
+(``nlpsol(name, plugin, "<file>.so")``), in milliseconds.
+
+The compiler is ``$CC`` or ``gcc`` (or ``cc``) on the ``PATH``; :func:`compiler` is ``None`` when
+there is none (or ``$SRL_NO_COMPILE`` is set), and the planner then uses CasADi's interpreted,
+expanded functions (the policy: :mod:`.solve`). The compiler's identity and flags are part of
+every cache key (:func:`signature`).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from .oracle import ORACLE_NAMES
+
+__all__ = ["FLAGS", "compiler", "signature", "compile_functions"]
+
+FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: 1.2 s for the 100-knot reach; -O2 3.4 s for no faster solve
+_TIMEOUT_S = 300.0
+
+
+@functools.cache
+def _probe(name: str) -> tuple[str, str] | None:
+    path = shutil.which(name)
+    if path is None:
+        return None
+    try:
+        out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    lines = out.stdout.splitlines()
+    return path, lines[0].strip() if lines else name
+
+
+def compiler() -> tuple[str, str] | None:
+    """(path, version line) of the C compiler, or ``None`` (none found, or ``$SRL_NO_COMPILE`` set)."""
+    if os.environ.get("SRL_NO_COMPILE"):
+        return None
+    for name in (os.environ.get("CC"), "gcc", "cc"):
+        if name and (found := _probe(name)) is not None:
+            return found
+    return None
+
+
+def signature() -> str:
+    """What compiled code depends on besides its source: the compiler's version and the flags."""
+    found = compiler()
+    return f"{found[1] if found else 'none'} {' '.join(FLAGS)} casadi {ca.__version__}"
+
+
+def compile_functions(functions: dict[str, ca.Function], target: Path) -> None:
+    """Generate C for ``functions`` (:data:`.oracle.ORACLE_NAMES`) and compile it to ``target`` (atomically).
+
+    Raises:
+        RuntimeError: no compiler, or the compiler failed (its first error line).
+    """
+    found = compiler()
+    if found is None:
+        raise RuntimeError("no C compiler")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
+        gen = ca.CodeGenerator("oracle.c", {"with_header": False})
+        for name in ORACLE_NAMES:
+            gen.add(functions[name])
+        gen.generate(tmp + os.sep)
+        so = Path(tmp) / "oracle.so"
+        try:
+            out = subprocess.run(
+                [found[0], *FLAGS, str(Path(tmp) / "oracle.c"), "-o", str(so), "-lm"],
+                capture_output=True, text=True, timeout=_TIMEOUT_S, check=False,
+            )  # fmt: skip
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise RuntimeError(f"C compiler failed: {exc}") from None
+        if out.returncode != 0 or not so.exists():
+            first = next((line for line in out.stderr.splitlines() if "error" in line), out.stderr[:200])
+            raise RuntimeError(f"C compiler failed: {first}")
+        os.replace(so, target)

@@ -1,0 +1,183 @@
+"""The NLP's derivative functions assembled from per-knot SX derivatives (no whole-graph expansion).
+
+The transcription's NLP (:mod:`.transcription`) is a sum of per-knot pieces: knot ``k < N`` sees
+only the window ``y_k = w[10 k : 10 k + 16]`` (its stage variables and the next knot's state), the
+last knot ``y_N = w[10 N :]`` (its state). So every derivative the solver needs is a sum of per-knot
+derivatives scattered into the global vector or matrix:
+
+- ``grad f = sum_k A_k grad c_k(y_k)``,
+- ``jac g``: knot ``k``'s rows hold ``d g_k / d y_k``,
+- ``hess L = sum_k A_k hess (sigma c_k + lam_k . g_k)(y_k) A_k^T``.
+
+Each per-knot derivative is one SX function per role, differentiated symbolically once (its size
+does not depend on the horizon) and mapped over the knots of its role; the scatter is one constant
+sparse matrix per output. The result is the ``nlp_*`` family of functions CasADi's solvers call
+(the names and signatures of ``Function.generate_dependencies``), so it can be compiled to C
+(:mod:`.compiled`) or, interpreted, handed to IPOPT. The relaxed problem (slacks shared by every
+knot) is not block-separable and keeps CasADi's own derivatives.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..model.symbolic import SymbolicArm
+from .config import Role, TranscriptionConfig
+from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
+from .transcription import _knot_functions, _runs, _stage
+
+__all__ = ["ORACLE_NAMES", "separable", "build_oracle"]
+
+ORACLE_NAMES = ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+_NZ = STAGE.size  # variables of knot k before the next knot's (10)
+_WINDOW = STAGE.size + STATE_SIZE  # y_k of a knot k < N (16)
+
+
+def separable(config: TranscriptionConfig) -> bool:
+    """Whether ``config``'s NLP is a sum of per-knot pieces (the relaxed problem's slacks couple all knots)."""
+    return not config.relaxed
+
+
+def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, triu: bool):
+    """Per-knot SX functions of one role: value, cost gradient, constraint Jacobian, Lagrangian Hessian."""
+    G = global_layout(sym.design_size)
+    stage, lb, ub = _stage(config, sym, role, last)
+    _, cost = _knot_functions(config, sym)
+    y = ca.SX.sym("y", STATE_SIZE if last else _WINDOW)
+    pk = ca.SX.sym("pk", KNOT.size)
+    pg = ca.SX.sym("pg", G.size)
+    s = ca.DM.zeros(SLACKS.size)
+    if last:
+        z = ca.vertcat(y, y[4:6], ca.SX.zeros(2))  # the last knot's acceleration is a_prev, no jerk
+        g = stage(z, pk, pg, s)
+    else:
+        z = y[:_NZ]
+        g = stage(z, y[_NZ:], pk, pg, s)
+    c = cost(z, pk, pg)
+    sigma = ca.SX.sym("sigma")
+    lam = ca.SX.sym("lam", g.shape[0])
+    lag = sigma * c + ca.dot(lam, g)
+    jac = ca.jacobian(g, y)
+    hess, grad_lag = ca.hessian(lag, y)
+    if triu:
+        hess = ca.triu(hess)
+    args = [y, pk, pg]
+    tag = f"{role.name.lower()}{'_last' if last else ''}"
+    fns = {
+        "value": ca.Function(f"value_{tag}", args, [c, g]),
+        "grad": ca.Function(f"grad_f_{tag}", args, [ca.gradient(c, y)]),
+        "jac": ca.Function(f"jac_g_{tag}", args, [ca.vertcat(*jac.nonzeros())]),
+        "hess": ca.Function(f"hess_l_{tag}", [*args, sigma, lam], [grad_lag, ca.vertcat(*hess.nonzeros())]),
+    }
+    return fns, jac.sparsity(), hess.sparsity(), lb, ub
+
+
+def _scatter(n_rows: int, rows: np.ndarray, n_cols: int) -> ca.DM:
+    """Constant 0/1 matrix (n_rows x n_cols) adding local entry ``i`` into global entry ``rows[i]``."""
+    return ca.DM(ca.Sparsity.triplet(n_rows, n_cols, rows.tolist(), list(range(n_cols))), 1.0)
+
+
+def build_oracle(
+    config: TranscriptionConfig, sym: SymbolicArm, plugin: str
+) -> tuple[dict[str, ca.Function], np.ndarray, np.ndarray]:
+    """The ``nlp_*`` functions of ``config`` for ``plugin`` (names :data:`ORACLE_NAMES`), the constraint bounds.
+
+    IPOPT takes ``nlp_grad_f -> (f, grad)`` and the upper triangle of the Hessian; fatrop
+    ``nlp_grad_f -> grad`` and ``nlp_hess_l -> (grad of L, full Hessian)`` (CasADi's own names).
+    """
+    triu = plugin == "ipopt"
+    if not separable(config):
+        raise ValueError("the relaxed problem is not separable by knot")
+    G = global_layout(sym.design_size)
+    N = config.n_intervals
+    nw = STAGE.size * N + STATE_SIZE
+    x = ca.MX.sym("x", nw)
+    p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
+    lam_f = ca.MX.sym("lam_f")
+    pg = p[: G.size]
+    PK = ca.reshape(p[G.size :], KNOT.size, N + 1)
+    Z = ca.reshape(x[: _NZ * N], _NZ, N)
+    Y = ca.vertcat(Z, ca.horzcat(Z[:STATE_SIZE, 1:], x[_NZ * N :]))  # column k: the window y_k
+    roles = config.roles()
+    pieces = [(a, b, Role(roles[a]), False) for a, b in _runs(roles[:N])] + [(N, N + 1, Role(roles[N]), True)]
+    cache: dict = {}
+    ng = 0
+    rows_of = []  # (first row, row count) of each piece
+    for a, b, role, last in pieces:
+        if (role, last) not in cache:
+            cache[(role, last)] = _local(config, sym, role, last, triu)
+        m = cache[(role, last)][3].size
+        rows_of.append((ng, m))
+        ng += m * (b - a)
+    lam_g = ca.MX.sym("lam_g", ng)
+    f_parts, g_parts, grad_parts, jac_parts, hg_parts, h_parts = [], [], [], [], [], []
+    grad_idx, jac_r, jac_c, hg_idx, h_r, h_c, lbg, ubg = [], [], [], [], [], [], [], []
+    for (a, b, role, last), (row0, m) in zip(pieces, rows_of, strict=True):
+        fns, jsp, hsp, lb, ub = cache[(role, last)]
+        n = b - a
+        yy = x[_NZ * N :] if last else Y[:, a:b]
+        pk, pgs = PK[:, a:b], ca.repmat(pg, 1, n)
+        lam = ca.reshape(lam_g[row0 : row0 + m * n], m, n)
+        mapped = {k: (fn if last else fn.map(n)) for k, fn in fns.items()}
+        c, g = mapped["value"](yy, pk, pgs)
+        f_parts.append(ca.sum2(c))
+        g_parts.append(ca.vec(g))
+        grad_parts.append(ca.vec(mapped["grad"](yy, pk, pgs)))
+        jac_parts.append(ca.vec(mapped["jac"](yy, pk, pgs)))
+        hg, hnz = mapped["hess"](yy, pk, pgs, ca.repmat(lam_f, 1, n), lam)
+        hg_parts.append(ca.vec(hg))
+        h_parts.append(ca.vec(hnz))
+        width = STATE_SIZE if last else _WINDOW
+        jr, jc = np.array(jsp.get_triplet())
+        hr, hc = np.array(hsp.get_triplet())
+        for i, k in enumerate(range(a, b)):
+            col0 = _NZ * k
+            grad_idx.append(col0 + np.arange(width))
+            jac_r.append(row0 + i * m + jr)
+            jac_c.append(col0 + jc)
+            h_r.append(col0 + hr)
+            h_c.append(col0 + hc)
+        lbg.append(np.tile(lb, n))
+        ubg.append(np.tile(ub, n))
+    gi = np.concatenate(grad_idx)
+    f = ca.sum1(ca.vertcat(*f_parts))
+    g = ca.vertcat(*g_parts)
+    grad_f = ca.mtimes(_scatter(nw, gi, gi.size), ca.vertcat(*grad_parts))
+    grad_lag = ca.mtimes(_scatter(nw, gi, gi.size), ca.vertcat(*hg_parts))
+    jr, jc = np.concatenate(jac_r), np.concatenate(jac_c)
+    jac = _assemble(ng, nw, jr, jc, ca.vertcat(*jac_parts))
+    hr, hc = np.concatenate(h_r), np.concatenate(h_c)
+    hess = _assemble(nw, nw, hr, hc, ca.vertcat(*h_parts))
+    lag = lam_f * f + ca.dot(lam_g, g)
+    fns = {
+        "nlp": ca.Function("nlp", [x, p], [f, g], ["x", "p"], ["f", "g"]),
+        "nlp_f": ca.Function("nlp_f", [x, p], [f], ["x", "p"], ["f"]),
+        "nlp_g": ca.Function("nlp_g", [x, p], [g], ["x", "p"], ["g"]),
+        "nlp_grad_f": ca.Function(
+            "nlp_grad_f", [x, p], [f, grad_f] if triu else [grad_f], ["x", "p"], ["f", "grad_f_x"] if triu else ["grad_f_x"]
+        ),
+        "nlp_jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
+        "nlp_hess_l": ca.Function(
+            "nlp_hess_l", [x, p, lam_f, lam_g], [hess] if triu else [grad_lag, hess], ["x", "p", "lam_f", "lam_g"],
+            ["triu_hess_gamma_x_x"] if triu else ["grad_gamma_x", "hess_gamma_x_x"],
+        ),
+        "nlp_grad": ca.Function(  # the parameters' multipliers (AD of the mapped values; rarely called)
+            "nlp_grad", [x, p, lam_f, lam_g], [f, g, grad_lag, ca.gradient(lag, p)], ["x", "p", "lam_f", "lam_g"],
+            ["f", "g", "grad_gamma_x", "grad_gamma_p"],
+        ),
+    }  # fmt: skip
+    return fns, np.concatenate(lbg), np.concatenate(ubg)
+
+
+def _assemble(n_rows: int, n_cols: int, rows: np.ndarray, cols: np.ndarray, values: ca.MX) -> ca.MX:
+    """The sparse matrix with entries ``values`` at ``(rows, cols)`` (duplicates summed)."""
+    keys = cols.astype(np.int64) * n_rows + rows
+    unique, where = np.unique(keys, return_inverse=True)  # column-major order: CasADi's nonzero order
+    sp = ca.Sparsity.triplet(n_rows, n_cols, (unique % n_rows).tolist(), (unique // n_rows).tolist())
+    if unique.size == keys.size:  # no duplicates: a permutation
+        order = np.empty(keys.size, dtype=np.int64)
+        order[where] = np.arange(keys.size)
+        return ca.MX(sp, values[order.tolist()])
+    add = ca.DM(ca.Sparsity.triplet(unique.size, keys.size, where.tolist(), list(range(keys.size))), 1.0)
+    return ca.MX(sp, ca.mtimes(add, values))
