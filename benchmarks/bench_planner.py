@@ -6,6 +6,12 @@
 (d) ``hold_100``: the Crocoddyl reference hold: 100 knots (1 s), starting in contact at rest at
     (0.430, 0.144) m pushing 23 N into the wall, no panel.
 
+Each solver runs twice: on CasADi's interpreted functions of the expanded graph (``ipopt``,
+``fatrop``: no disk cache) and on compiled functions (``ipopt_compiled``, ``fatrop_compiled``:
+a fresh disk cache in a temporary folder; ``build_s`` is then generating C and compiling it,
+``load_s`` loading the compiled solver back from the cache in a fresh planner). Without a C
+compiler the compiled runs are left out.
+
 With ``--crocoddyl`` (and the peer environment of ``../shared/peers/README.md`` at
 ``~/.cache/croc-env``), the Crocoddyl reference runs right after, in the same sitting, and each
 task gets ``crocoddyl_s`` and ``ratio_to_crocoddyl`` (our solve median / theirs).
@@ -23,15 +29,16 @@ Run: ``.venv/bin/python benchmarks/bench_planner.py [--crocoddyl] [--tasks reach
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 from srl_planner import Arm
-from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem
-from srl_planner.planning.cache import MEMORY as _MEMORY
+from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache, compiled
 
 REPEATS = 11
 PEERS = next(  # ../shared/peers beside the repository
@@ -72,11 +79,17 @@ def _problems():
     return {"reach": reach, "panel_hold": hold, "panel_hold_100_knots": panel_100, "hold_100": in_contact}
 
 
-def _run(arm: Arm, solver: str, problems) -> dict:
-    cold = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=False, disk_cache=False)
+def _run(arm: Arm, solver: str, problems, disk: bool = False) -> dict:
+    cache.MEMORY.clear()
+    cold = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=False, disk_cache=disk)
     t0 = time.perf_counter()
     first = cold.solve(problems[0])
     first_wall = time.perf_counter() - t0
+    load = None
+    if disk:  # a fresh planner in a process without the built solver: load it from the cache
+        cache.MEMORY.clear()
+        cold = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=False, disk_cache=True)
+        load = cold.solve(problems[0]).stats.build_time_s
     times, cpu, iters, ok = [], [], [], first.feasible
     for _ in range(REPEATS):
         out = cold.solve(problems[0])
@@ -84,8 +97,8 @@ def _run(arm: Arm, solver: str, problems) -> dict:
         times.append(out.stats.solve_time_s)
         cpu.append(out.stats.solve_cpu_s)
         iters.append(out.stats.iterations)
-    warm = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=True, disk_cache=False)
-    for built in _MEMORY.values():
+    warm = Planner(arm, knots_per_second=100.0, solver=solver, warm_start=True, disk_cache=disk)
+    for built in cache.MEMORY.values():
         built.last_x = None  # the warm runs start from their own previous solution
     warm.solve(problems[0])
     warm_times, warm_iters = [], []
@@ -96,6 +109,7 @@ def _run(arm: Arm, solver: str, problems) -> dict:
         warm_iters.append(out.stats.iterations)
     return {
         "build_s": round(first.stats.build_time_s, 4),
+        **({"load_s": round(load, 4), "functions": "compiled"} if disk else {"functions": "interpreted"}),
         "first_call_s": round(first_wall, 4),
         "solve_median_s": round(statistics.median(times), 5),
         "solve_median_cpu_s": round(statistics.median(cpu), 5),
@@ -106,6 +120,22 @@ def _run(arm: Arm, solver: str, problems) -> dict:
         "robust": bool(ok),
         "solver": solver,
     }
+
+
+def _compiled(arm: Arm, solver: str, problems) -> dict:
+    """:func:`_run` on compiled functions, in a fresh disk cache."""
+    before = os.environ.get("SRL_CACHE")
+    with tempfile.TemporaryDirectory(prefix="srl-bench-") as folder:
+        os.environ["SRL_CACHE"] = folder
+        try:
+            out = _run(arm, solver, problems, disk=True)
+        finally:
+            if before is None:
+                os.environ.pop("SRL_CACHE", None)
+            else:
+                os.environ["SRL_CACHE"] = before
+            cache.MEMORY.clear()
+    return out
 
 
 def _crocoddyl() -> dict:
@@ -125,9 +155,12 @@ def main() -> int:
         if wanted is not None and task not in wanted:
             continue
         runs = {name: _run(arm, name, problems) for name in ("ipopt", "fatrop")}
+        if compiled.compiler() is not None:
+            runs.update({f"{name}_compiled": _compiled(arm, name, problems) for name in ("ipopt", "fatrop")})
         robust = [r for r in runs.values() if r["robust"]]
         best = min(robust or runs.values(), key=lambda r: r["solve_median_cpu_s"])
-        result[task] = {**{k: best[k] for k in ("build_s", "solve_median_s", "iterations", "solver")}, **runs}
+        top = ("build_s", "load_s", "solve_median_s", "iterations", "solver", "functions")
+        result[task] = {**{k: best[k] for k in top if k in best}, **runs}
     if "--crocoddyl" in sys.argv:
         reference = _crocoddyl()
         for task, theirs in CROC_TASK.items():

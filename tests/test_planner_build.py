@@ -10,7 +10,7 @@ from srl_planner import Arm
 from srl_planner.core.limits import Limit
 from srl_planner.core.params import SrlParams
 from srl_planner.model.dynamics import rnea_with_base_acceleration
-from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache
+from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem, cache, compiled
 
 R, P, H = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD
 KPS = 20.0
@@ -23,8 +23,9 @@ PRESS_HOLD = PlanningProblem(
 
 @pytest.fixture
 def fresh(monkeypatch, tmp_path):
-    """An empty disk cache and no solver built in this process."""
+    """An empty disk cache, no solver built in this process, no C compiler: CasADi's serialised functions."""
     monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    monkeypatch.setenv("SRL_NO_COMPILE", "1")
     monkeypatch.setattr(cache, "MEMORY", {})
     return tmp_path
 
@@ -47,6 +48,7 @@ def test_disk_cache_hit_returns_the_fresh_solution(fresh):
     again = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(REACH)
     assert again.feasible and not again.stats.cached
     assert any(b.from_disk for b in cache.MEMORY.values())
+    assert all(b.library is None for b in cache.MEMORY.values())  # no compiler: interpreted, nothing compiled
     np.testing.assert_allclose(again.trajectory.tau, first.trajectory.tau, atol=1e-12)
     np.testing.assert_allclose(again.trajectory.q, first.trajectory.q, atol=1e-12)
 
@@ -71,8 +73,71 @@ def test_truncated_or_foreign_cache_file_is_never_trusted(fresh):
     key = path.name.split(".")[0]
     path.write_bytes(path.read_bytes()[:1000])
     assert cache.load_built(key) is None and not path.exists()
-    path.write_text('{"format": "srl_planner-built-1", "key": "another", "sha256": ""}\n{}')
+    path.write_text(json.dumps({"format": cache.FORMAT, "key": "another", "sha256": ""}) + "\n{}")
     assert cache.load_built(key) is None
+
+
+@pytest.mark.parametrize("plugin", ["ipopt", "fatrop"])
+def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin):
+    """The oracle's gradient, Jacobian and Hessian (per-knot SX, scattered) against CasADi's expanded NLP's."""
+    import casadi as ca
+
+    from srl_planner.planning.oracle import build_oracle
+    from srl_planner.planning.transcription import build_transcription
+
+    planner = Planner(Arm.default(), knots_per_second=KPS, solver=plugin)
+    config = planner.config_for(PRESS_HOLD)
+    fns, lbg, ubg = build_oracle(config, planner.symbolic, plugin)
+    tr = build_transcription(config, planner.symbolic)
+    np.testing.assert_array_equal(lbg, tr.lbg)
+    np.testing.assert_array_equal(ubg, tr.ubg)
+    x, p = tr.nlp["x"], tr.nlp["p"]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", tr.lbg.size)
+    hess = ca.hessian(lam_f * tr.nlp["f"] + ca.dot(lam_g, tr.nlp["g"]), x)[0]
+    outs = [tr.nlp["f"], ca.gradient(tr.nlp["f"], x), ca.jacobian(tr.nlp["g"], x), hess]
+    ref = ca.Function("ref", [x, p, lam_f, lam_g], outs).expand()
+    rng = np.random.default_rng(7)
+    xv, lv = rng.normal(scale=0.3, size=x.shape[0]), rng.normal(size=lbg.size)
+    pv = planner._task(PRESS_HOLD, config, np.array([-1.0, 1.7])).p
+    f, grad, jac, hess_ref = (np.array(ca.densify(v)) for v in ref(xv, pv, 0.7, lv))
+    grad_out = fns["nlp_grad_f"](xv, pv)
+    grad_f = grad_out[-1] if isinstance(grad_out, (tuple, list)) else grad_out
+    hess_out = fns["nlp_hess_l"](xv, pv, 0.7, lv)
+    hess_l = np.array(ca.densify(hess_out[-1] if isinstance(hess_out, (tuple, list)) else hess_out))
+    if plugin == "ipopt":  # the upper triangle
+        hess_ref = np.triu(hess_ref)
+    np.testing.assert_allclose(float(fns["nlp_f"](xv, pv)), f.item(), rtol=1e-12)
+    np.testing.assert_allclose(np.array(grad_f).ravel(), grad.ravel(), atol=1e-10)
+    np.testing.assert_allclose(np.array(ca.densify(fns["nlp_jac_g"](xv, pv)[1])), jac, atol=1e-10)
+    np.testing.assert_allclose(hess_l, hess_ref, atol=1e-9)
+
+
+def test_compiled_solver_finds_the_interpreted_solution_and_loads_from_disk(monkeypatch, tmp_path):
+    """Compiled once into the cache, loaded again from it; a corrupted library is removed, never loaded."""
+    if compiled.compiler() is None:
+        pytest.skip("no C compiler: the interpreted path is the only one (tested above)")
+    monkeypatch.setattr(cache, "MEMORY", {})
+    interpreted = Planner(Arm.default(), knots_per_second=KPS, warm_start=False).solve(PRESS_HOLD)
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    cache.MEMORY.clear()
+    first = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(PRESS_HOLD)
+    (built,) = cache.MEMORY.values()
+    assert built.library is not None and built.library.exists() and not built.from_disk
+    assert first.feasible and first.verification.torque_error_Nm <= 1e-8
+    np.testing.assert_allclose(first.trajectory.q, interpreted.trajectory.q, atol=1e-9)
+    np.testing.assert_allclose(first.trajectory.tau, interpreted.trajectory.tau, atol=1e-7)
+    cache.MEMORY.clear()
+    again = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(PRESS_HOLD)
+    (loaded,) = cache.MEMORY.values()
+    assert loaded.from_disk and loaded.library == built.library
+    np.testing.assert_allclose(again.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    raw = bytearray(built.library.read_bytes())
+    raw[len(raw) // 2] ^= 0x5A
+    built.library.unlink()  # a new file: this process still runs the library it loaded
+    built.library.write_bytes(bytes(raw))
+    key = built.library.name.split(".")[0]
+    assert cache.load_built(key) is None  # checksum mismatch: never loaded
+    assert not built.library.exists() and not (tmp_path / f"{key}.casadi.json").exists()
 
 
 def test_a_changed_design_never_reuses_another_designs_constants(fresh):

@@ -171,9 +171,7 @@ def store_built(key: str, built: Built) -> bool:
             "tau": built.tau.serialize(),
         }
         if built.library is not None:
-            data.update(
-                library=built.library.name, library_sha256=_sha256_file(built.library), options=built.options
-            )
+            data.update(library=built.library.name, library_sha256=_sha256_file(built.library), options=built.options)
         else:
             data["solver"] = built.solver.serialize()
         payload = json.dumps(data).encode()

@@ -112,7 +112,7 @@ def build_oracle(
         ng += m * (b - a)
     lam_g = ca.MX.sym("lam_g", ng)
     f_parts, g_parts, grad_parts, jac_parts, hg_parts, h_parts = [], [], [], [], [], []
-    grad_idx, jac_r, jac_c, hg_idx, h_r, h_c, lbg, ubg = [], [], [], [], [], [], [], []
+    grad_idx, jac_r, jac_c, h_r, h_c, lbg, ubg = [], [], [], [], [], [], []
     for (a, b, role, last), (row0, m) in zip(pieces, rows_of, strict=True):
         fns, jsp, hsp, lb, ub = cache[(role, last)]
         n = b - a
@@ -155,7 +155,8 @@ def build_oracle(
         "nlp_f": ca.Function("nlp_f", [x, p], [f], ["x", "p"], ["f"]),
         "nlp_g": ca.Function("nlp_g", [x, p], [g], ["x", "p"], ["g"]),
         "nlp_grad_f": ca.Function(
-            "nlp_grad_f", [x, p], [f, grad_f] if triu else [grad_f], ["x", "p"], ["f", "grad_f_x"] if triu else ["grad_f_x"]
+            "nlp_grad_f", [x, p], [f, grad_f] if triu else [grad_f], ["x", "p"],
+            ["f", "grad_f_x"] if triu else ["grad_f_x"],
         ),
         "nlp_jac_g": ca.Function("nlp_jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g_x"]),
         "nlp_hess_l": ca.Function(
