@@ -77,8 +77,8 @@ def test_truncated_or_foreign_cache_file_is_never_trusted(fresh):
     assert cache.load_built(key) is None
 
 
-@pytest.mark.parametrize("plugin", ["ipopt", "fatrop"])
-def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin):
+@pytest.mark.parametrize("plugin, relaxed", [("ipopt", False), ("fatrop", False), ("ipopt", True)])
+def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin, relaxed):
     """The oracle's gradient, Jacobian and Hessian (per-knot SX, scattered) against CasADi's expanded NLP's."""
     import casadi as ca
 
@@ -86,7 +86,7 @@ def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin):
     from srl_planner.planning.transcription import build_transcription
 
     planner = Planner(Arm.default(), knots_per_second=KPS, solver=plugin)
-    config = planner.config_for(PRESS_HOLD)
+    config = planner.config_for(PRESS_HOLD, relaxed=relaxed)
     fns, lbg, ubg = build_oracle(config, planner.symbolic, plugin)
     tr = build_transcription(config, planner.symbolic)
     np.testing.assert_array_equal(lbg, tr.lbg)

@@ -1,9 +1,10 @@
 """The NLP's derivative functions assembled from per-knot SX derivatives (no whole-graph expansion).
 
 The transcription's NLP (:mod:`.transcription`) is a sum of per-knot pieces: knot ``k < N`` sees
-only the window ``y_k = w[10 k : 10 k + 16]`` (its stage variables and the next knot's state), the
-last knot ``y_N = w[10 N :]`` (its state). So every derivative the solver needs is a sum of per-knot
-derivatives scattered into the global vector or matrix:
+only its window ``y_k`` (its 10 stage variables and the next knot's 6 state variables, then the
+relaxed problem's 8 slacks, shared by every knot), the last knot its state (and the slacks, and
+the slacks' penalty). So every derivative the solver needs is a sum of per-knot derivatives
+scattered into the global vector or matrix (entries of the shared slacks summed):
 
 - ``grad f = sum_k A_k grad c_k(y_k)``,
 - ``jac g``: knot ``k``'s rows hold ``d g_k / d y_k``,
@@ -13,8 +14,7 @@ Each per-knot derivative is one SX function per role, differentiated symbolicall
 does not depend on the horizon) and mapped over the knots of its role; the scatter is one constant
 sparse matrix per output. The result is the ``nlp_*`` family of functions CasADi's solvers call
 (the names and signatures of ``Function.generate_dependencies``), so it can be compiled to C
-(:mod:`.compiled`) or, interpreted, handed to IPOPT. The relaxed problem (slacks shared by every
-knot) is not block-separable and keeps CasADi's own derivatives.
+(:mod:`.compiled`).
 """
 
 from __future__ import annotations
@@ -25,18 +25,13 @@ import numpy as np
 from ..model.symbolic import SymbolicArm
 from .config import Role, TranscriptionConfig
 from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
-from .transcription import _knot_functions, _runs, _stage
+from .transcription import _knot_functions, _runs, _stage, slack_penalty
 
-__all__ = ["ORACLE_NAMES", "separable", "build_oracle"]
+__all__ = ["ORACLE_NAMES", "build_oracle"]
 
 ORACLE_NAMES = ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
 _NZ = STAGE.size  # variables of knot k before the next knot's (10)
 _WINDOW = STAGE.size + STATE_SIZE  # y_k of a knot k < N (16)
-
-
-def separable(config: TranscriptionConfig) -> bool:
-    """Whether ``config``'s NLP is a sum of per-knot pieces (the relaxed problem's slacks couple all knots)."""
-    return not config.relaxed
 
 
 def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, triu: bool):
@@ -44,33 +39,42 @@ def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
     G = global_layout(sym.design_size)
     stage, lb, ub = _stage(config, sym, role, last)
     _, cost = _knot_functions(config, sym)
-    y = ca.SX.sym("y", STATE_SIZE if last else _WINDOW)
+    width = STATE_SIZE if last else _WINDOW
+    y = ca.SX.sym("y", width + (SLACKS.size if config.relaxed else 0))
     pk = ca.SX.sym("pk", KNOT.size)
     pg = ca.SX.sym("pg", G.size)
-    s = ca.DM.zeros(SLACKS.size)
+    s = y[width:] if config.relaxed else ca.DM.zeros(SLACKS.size)
     if last:
-        z = ca.vertcat(y, y[4:6], ca.SX.zeros(2))  # the last knot's acceleration is a_prev, no jerk
+        z = ca.vertcat(y[:STATE_SIZE], y[4:6], ca.SX.zeros(2))  # the last knot's acceleration is a_prev, no jerk
         g = stage(z, pk, pg, s)
     else:
         z = y[:_NZ]
-        g = stage(z, y[_NZ:], pk, pg, s)
+        g = stage(z, y[_NZ:_WINDOW], pk, pg, s)
     c = cost(z, pk, pg)
+    if last and config.relaxed:
+        c += slack_penalty(config, G, pg, s)
     sigma = ca.SX.sym("sigma")
     lam = ca.SX.sym("lam", g.shape[0])
     lag = sigma * c + ca.dot(lam, g)
     jac = ca.jacobian(g, y)
     hess, grad_lag = ca.hessian(lag, y)
-    if triu:
-        hess = ca.triu(hess)
+    hr, hc = (np.array(v, dtype=np.int64) for v in hess.sparsity().get_triplet())
+    hnz = hess.nonzeros()
+    if triu:  # the upper triangle in the global order: the slacks come first there
+        n_slack = y.shape[0] - width
+        rank = np.concatenate([n_slack + np.arange(width), np.arange(n_slack)])
+        keep = np.flatnonzero(rank[hr] <= rank[hc])
+        hr, hc, hnz = hr[keep], hc[keep], [hnz[i] for i in keep]
+    jr, jc = (np.array(v, dtype=np.int64) for v in jac.sparsity().get_triplet())
     args = [y, pk, pg]
     tag = f"{role.name.lower()}{'_last' if last else ''}"
     fns = {
         "value": ca.Function(f"value_{tag}", args, [c, g]),
         "grad": ca.Function(f"grad_f_{tag}", args, [ca.gradient(c, y)]),
         "jac": ca.Function(f"jac_g_{tag}", args, [ca.vertcat(*jac.nonzeros())]),
-        "hess": ca.Function(f"hess_l_{tag}", [*args, sigma, lam], [grad_lag, ca.vertcat(*hess.nonzeros())]),
+        "hess": ca.Function(f"hess_l_{tag}", [*args, sigma, lam], [grad_lag, ca.vertcat(*hnz)]),
     }
-    return fns, jac.sparsity(), hess.sparsity(), lb, ub
+    return fns, (jr, jc), (hr, hc), lb, ub
 
 
 def _scatter(n_rows: int, rows: np.ndarray, n_cols: int) -> ca.DM:
@@ -87,18 +91,19 @@ def build_oracle(
     ``nlp_grad_f -> grad`` and ``nlp_hess_l -> (grad of L, full Hessian)`` (CasADi's own names).
     """
     triu = plugin == "ipopt"
-    if not separable(config):
-        raise ValueError("the relaxed problem is not separable by knot")
     G = global_layout(sym.design_size)
     N = config.n_intervals
-    nw = STAGE.size * N + STATE_SIZE
+    ns = SLACKS.size if config.relaxed else 0
+    nw = ns + STAGE.size * N + STATE_SIZE
     x = ca.MX.sym("x", nw)
     p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
     lam_f = ca.MX.sym("lam_f")
     pg = p[: G.size]
     PK = ca.reshape(p[G.size :], KNOT.size, N + 1)
-    Z = ca.reshape(x[: _NZ * N], _NZ, N)
-    Y = ca.vertcat(Z, ca.horzcat(Z[:STATE_SIZE, 1:], x[_NZ * N :]))  # column k: the window y_k
+    S = x[:ns]
+    Z = ca.reshape(x[ns : ns + _NZ * N], _NZ, N)
+    xN = x[ns + _NZ * N :]
+    Y = ca.vertcat(Z, ca.horzcat(Z[:STATE_SIZE, 1:], xN), ca.repmat(S, 1, N))  # column k: the window y_k
     roles = config.roles()
     pieces = [(a, b, Role(roles[a]), False) for a, b in _runs(roles[:N])] + [(N, N + 1, Role(roles[N]), True)]
     cache: dict = {}
@@ -114,9 +119,9 @@ def build_oracle(
     f_parts, g_parts, grad_parts, jac_parts, hg_parts, h_parts = [], [], [], [], [], []
     grad_idx, jac_r, jac_c, h_r, h_c, lbg, ubg = [], [], [], [], [], [], []
     for (a, b, role, last), (row0, m) in zip(pieces, rows_of, strict=True):
-        fns, jsp, hsp, lb, ub = cache[(role, last)]
+        fns, (jr, jc), (hr, hc), lb, ub = cache[(role, last)]
         n = b - a
-        yy = x[_NZ * N :] if last else Y[:, a:b]
+        yy = ca.vertcat(xN, S) if last else Y[:, a:b]
         pk, pgs = PK[:, a:b], ca.repmat(pg, 1, n)
         lam = ca.reshape(lam_g[row0 : row0 + m * n], m, n)
         mapped = {k: (fn if last else fn.map(n)) for k, fn in fns.items()}
@@ -129,15 +134,13 @@ def build_oracle(
         hg_parts.append(ca.vec(hg))
         h_parts.append(ca.vec(hnz))
         width = STATE_SIZE if last else _WINDOW
-        jr, jc = np.array(jsp.get_triplet())
-        hr, hc = np.array(hsp.get_triplet())
         for i, k in enumerate(range(a, b)):
-            col0 = _NZ * k
-            grad_idx.append(col0 + np.arange(width))
+            where = np.concatenate([ns + _NZ * k + np.arange(width), np.arange(ns)])  # local -> global variable
+            grad_idx.append(where)
             jac_r.append(row0 + i * m + jr)
-            jac_c.append(col0 + jc)
-            h_r.append(col0 + hr)
-            h_c.append(col0 + hc)
+            jac_c.append(where[jc])
+            h_r.append(where[hr])
+            h_c.append(where[hc])
         lbg.append(np.tile(lb, n))
         ubg.append(np.tile(ub, n))
     gi = np.concatenate(grad_idx)

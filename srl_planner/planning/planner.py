@@ -186,7 +186,7 @@ class Planner:
         """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
         name = SolverName.IPOPT if config.relaxed else solver
         probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
-        compile_it = use_compiled(config, self.disk_cache)
+        compile_it = use_compiled(self.disk_cache)
         key = cache.cache_key(config, name.value, {**probe, "functions": compiled.signature() if compile_it else "sx"})
         if key in cache.MEMORY:
             return cache.MEMORY[key], True
@@ -210,13 +210,14 @@ class Planner:
 
     def _compile(self, config: TranscriptionConfig, name: SolverName, probe: dict, key: str) -> cache.Built | None:
         """The solver on compiled functions (:mod:`.compiled`), or ``None`` when compiling fails."""
-        fns, lbg, ubg = build_oracle(config, self.symbolic, name.value)
-        plugin, opts = solver_options(name, relaxed=False, equality=lbg == ubg, **probe)
+        plugin, _ = solver_options(name, relaxed=config.relaxed, equality=np.zeros(0, bool), **probe)
+        fns, lbg, ubg = build_oracle(config, self.symbolic, plugin)
+        _, opts = solver_options(name, relaxed=config.relaxed, equality=lbg == ubg, **probe)
         opts = compiled_options(opts)
         library = cache.library_path(key)
         try:
             compiled.compile_functions(fns, library)
-            solver = ca.nlpsol("plan", plugin, str(library), opts)
+            solver = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, str(library), opts)
         except (OSError, RuntimeError):
             return None
         tau = build_transcription(config, self.symbolic).tau

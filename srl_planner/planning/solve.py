@@ -3,11 +3,11 @@
 Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
 
 0. Functions (:func:`use_compiled`): with the disk cache on and a C compiler present
-   (:func:`.compiled.compiler`), every primary (unrelaxed) problem runs on compiled functions
+   (:func:`.compiled.compiler`), every problem (primary and relaxed) runs on compiled functions
    (:mod:`.oracle`, :mod:`.compiled`): compiled once per structure, solver and compiler, then loaded
-   from the cache in milliseconds. Otherwise (no compiler, no disk cache, or the relaxed problem,
-   whose slacks couple every knot) CasADi's interpreted functions of the expanded graph: no compile
-   cost, a slower solve. Both give the same iterates (``tests/test_planner_build.py``).
+   from the cache in milliseconds. Otherwise (no compiler, or no disk cache to keep the compiled
+   code in) CasADi's interpreted functions of the expanded graph: no compile cost, a slower solve.
+   Both give the same iterates (``tests/test_planner_build.py``).
 1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one) solves the
    task, warm-started from the last solution of the same structure when there is one;
    a failed warm start is retried once from the initial guess. The primary solve stops at
@@ -60,12 +60,11 @@ FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it work
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 
 
-def use_compiled(config, disk_cache: bool) -> bool:
-    """Step 0 of the policy: whether ``config`` runs on compiled functions."""
+def use_compiled(disk_cache: bool) -> bool:
+    """Step 0 of the policy: whether the planner's problems run on compiled functions."""
     from .compiled import compiler
-    from .oracle import separable
 
-    return bool(disk_cache) and separable(config) and compiler() is not None
+    return bool(disk_cache) and compiler() is not None
 
 
 def compiled_options(options: dict) -> dict:

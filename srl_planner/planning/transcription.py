@@ -144,6 +144,12 @@ def _knot_functions(config: TranscriptionConfig, sym: SymbolicArm):
     return ca.Function("torque", [z, pk, pg], [tau]), ca.Function("cost", [z, pk, pg], [cost])
 
 
+def slack_penalty(config: TranscriptionConfig, G, pg, S):
+    """The relaxed objective's exact penalty on the slacks ``S``, each scaled by its limit (``pg``: global parameters)."""
+    scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
+    return config.slack_weight * ca.sum1(S / scale)
+
+
 def _runs(roles: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs ``[start, stop)`` of equal roles over the knots 0..N-1."""
     out, start = [], 0
@@ -193,8 +199,7 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
     torque, cost = _knot_functions(config, sym)
     objective = ca.sum2(cost.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)))
     if config.relaxed:
-        scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
-        objective += config.slack_weight * ca.sum1(S / scale)
+        objective += slack_penalty(config, G, pg, S)
     roles = config.roles()
     Xnext = ca.horzcat(Z[:STATE_SIZE, 1:], xN)
     g, lbg, ubg, stages = [], [], [], {}
