@@ -145,7 +145,7 @@ def _knot_functions(config: TranscriptionConfig, sym: SymbolicArm):
 
 
 def slack_penalty(config: TranscriptionConfig, G, pg, S):
-    """The relaxed objective's exact penalty on the slacks ``S``, each scaled by its limit (``pg``: global parameters)."""
+    """The relaxed objective's exact penalty on the slacks ``S``, each scaled by its limit (``pg``: globals)."""
     scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
     return config.slack_weight * ca.sum1(S / scale)
 
