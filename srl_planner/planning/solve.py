@@ -85,7 +85,7 @@ def solver_options(
             "calc_lam_p": False,  # the parameters' multipliers are never used
             "fatrop.print_level": 10 if verbose else 0,
             "fatrop.tol": 1e-8,
-            "fatrop.mu_init": 1e-2,
+            "fatrop.mu_init": 1e-4,  # 1e-2 took 5 iterations on the 100-knot hold, 1e-4 3 (bench_planner.py)
             "fatrop.max_iter": min(max_iterations, FATROP_MAX_ITERATIONS),
         }
     return "ipopt", {
