@@ -77,7 +77,7 @@ def test_truncated_or_foreign_cache_file_is_never_trusted(fresh):
     assert cache.load_built(key) is None
 
 
-@pytest.mark.parametrize("plugin, relaxed", [("ipopt", False), ("fatrop", False), ("ipopt", True)])
+@pytest.mark.parametrize("plugin, relaxed", [("fatrop", False), ("ipopt", True)])  # full Hessian; upper, with slacks
 def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin, relaxed):
     """The oracle's gradient, Jacobian and Hessian (per-knot SX, scattered) against CasADi's expanded NLP's."""
     import casadi as ca

@@ -4,7 +4,9 @@
 * :mod:`.layout`: named layouts of parameters and variables.
 * :mod:`.transcription`: the NLP, per-knot functions mapped over the horizon.
 * :mod:`.guess`: the initial guess.
-* :mod:`.solve`: the default solver, options and the fallback policy.
+* :mod:`.solve`: the default solver, options, compiled or interpreted functions, the fallback policy.
+* :mod:`.oracle`: the NLP's derivatives assembled from per-knot SX derivatives.
+* :mod:`.compiled`: those functions as C, compiled once.
 * :mod:`.cache`: built solvers in memory and on disk.
 * :mod:`.verify`: the independent check of a plan.
 * :mod:`.diagnostics`: the relaxed problem's violations.
