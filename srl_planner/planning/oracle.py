@@ -25,7 +25,7 @@ import numpy as np
 from ..model.symbolic import SymbolicArm
 from .config import Role, TranscriptionConfig
 from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
-from .transcription import _knot_functions, _runs, _stage, slack_penalty
+from .transcription import knot_functions, role_runs, slack_penalty, stage_function
 
 __all__ = ["ORACLE_NAMES", "build_oracle"]
 
@@ -37,8 +37,8 @@ _WINDOW = STAGE.size + STATE_SIZE  # y_k of a knot k < N (16)
 def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, triu: bool):
     """Per-knot SX functions of one role: value, cost gradient, constraint Jacobian, Lagrangian Hessian."""
     G = global_layout(sym.design_size)
-    stage, lb, ub = _stage(config, sym, role, last)
-    _, cost = _knot_functions(config, sym)
+    stage, lb, ub = stage_function(config, sym, role, last)
+    _, cost = knot_functions(config, sym)
     width = STATE_SIZE if last else _WINDOW
     y = ca.SX.sym("y", width + (SLACKS.size if config.relaxed else 0))
     pk = ca.SX.sym("pk", KNOT.size)
@@ -105,7 +105,7 @@ def build_oracle(
     xN = x[ns + _NZ * N :]
     Y = ca.vertcat(Z, ca.horzcat(Z[:STATE_SIZE, 1:], xN), ca.repmat(S, 1, N))  # column k: the window y_k
     roles = config.roles()
-    pieces = [(a, b, Role(roles[a]), False) for a, b in _runs(roles[:N])] + [(N, N + 1, Role(roles[N]), True)]
+    pieces = [(a, b, Role(roles[a]), False) for a, b in role_runs(roles[:N])] + [(N, N + 1, Role(roles[N]), True)]
     cache: dict = {}
     ng = 0
     rows_of = []  # (first row, row count) of each piece

@@ -252,3 +252,9 @@ def variable_bounds(config: TranscriptionConfig, lower, upper, v_max, reach_slac
         np.concatenate([np.tile(stage_lo, N), stage_lo[:STATE_SIZE]]),
         np.concatenate([np.tile(stage_hi, N), stage_hi[:STATE_SIZE]]),
     )
+
+
+# The per-knot pieces, shared with the per-knot derivatives of :mod:`.oracle` (one definition each, above).
+stage_function = _stage
+knot_functions = _knot_functions
+role_runs = _runs
