@@ -210,9 +210,8 @@ class Planner:
 
     def _compile(self, config: TranscriptionConfig, name: SolverName, probe: dict, key: str) -> cache.Built | None:
         """The solver on compiled functions (:mod:`.compiled`), or ``None`` when compiling fails."""
-        plugin, _ = solver_options(name, relaxed=config.relaxed, equality=np.zeros(0, bool), **probe)
-        fns, lbg, ubg = build_oracle(config, self.symbolic, plugin)
-        _, opts = solver_options(name, relaxed=config.relaxed, equality=lbg == ubg, **probe)
+        fns, lbg, ubg = build_oracle(config, self.symbolic, name.value)
+        plugin, opts = solver_options(name, relaxed=config.relaxed, equality=lbg == ubg, **probe)
         opts = compiled_options(opts)
         library = cache.library_path(key)
         try:
