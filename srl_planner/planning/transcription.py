@@ -170,6 +170,12 @@ def _knot_functions(config: TranscriptionConfig, sym: SymbolicArm):
     return ca.Function("torque", [z, pk, pg], [tau]), ca.Function("cost", [z, pk, pg], [cost])
 
 
+def slack_penalty(config: TranscriptionConfig, G, pg, S):
+    """The relaxed objective's exact penalty on the slacks ``S``, each scaled by its limit (``pg``: globals)."""
+    scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
+    return config.slack_weight * ca.sum1(S / scale)
+
+
 def _runs(roles) -> list[tuple[int, int]]:
     """Maximal runs ``[start, stop)`` of equal keys (a knot's role and interval kind) over the knots 0..N-1."""
     out, start = [], 0
@@ -219,8 +225,7 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
     torque, cost = _knot_functions(config, sym)
     objective = ca.sum2(cost.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)))
     if config.relaxed:
-        scale = ca.vertcat(G.split(pg)["torque_bound"], 1.0, 1.0, G.split(pg)["v_max"], 1e-3, 1e-3)
-        objective += config.slack_weight * ca.sum1(S / scale)
+        objective += slack_penalty(config, G, pg, S)
     roles = config.roles()
     free = config.free_intervals()
     keys = [(Role(roles[k]), bool(free[k])) for k in range(N)]
@@ -280,3 +285,9 @@ def variable_bounds(config: TranscriptionConfig, lower, upper, v_max, reach_slac
         np.concatenate([np.tile(stage_lo, N), stage_lo[:STATE_SIZE]]),
         np.concatenate([np.tile(stage_hi, N), stage_hi[:STATE_SIZE]]),
     )
+
+
+# The per-knot pieces, shared with the per-knot derivatives of :mod:`.oracle` (one definition each, above).
+stage_function = _stage
+knot_functions = _knot_functions
+role_runs = _runs
