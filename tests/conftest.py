@@ -1,3 +1,10 @@
+import os
+
+# The suite builds its solvers in memory: no state from an earlier run (or the user's cache folder)
+# can change a result, and a fresh clone does not compile every structure first. The tests of the
+# disk cache name their own folder.
+os.environ["SRL_CACHE"] = "off"
+
 from dataclasses import dataclass
 
 import numpy as np

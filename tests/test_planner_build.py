@@ -230,3 +230,13 @@ def test_the_planner_reports_its_stages_to_its_log():
     assert out.feasible
     assert "solving" in stages
     assert ("building" in stages) == (not out.stats.cached)  # a structure built earlier is reused, not rebuilt
+
+
+def test_the_disk_cache_is_on_by_default_in_the_user_cache_folder(monkeypatch, tmp_path):
+    monkeypatch.delenv("SRL_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert cache.enabled_by_default() and cache.cache_dir() == tmp_path / "srl_planner"
+    monkeypatch.setenv("SRL_CACHE", "OFF")
+    assert not cache.enabled_by_default()
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path / "mine"))
+    assert cache.enabled_by_default() and cache.cache_dir() == tmp_path / "mine"

@@ -8,7 +8,8 @@ and task of a structure, and a changed design can never reuse another design's
 constants (it has none). The key is a SHA-256 of the configuration, the options,
 the CasADi version and the source of the modules that build the problem.
 
-On disk: one file per key in the cache folder (``$SRL_CACHE``, default
+On disk (on unless ``$SRL_CACHE`` is ``off``): one file per key in the cache folder
+(:func:`cache_dir`: ``$SRL_CACHE``, else ``$XDG_CACHE_HOME/srl_planner``, else
 ``~/.cache/srl_planner``): a JSON header line ``{"format", "key", "sha256"}``
 then the payload (the constraint bounds, the torque function's CasADi
 serialisation, and either the solver's serialisation or, for a compiled solver
@@ -77,15 +78,22 @@ class Built:
 MEMORY: dict[str, Built] = {}  # this process's built solvers by key
 
 
+OFF_VALUES = ("off", "0", "no", "false")
+"""Values of ``$SRL_CACHE`` that turn the disk cache off (case-insensitive)."""
+
+
 def enabled_by_default() -> bool:
-    """Whether planners use the disk cache unless told: when ``$SRL_CACHE`` is set."""
-    return bool(os.environ.get("SRL_CACHE"))
+    """Whether planners use the disk cache unless told: yes, unless ``$SRL_CACHE`` is one of :data:`OFF_VALUES`."""
+    return os.environ.get("SRL_CACHE", "").strip().lower() not in OFF_VALUES
 
 
 def cache_dir() -> Path:
-    """The cache folder: ``$SRL_CACHE`` or ``~/.cache/srl_planner``."""
-    env = os.environ.get("SRL_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "srl_planner"
+    """The cache folder: ``$SRL_CACHE``, else ``$XDG_CACHE_HOME/srl_planner``, else ``~/.cache/srl_planner``."""
+    env = os.environ.get("SRL_CACHE", "").strip()
+    if env and env.lower() not in OFF_VALUES:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "srl_planner"
 
 
 def _source_digest() -> str:
