@@ -110,8 +110,8 @@ class Planner:
         linear_solver: IPOPT linear solver (``"mumps"`` or ``"spral"``).
         verbose: print the solver's iteration log.
         disk_cache: keep built solvers in :func:`.cache.cache_dir` across processes; ``None`` (default):
-            yes, unless ``$SRL_CACHE=off`` (:func:`.cache.enabled_by_default`). With it, and a C compiler, the solvers run on
-            compiled functions, built once and loaded in milliseconds (policy: :mod:`.solve`).
+            yes, unless ``$SRL_CACHE=off`` (:func:`.cache.enabled_by_default`). With it, and a C compiler,
+            the solvers run on compiled functions, built once and loaded in milliseconds (policy: :mod:`.solve`).
         log: called with a stage name (``"building"``, ``"solving"``) as the planner enters it.
     """
 
