@@ -190,11 +190,11 @@ def test_fatrop_failure_handed_to_ipopt_only_when_verified(arm):
 
 def test_solver_cached_per_structure_and_fatrop_agrees(arm, planner):
     a = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
-    b = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.5, contact_up_m=0.2, friction=0.5)
+    b = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.55, contact_up_m=0.2, friction=0.5)
     planner.solve(a)
     out = planner.solve(b)
     assert out.feasible and out.stats.cached
-    np.testing.assert_allclose(arm.forward_kinematics(out.trajectory.q[-1]), [0.5, 0.2], atol=1e-6)
+    np.testing.assert_allclose(arm.forward_kinematics(out.trajectory.q[-1]), [0.55, 0.2], atol=1e-6)
     assert out.stats.solver == "fatrop"
     ipopt = Planner(arm, knots_per_second=KPS, solver="ipopt").solve(b)
     assert ipopt.feasible and ipopt.stats.solver == "ipopt"
