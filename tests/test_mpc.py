@@ -17,7 +17,9 @@ from hypothesis import strategies as st
 from srl_planner.actuation.hydraulics import HydraulicChain
 from srl_planner.core.errors import InputError
 from srl_planner.mpc import (
+    ArmWithLines,
     ContactModel,
+    LineActuator,
     MpcController,
     MpcModel,
     MpcOptions,
@@ -67,8 +69,14 @@ def setups(arm, q_hold, hold_plan):
 
 
 @pytest.fixture(scope="module")
-def model(setups, hold_plan):
-    return mpc_model_for(setups[False], hold_plan, MpcOptions())
+def models(setups, hold_plan):
+    """The MPC of each plant, predicting with the plant's lines (Table 1, or applied at once)."""
+    return {ideal: mpc_model_for(setup, hold_plan, MpcOptions()) for ideal, setup in setups.items()}
+
+
+@pytest.fixture(scope="module")
+def model(models):
+    return models[False]
 
 
 def _measurement(t, q, v, force, pressure, mount=(0.0, 0.0), mount_acc=(0.0, 0.0)):
@@ -84,8 +92,12 @@ def _measurement(t, q, v, force, pressure, mount=(0.0, 0.0), mount_acc=(0.0, 0.0
     )
 
 
-def _forward_dynamics(arm, contact, q_ref, v_ref, tau, f_ref, acc, x, dtau, d):
-    """Independent forward dynamics of the arm in contact (exact contact law, pin.aba)."""
+def _forward_dynamics(arm, contact, q_ref, v_ref, tau, f_ref, acc, x, dtau, d, lines=None):
+    """Independent forward dynamics of the arm in contact (exact contact law, pin.aba).
+
+    With ``lines``: the rigid lines' inertia added to CRBA's mass matrix and their damping,
+    solved densely (no armature, no ABA).
+    """
     model, data = arm.model, arm.data
     q, v = x[:2], x[2:]
 
@@ -100,35 +112,64 @@ def _forward_dynamics(arm, contact, q_ref, v_ref, tau, f_ref, acc, x, dtau, d):
     D = np.diag([contact.normal_damping_Ns_m, contact.tangential_damping_Ns_m])
     f = f_ref + K @ (p - p0 + d[0:2]) + D @ (J @ v - J0 @ v_ref + d[2:4]) + np.array([d[6], 0.0])
     Jc = pin.jacobianCenterOfMass(model, data, q)[[0, 2]] * data.mass[0]
-    return np.r_[v, pin.aba(model, data, q, v, tau + dtau - J.T @ f - Jc.T @ (acc + d[4:6]))]
+    drive = tau + dtau - J.T @ f - Jc.T @ (acc + d[4:6])
+    if lines is None:
+        return np.r_[v, pin.aba(model, data, q, v, drive)]
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T + lines.inertia_kg_m2
+    return np.r_[v, np.linalg.solve(M, drive - lines.damping_Nms_rad @ v - pin.nonLinearEffects(model, data, q, v))]
 
 
-def test_linearisation_matches_finite_differences(arm):
+def test_rigid_lines_load_the_joints_with_their_reflected_inertia_and_damping(arm):
+    """(m1 + m2) r² and (b1 + b2) r² per cylinder, two cylinders a joint (Table 1 on the 21.9/14.0 mm pulleys)."""
+    lines = LineActuator.from_params(arm.params)
+    r = np.asarray(arm.params.joint_pulley_radius_m)
+    line = arm.params.line
+    assert np.allclose(lines.inertia_kg_m2, np.diag(2 * (line.m1_kg + line.m2_kg) * r**2), rtol=1e-12, atol=0.0)
+    assert np.allclose(lines.damping_Nms_rad, np.diag(2 * (line.b1_Ns_m + line.b2_Ns_m) * r**2), rtol=1e-12, atol=0.0)
+    assert np.diag(lines.inertia_kg_m2) == pytest.approx([0.0102, 0.0042], abs=1e-4)
+    assert np.diag(lines.damping_Nms_rad) == pytest.approx([0.296, 0.121], abs=1e-3)
+    assert lines.clutch_time_constant_s == line.clutch_time_constant_s
+    ideal = LineActuator.from_params(arm.params, ideal=True)
+    assert ideal.ideal and not np.any(ideal.inertia_kg_m2) and not np.any(ideal.damping_Nms_rad)
+    assert np.array_equal(np.asarray(arm.model.armature), np.zeros(2))  # the arm's own model is left as it is
+    assert np.allclose(ArmWithLines(arm, lines).model.armature, np.diag(lines.inertia_kg_m2))
+
+
+@pytest.mark.parametrize("with_lines", [False, True])
+def test_linearisation_matches_finite_differences(arm, with_lines):
     contact = ContactModel.from_params(arm.params, 0.5)
     q, v = np.array([-0.71, 2.06]), np.array([0.1, -0.2])
     tau, f, acc = np.array([0.4, -9.8]), np.array([23.0, 1.0]), np.array([0.2, -0.1])
-    lin = linearise_knot(arm, contact, q, v, tau, f, acc)
+    lines = LineActuator.from_params(arm.params) if with_lines else None
+    lin = linearise_knot(ArmWithLines(arm, lines) if with_lines else arm, contact, q, v, tau, f, acc)
     x0, h = np.r_[q, v], 1e-6
 
     def fd(column):
         return lambda e: (column(h * e) - column(-h * e)) / (2 * h)
 
     args = (arm, contact, q, v, tau, f, acc)
-    A = np.column_stack(
-        [fd(lambda s: _forward_dynamics(*args, x0 + s, np.zeros(2), np.zeros(ND)))(e) for e in np.eye(4)]
-    )
-    B = np.column_stack([fd(lambda s: _forward_dynamics(*args, x0, s, np.zeros(ND)))(e) for e in np.eye(2)])
-    E = np.column_stack([fd(lambda s: _forward_dynamics(*args, x0, np.zeros(2), s))(e) for e in np.eye(ND)[:7]])
+
+    def forward(x, dtau, d):
+        return _forward_dynamics(*args, x, dtau, d, lines=lines)
+
+    A = np.column_stack([fd(lambda s: forward(x0 + s, np.zeros(2), np.zeros(ND)))(e) for e in np.eye(4)])
+    B = np.column_stack([fd(lambda s: forward(x0, s, np.zeros(ND)))(e) for e in np.eye(2)])
+    E = np.column_stack([fd(lambda s: forward(x0, np.zeros(2), s))(e) for e in np.eye(ND)[:7]])
     assert np.allclose(lin.A, A, rtol=1e-6, atol=1e-6 * np.abs(A).max())
     assert np.allclose(lin.B, B, rtol=1e-6, atol=1e-8)
     assert np.allclose(lin.E[:, :7], E, rtol=1e-6, atol=1e-6 * np.abs(E).max())
 
 
 @pytest.mark.parametrize("ideal", [True, False])
-def test_no_disturbance_reproduces_the_plan(setups, hold_plan, model, ideal):
-    """From the plan's equilibrium, with no disturbance: force and torques within 1e-3 of the plan."""
+def test_no_disturbance_reproduces_the_plan(setups, hold_plan, models, ideal):
+    """From the plan's equilibrium, with no disturbance: force and torques within 1e-3 of the plan.
+
+    On each plant with the MPC of its own lines: the Table 1 lines (lag, rigid inertia and
+    damping in the model), and lines that apply the command at once.
+    """
     setup = setups[ideal]
-    run, report = simulate_mpc(setup, model, setup.environment())
+    run, report = simulate_mpc(setup, models[ideal], setup.environment())
     assert not run.diverged and report.fallbacks == 0 and len(report.solves) > 50
     assert np.max(np.abs(run.force_N - FORCE_N)) < 1e-3
     assert np.max(np.abs(run.tau_demand_Nm - hold_plan.tau[0])) < 1e-3
@@ -158,8 +199,9 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     disturbance = np.zeros((options.knots + 1, ND))
     disturbance[:, :6] = rng.normal(0.0, [3e-3, 1e-3, 2e-2, 1e-2, 0.5, 0.2])
     dx0 = rng.normal(0.0, [2e-3, 2e-3, 2e-2, 2e-2])
-    force_now = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
-    values = problem.values(0, dx0, disturbance, force_now, 0.5)
+    clutch = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
+    before = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
+    values = problem.values(0, dx0, clutch, disturbance, before, 0.5)
     solver = osqp.OSQP()
     solver.setup(
         values.P,
@@ -177,10 +219,13 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     assert result.info.status == "solved"
     P, q, A, lo, up = _dense_qp(values)
     # Exact KKT check on OSQP's active set: solve the equality-constrained QP densely, then
-    # check primal feasibility and the multipliers' signs (sufficient for a convex QP).
+    # check primal feasibility and the multipliers' signs (sufficient for a convex QP). The
+    # equality rows (the dynamics) are active whatever their multiplier (the last knot's
+    # clutch forces cost nothing: their rows have a zero multiplier).
     y = result.y
-    upper = y > 1e-7
-    lower = y < -1e-7
+    equal_rows = np.isclose(lo, up)
+    upper = (y > 1e-7) & ~equal_rows
+    lower = ((y < -1e-7) | equal_rows) & ~upper
     active = upper | lower
     bound = np.where(upper, up, lo)[active]
     n, m = P.shape[0], int(active.sum())
@@ -232,14 +277,14 @@ def test_commands_never_exceed_a_hard_limit(arm, q_hold, model, dq, dv, force, p
 
 
 @pytest.fixture(scope="module")
-def disturbed_runs(setups, hold_plan, model):
-    """MPC and open loop on both line models under the unplanned motion of two seeds."""
+def disturbed_runs(setups, hold_plan, models):
+    """MPC (predicting with the plant's lines) and open loop on both line models, unplanned motion of two seeds."""
     out = {}
     for seed in (3, 4):
         motion = RandomPelvisMotion(seed=seed)
         for ideal, setup in setups.items():
             env, _ = add_unplanned_motion(setup.environment(), setup.reference, 1, motion)
-            run, report = simulate_mpc(setup, model, env)
+            run, report = simulate_mpc(setup, models[ideal], env)
             out[seed, ideal] = {"mpc": run, "open_loop": setup.run("open_loop", env), "report": report}
     return out
 

@@ -1,8 +1,9 @@
 """Receding-horizon force control on OSQP and the wearer's unplanned motion.
 
-A linear time-varying MPC around the planned trajectory: the arm in contact linearised
-with Pinocchio's derivatives at every knot (:mod:`.linearise`), the four cylinder forces
-as inputs with the allocation's limits written into the QP (:mod:`.qp`, :mod:`.problem`),
+A linear time-varying MPC around the planned trajectory: the arm in contact, with the lines'
+rigid inertia and damping, linearised with Pinocchio's derivatives at every knot
+(:mod:`.linearise`, :mod:`.actuator`), the four clutch lags as states and the clutch force
+commands as inputs with the allocation's limits written into the QP (:mod:`.qp`, :mod:`.problem`),
 solved by OSQP set up once and updated in place (:mod:`.controller`). The controller
 implements the coupled simulation's line-loop controller protocol (the QP's forces are the
 clutch commands); :mod:`.coupled` runs it in :func:`srl_planner.simulation.run.simulate`.
@@ -12,8 +13,10 @@ clutch commands); :mod:`.coupled` runs it in :func:`srl_planner.simulation.run.s
 import importlib
 
 _LAZY = {
+    "ArmWithLines": "actuator",
     "ContactModel": "options",
     "KnotLinearisation": "linearise",
+    "LineActuator": "actuator",
     "LinearisedPlan": "linearise",
     "MpcController": "controller",
     "MpcModel": "controller",
@@ -27,8 +30,10 @@ _LAZY = {
 }
 
 __all__ = [
+    "ArmWithLines",
     "ContactModel",
     "KnotLinearisation",
+    "LineActuator",
     "LinearisedPlan",
     "MpcController",
     "MpcModel",

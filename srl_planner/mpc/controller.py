@@ -9,7 +9,16 @@ by every run); :class:`MpcController` is one run's controller: it implements the
 ``mount_velocity_m_s``, ``mount_acceleration_m_s2``.
 
 Every tick it updates the estimate of the normal-force bias (measured load-cell force
-minus the model's force at the measured state, low-passed). At ``rate_Hz`` it re-solves:
+minus the model's force at the measured state, low-passed) and the estimate of the four
+clutch forces ``F_c`` after the lag, the QP's lag states (:mod:`~srl_planner.mpc.qp`): the
+lag model ``tau_c F_c' = F_cmd - F_c`` run on the controller's own commands, exact over a
+tick of held command (``F_c += (1 - exp(-dt/tau_c)) (F_cmd - F_c)``), started from the
+measured pressures times the slave area at a run's first tick (the plan starts with the
+lines in equilibrium, where the pressure is ``F_c``) and after any tick whose command the
+controller did not send. The lag is deterministic and its commands known, so the model run
+is exact; the pressure is not ``F_c`` once the arm moves (``k1 (x1 - x2) = F_c - m1 v1' -
+b1 v1``: the line modes' ripple and the clutch side's damping) and would inject those into
+the QP's start. At ``rate_Hz`` it re-solves:
 the unplanned mount motion (measured minus planned) is extrapolated over the horizon,
 the QP of the window is written into the OSQP workspace set up once (``update`` of
 ``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
@@ -42,9 +51,11 @@ from dataclasses import dataclass
 import numpy as np
 import osqp
 
+from ..actuation.allocation import rate_limit_fraction
 from ..actuation.hydraulics import HydraulicChain
 from ..core.params import SrlParams
 from ..model.arm import Arm
+from .actuator import LineActuator
 from .linearise import ND, LinearisedPlan, nonlinear_residual
 from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
@@ -116,6 +127,9 @@ class MpcModel:
         friction: the task's Coulomb coefficient (used when ``contact`` is not given).
         span_s: (start, end) [s] of the plan the controller will run over (default: all of it;
             the linearisation costs about a millisecond a knot).
+        lines: the actuator the MPC predicts with (default: the Table 1 lines of ``params``,
+            :meth:`LineActuator.from_params`; ``LineActuator.from_params(params, ideal=True)``
+            for lines that apply the command at once).
     """
 
     def __init__(
@@ -128,20 +142,26 @@ class MpcModel:
         contact: ContactModel | None = None,
         friction: float = 0.5,
         span_s: tuple[float, float] | None = None,
+        lines: LineActuator | None = None,
     ):
         params = params or arm.params
         options = MpcOptions() if options is None else options
         self.arm, self.options, self.params = arm, options, params
         self.contact = contact or ContactModel.from_params(params, friction)
         self.chain = HydraulicChain.from_params(params)
-        self.plan = LinearisedPlan(arm, trajectory, self.contact, options.dt_s, tail_s=options.horizon_s, span_s=span_s)
-        self.problem = MpcProblem(self.plan, self.chain, arm, options, params.line.clutch_time_constant_s)
+        self.lines = lines or LineActuator.from_params(params)
+        self.plan = LinearisedPlan(
+            arm, trajectory, self.contact, options.dt_s, tail_s=options.horizon_s, span_s=span_s, lines=self.lines
+        )
+        self.problem = MpcProblem(self.plan, self.chain, arm, options)
         p = self.plan
         # every reference quantity the ticks interpolate, side by side: (K, 16)
-        self._reference = np.hstack([p.q, p.v, p.force, p.mount_offset, p.mount_velocity, p.mount_acceleration, p.tau])
+        self._reference = np.hstack(
+            [p.q, p.v, p.force, p.mount_offset, p.mount_velocity, p.mount_acceleration, p.line_torque]
+        )
 
     def reference(self, t_s: float) -> np.ndarray:
-        """(16,) plan at ``t_s`` [s]: q, v, force, mount offset, velocity, acceleration, tau (linear)."""
+        """(16,) plan at ``t_s`` [s]: q, v, force, mount offset, velocity, acceleration, line torque (linear)."""
         p = self.plan
         x = (min(max(t_s, p.t[0]), p.t[-1]) - p.t[0]) / p.dt_s
         i = min(int(x), len(p) - 2)
@@ -161,7 +181,9 @@ class MpcController:
         self._dt = model.plan.dt_s
         self._period = 1.0 / self.options.rate_Hz
         self._area = model.chain.slave_area_m2
-        first = problem.values(0, np.zeros(4), np.zeros((problem.N + 1, ND)), model.problem.force_ref[0], 0.0)
+        self._lag_s = model.lines.clutch_time_constant_s
+        ref = problem.force_ref[0]
+        first = problem.values(0, np.zeros(4), ref, np.zeros((problem.N + 1, ND)), ref, 0.0)
         self._solver = osqp.OSQP()
         self._solver.setup(
             first.P,
@@ -191,6 +213,9 @@ class MpcController:
         self._solves: list[MpcSolve] = []
         self._command: np.ndarray | None = None
         self._off_wall_ticks = 0
+        self._clutch_N: np.ndarray | None = None  # estimate of F_c after the lag [N]
+        self._sent: np.ndarray | None = None  # the command sent at the last tick [N]
+        self._sent_t = 0.0
 
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
@@ -201,6 +226,22 @@ class MpcController:
     def force_bias_N(self) -> float:
         """Current estimate of measured minus modelled normal force [N]."""
         return self._bias_N
+
+    @property
+    def clutch_force_N(self) -> np.ndarray | None:
+        """(4,) current estimate of the clutch forces after the lag [N] (``None`` before the first tick)."""
+        return None if self._clutch_N is None else self._clutch_N.copy()
+
+    def _update_clutch_estimate(self, t: float, pressure_Pa) -> None:
+        """The lag model run on the last tick's command, or the measured pressures (module docstring)."""
+        if self._sent is None or self._clutch_N is None:
+            self._clutch_N = np.asarray(pressure_Pa, dtype=float) * self._area
+        elif self._lag_s == 0.0:
+            self._clutch_N = self._sent.copy()
+        else:
+            fraction = rate_limit_fraction(max(t - self._sent_t, 0.0), self._lag_s)
+            self._clutch_N = self._clutch_N + fraction * (self._sent - self._clutch_N)
+        self._sent = None
 
     # -- the tick ---------------------------------------------------------------------------
     def joint_torque_demand(self, measurement) -> np.ndarray:
@@ -214,6 +255,8 @@ class MpcController:
         dmd = np.asarray(measurement.mount_velocity_m_s, dtype=float) - ref[8:10]
         dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]
         self._update_bias(t, float(measurement.force_N), ref, dx0, dm, dmd)
+        previous = self._sent
+        self._update_clutch_estimate(t, measurement.pressure_Pa)
         if not measurement.force_N > 0.0:
             # off the wall the model (the arm on a spring-damper wall) does not hold: the plan's
             # torques, allocated, bring the pad back; the MPC re-solves once the load cell reads force
@@ -222,8 +265,8 @@ class MpcController:
             self._next_solve_t = -np.inf
             return ref[12:14].copy()
         if t >= self._next_solve_t - 1e-12:
-            force_now = np.asarray(measurement.pressure_Pa, dtype=float) * self._area
-            self._solve(t, dx0, dm, dmd, dma, force_now)
+            before = self._clutch_N if previous is None else previous
+            self._solve(t, dx0, dm, dmd, dma, before)
             self._next_solve_t = t + self._period
         k = min(int((t - self._solve_t) / self._dt + 1e-9), self.options.knots - 1)
         force = self._safe_forces(self._inputs[k])
@@ -239,9 +282,9 @@ class MpcController:
         ``reference_force_N`` (4,) [N], the allocation of that torque: the command only when the
         QP's forces, pulled into the box and budget, would exceed a joint torque limit.
         """
-        if self._command is None:
-            return np.asarray(reference_force_N, dtype=float)
-        return self._command
+        command = np.asarray(reference_force_N, dtype=float) if self._command is None else self._command
+        self._sent, self._sent_t = np.array(command, dtype=float), float(measurement.t_s)
+        return command
 
     def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
         """Low-pass the measured minus the model's exact normal force at the measured state.
@@ -289,18 +332,20 @@ class MpcController:
         d[:, 7:9] = acc_residual - plan.E[start, 2:, 6] * force_residual[0]
         return d
 
-    def _solve(self, t, dx0, dm, dmd, dma, force_now) -> None:
+    def _solve(self, t, dx0, dm, dmd, dma, command_before) -> None:
         model, problem = self.model, self.model.problem
         start = model.plan.index(t)
         steps = int(round((t - self._solve_t) / self._dt)) if self._inputs is not None else 0
         disturbance = self._with_residual(start, dx0, self._disturbance(dm, dmd, dma))
-        values = problem.values(start, dx0, disturbance, force_now, model.contact.friction)
+        values = problem.values(start, dx0, self._clutch_N, disturbance, command_before, model.contact.friction)
         solver = self._solver
         began = time.perf_counter()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
         layout = problem.layout
-        plan_guess = np.zeros(layout.n_var)  # from the plan: its allocation, no deviation
-        plan_guess[layout.force_cols] = problem.force_ref[problem.window(start)[:-1]]
+        plan_guess = np.zeros(layout.n_var)  # from the plan: its allocation, no deviation, the lags settled on it
+        window = problem.window(start)
+        plan_guess[layout.force_cols] = problem.force_ref[window[:-1]]
+        plan_guess[layout.state_cols[:, 4:]] = problem.force_ref[window[1:]]
         plan_guess /= layout.scale
         warm = self._x is not None
         if warm:

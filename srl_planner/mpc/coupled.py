@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..simulation.run import Run, simulate
+from .actuator import LineActuator
 from .controller import MpcController, MpcModel, MpcReport
 from .disturbance import PelvisMotionSamples, RandomPelvisMotion
 from .options import ContactModel, MpcOptions
@@ -24,9 +25,12 @@ __all__ = ["mpc_model_for", "simulate_mpc", "add_unplanned_motion"]
 
 
 def mpc_model_for(setup, trajectory, options: MpcOptions | None = None) -> MpcModel:
-    """The MPC's model of ``trajectory`` over ``setup``'s contact segment, with ``setup.plant``'s wall.
+    """The MPC's model of ``trajectory`` over ``setup``'s contact segment, with ``setup.plant``'s wall and lines.
 
     ``setup``: a :class:`~srl_planner.wearer.tracking.TrackingSetup` (plant, reference, arm, params).
+    The MPC predicts with the actuator the plant has: the Table 1 lines (rigid inertia and
+    damping, clutch lag; :class:`~srl_planner.mpc.actuator.LineActuator`), or lines that apply
+    the command at once when the plant's are ideal (``PlantOptions(ideal_lines=True)``).
     """
     reference = setup.reference
     span = (float(reference.t_s[0]), float(reference.t_s[-1]))
@@ -37,6 +41,7 @@ def mpc_model_for(setup, trajectory, options: MpcOptions | None = None) -> MpcMo
         params=setup.params,
         contact=ContactModel.from_wall(setup.plant.contact),
         span_s=span,
+        lines=LineActuator.from_params(setup.params, ideal=setup.plant.ideal),
     )
 
 

@@ -1,27 +1,32 @@
-"""The arm in contact, linearised around the plan with Pinocchio's derivatives and discretised exactly.
+"""The arm in contact, with its lines, linearised around the plan with Pinocchio's derivatives and discretised exactly.
 
-Math block (symbols are local to this module): state ``x = (q, v)`` [rad, rad/s], input
-the joint torques ``tau`` [N·m], disturbance ``d = (m, mdot, mddot, b)``: the unplanned
-mount offset, velocity, acceleration (forward, up) [m, m/s, m/s²] and a normal-force bias
-``b`` [N] (measured minus modelled contact force). Arm in the mount frame, wall fixed in
-the world::
+Math block (symbols are local to this module): arm state ``x = (q, v)`` [rad, rad/s], the
+joint torques the lines deliver ``tau`` [N·m], disturbance ``d = (m, mdot, mddot, b, r)``: the
+unplanned mount offset, velocity, acceleration (forward, up) [m, m/s, m/s²], a normal-force
+bias ``b`` [N] (measured minus modelled contact force) and an acceleration residual ``r``.
+Arm in the mount frame, wall fixed in the world, the rigid lines' inertia ``M_l`` and damping
+``D_l`` on the joints (:mod:`~srl_planner.mpc.actuator`)::
 
-    M(q) a + n(q, v) = tau + tau_m(q, mddot) - J(q)^T f
+    (M(q) + M_l) a + n(q, v) = tau - D_l v + tau_m(q, mddot) - J(q)^T f
     tau_m(q, mddot) = -(sum_i m_i J_ci(q))^T mddot          (the mount's pseudo-force)
     f = f* + K (J dq + dm) + D (J dv + d(J v)/dq dq + dmdot) + (b, 0)
 
 with ``f`` the force the end effector exerts on the wall (forward, up), ``K = diag(k_n, k_t)``,
-``D = diag(b_n, b_t)`` the contact (:class:`~srl_planner.mpc.options.ContactModel`). This is
-the planner's inverse dynamics (``tau = rnea(q, v, a; gravity - a_mount) + J^T f``,
-:func:`srl_planner.model.dynamics.rnea_with_base_acceleration`) solved for ``a``. Around a
-reference ``(q*, v*, tau*, f*, mddot*)`` the forward dynamics' derivatives are
-``d a / d(q, v) = -M^-1 d ID / d(q, v)`` at ``a* = FD(q*, v*, tau*)`` (Pinocchio's
-``computeRNEADerivatives``), plus the contact and pseudo-force terms, whose geometric parts
-(``d(J^T f)/dq`` at constant ``f``, ``d(J v)/dq``, ``d(J_com^T)/dq``) come from central
-differences of Pinocchio's frame and centre-of-mass Jacobians. The continuous model
-``dx' = Ac dx + Bc dtau + Ec d`` is discretised exactly (matrix exponential; the 40 Hz contact
-mode makes explicit Euler unusable at 10 ms), the input held, the disturbance linear over each
-interval (:func:`discretise`).
+``D = diag(b_n, b_t)`` the contact (:class:`~srl_planner.mpc.options.ContactModel`). Without
+the lines (``M_l = D_l = 0``) this is the planner's inverse dynamics (``tau = rnea(q, v, a;
+gravity - a_mount) + J^T f``, :func:`srl_planner.model.dynamics.rnea_with_base_acceleration`)
+solved for ``a``. Around a reference ``(q*, v*, tau*, f*, mddot*)`` the forward dynamics'
+derivatives are ``d a / d(q, v) = -(M + M_l)^-1 d ID / d(q, v)`` at ``a* = FD(q*, v*, tau*)``
+(Pinocchio's ``computeRNEADerivatives`` on the model with ``M_l`` as armature, plus ``D_l``),
+plus the contact and pseudo-force terms, whose geometric parts (``d(J^T f)/dq`` at constant
+``f``, ``d(J v)/dq``, ``d(J_com^T)/dq``) come from central differences of Pinocchio's frame and
+centre-of-mass Jacobians.
+
+The clutch lag closes the model (:func:`discretise`): the line torque is ``tau = B F_c`` with
+the four clutch forces ``F_c`` [N] as states, ``tau_c F_c' = F_cmd - F_c``, the commands
+``F_cmd`` the inputs (lines without lag: ``tau = B F_cmd``). The continuous model is
+discretised exactly (matrix exponential; the 40 Hz contact mode makes explicit Euler unusable
+at 10 ms), the command held, the disturbance linear over each interval.
 """
 
 from __future__ import annotations
@@ -34,11 +39,22 @@ from scipy.linalg import expm
 
 from ..core.errors import InputError
 from ..model.arm import Arm
+from .actuator import ArmWithLines, LineActuator
 from .options import ContactModel
 
-__all__ = ["KnotLinearisation", "LinearisedPlan", "linearise_knot", "nonlinear_residual", "NX", "ND"]
+__all__ = [
+    "KnotLinearisation",
+    "LinearisedPlan",
+    "linearise_knot",
+    "discretise",
+    "nonlinear_residual",
+    "NX",
+    "NS",
+    "ND",
+]
 
-NX = 4  # state: q (2), v (2)
+NX = 4  # arm state: q (2), v (2)
+NS = 8  # the MPC's state: the arm's (4) and the four clutch forces F_c after the lag
 ND = 9  # disturbance: mount offset (2), velocity (2), acceleration (2), normal-force bias (1),
 # and the linearisation's acceleration residual at the measured state (2)
 _FD_STEP_RAD = 1e-6  # [rad] central-difference step of the geometric Jacobian derivatives
@@ -47,11 +63,11 @@ _PLANE = [0, 2]  # arm-plane rows (forward, up) of a 3-D world vector
 
 @dataclass(frozen=True)
 class KnotLinearisation:
-    """Continuous linear model at one reference point (module docstring).
+    """Continuous linear model of the arm (with the rigid lines) at one reference point (module docstring).
 
     Attributes:
         A: (4, 4) d xdot / d x.
-        B: (4, 2) d xdot / d tau [1/(kg·m²)].
+        B: (4, 2) d xdot / d tau [1/(kg·m²)] (tau: the joint torques the lines deliver).
         E: (4, 7) d xdot / d d.
         force_x: (2, 4) d f / d x (forward, up) [N/rad, N·s/rad].
         force_d: (2, 7) d f / d d.
@@ -90,7 +106,7 @@ def _central_difference(function, q: np.ndarray) -> np.ndarray:
 
 
 def linearise_knot(
-    arm: Arm,
+    arm: Arm | ArmWithLines,
     contact: ContactModel,
     q: np.ndarray,
     v: np.ndarray,
@@ -105,24 +121,26 @@ def linearise_knot(
     terms are left out: the free arm, ``f = 0`` whatever the state.
 
     Args:
-        arm: the arm model.
+        arm: the arm alone (:class:`~srl_planner.model.arm.Arm`) or with its rigid lines
+            (:class:`~srl_planner.mpc.actuator.ArmWithLines`: armature and damping).
         contact: the contact law.
         q: reference joint angles [rad].
         v: reference joint velocities [rad/s].
-        tau: reference joint torques [N·m].
+        tau: reference joint torques the lines deliver [N·m].
         force_on_env: reference force on the wall (forward, up) [N].
         mount_acceleration: reference mount acceleration (forward, up) [m/s²].
         in_contact: whether the plan pushes on the wall here.
     """
     q, v, tau, f, acc = (np.asarray(x, dtype=float) for x in (q, v, tau, force_on_env, mount_acceleration))
     model, data = arm.model, arm.data
+    damping = _damping(arm)
     J = _ee_jacobian(arm, q)
     Jm = _mass_weighted_com_jacobian(arm, q)
-    drive = tau - J.T @ f - Jm.T @ acc  # joint torques besides the arm's own dynamics [N·m]
+    drive = tau - damping @ v - J.T @ f - Jm.T @ acc  # joint torques besides the arm's own dynamics [N·m]
     a = pin.aba(model, data, q, v, drive).copy()
     pin.computeRNEADerivatives(model, data, q, v, a)
-    dID_dq, dID_dv = data.dtau_dq.copy(), data.dtau_dv.copy()
-    M = data.M.copy()
+    dID_dq, dID_dv = data.dtau_dq.copy(), data.dtau_dv.copy() + damping
+    M = data.M.copy()  # with the lines' armature
     M = np.triu(M) + np.triu(M, 1).T
     Minv = np.linalg.inv(M)
     on = 1.0 if in_contact else 0.0
@@ -149,23 +167,50 @@ def linearise_knot(
     return KnotLinearisation(A=A, B=B, E=E, force_x=Fx, force_d=Fd, jacobian=J, acceleration=a)
 
 
-def discretise(lin: KnotLinearisation, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exact discretisation over ``dt_s`` [s]: zero-order hold on ``dtau``, first-order hold on ``d``.
+def _damping(arm: Arm | ArmWithLines) -> np.ndarray:
+    """(2, 2) the lines' viscous damping on the joints [N·m·s/rad] (none for the arm alone)."""
+    return getattr(arm, "damping", np.zeros((2, 2)))
 
-    ``dx+ = Ad dx + Bd dtau + Ed0 d_k + Ed1 (d_{k+1} - d_k)``: the disturbance runs linearly
-    from ``d_k`` to ``d_{k+1}`` over the interval (a mount offset that grows with its velocity
-    is then exact, where a held midpoint value is not: the 40 Hz contact mode sees the ramp).
-    From ``expm`` of the block matrix ``[[A, B, E, 0], [0, 0, 0, 0], [0, 0, 0, I/dt], [0, 0, 0, 0]]``.
+
+def discretise(
+    lin: KnotLinearisation, dt_s: float, lines: LineActuator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Exact discretisation over ``dt_s`` [s] of the arm behind the clutch lags: ``(Ad, Bu, Bt, Ed0, Ed1)``.
+
+    State ``s = (dx, F_c)`` (:data:`NS`), the clutch forces absolute [N]; continuous
+    ``dx' = A dx + B (lines.B F_c - tau*) + E d``, ``tau_c F_c' = F_cmd - F_c``. Zero-order hold
+    on the commands ``F_cmd`` and on the reference torque ``tau*``, first-order hold on ``d``::
+
+        s+ = Ad s + Bu F_cmd - Bt tau* + Ed0 d_k + Ed1 (d_{k+1} - d_k)
+
+    the disturbance running linearly from ``d_k`` to ``d_{k+1}`` over the interval (a mount
+    offset that grows with its velocity is then exact, where a held midpoint value is not: the
+    40 Hz contact mode sees the ramp). From one ``expm`` of the block matrix of ``[s, F_cmd,
+    tau*, d_k, (d_{k+1} - d_k)/dt]``. Lines without lag (``lines.ideal``): ``tau = lines.B F_cmd``
+    over the interval and ``F_c+ = F_cmd`` (the force now applied).
     """
-    n = NX
-    size = n + 2 + 2 * ND
+    n, m = NX, NS
+    cmd, trq, dis = m, m + 4, m + 6  # column starts of F_cmd, tau*, d
+    size = dis + 2 * ND
     block = np.zeros((size, size))
     block[:n, :n] = lin.A
-    block[:n, n : n + 2] = lin.B
-    block[:n, n + 2 : n + 2 + ND] = lin.E
-    block[n + 2 : n + 2 + ND, n + 2 + ND :] = np.eye(ND) / dt_s
+    drive = lin.B @ lines.B  # accelerations per clutch force
+    if lines.ideal:
+        block[:n, cmd : cmd + 4] = drive
+    else:
+        rate = 1.0 / lines.clutch_time_constant_s
+        block[:n, n:m] = drive
+        block[n:m, n:m] = -rate * np.eye(4)
+        block[n:m, cmd : cmd + 4] = rate * np.eye(4)
+    block[:n, trq : trq + 2] = lin.B
+    block[:n, dis : dis + ND] = lin.E
+    block[dis : dis + ND, dis + ND :] = np.eye(ND) / dt_s
     phi = expm(block * dt_s)
-    return phi[:n, :n], phi[:n, n : n + 2], phi[:n, n + 2 : n + 2 + ND], phi[:n, n + 2 + ND :]
+    Ad, Bu, Bt = phi[:m, :m].copy(), phi[:m, cmd : cmd + 4].copy(), phi[:m, trq : trq + 2].copy()
+    Ed0, Ed1 = phi[:m, dis : dis + ND].copy(), phi[:m, dis + ND :].copy()
+    if lines.ideal:
+        Ad[n:], Bu[n:] = 0.0, np.eye(4)
+    return Ad, Bu, Bt, Ed0, Ed1
 
 
 def _interpolate(t_query: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -179,14 +224,19 @@ class LinearisedPlan:
     its end by ``tail_s`` (past the plan's end, its last state held) so a horizon never runs
     off it.
     The reference is the plan interpolated linearly at the grid times; the model at a grid
-    point is the linearisation there (:func:`linearise_knot`), discretised over ``dt_s``.
+    point is the linearisation there (:func:`linearise_knot`, the arm with ``lines``' rigid
+    inertia and damping), discretised over ``dt_s`` behind ``lines``' clutch lag
+    (:func:`discretise`). ``lines`` defaults to the Table 1 lines of ``arm.params``.
 
     Attributes (arrays over the grid, first axis the knot):
-        t: (K,) [s]; q, v: (K, 2); tau: (K, 2); force: (K, 2) force on the wall (forward, up);
+        t: (K,) [s]; q, v, a: (K, 2); tau: (K, 2) the plan's joint torques; line_torque: (K, 2)
+        what the lines must deliver for them (:meth:`LineActuator.line_torque_Nm`);
+        force: (K, 2) force on the wall (forward, up);
         mount_offset, mount_velocity, mount_acceleration: (K, 2) the plan's mount motion;
-        Ad (K, 4, 4), Bd (K, 4, 2), Ed (K, 4, 7), Ed1 (K, 4, 7) (:func:`discretise`);
-        force_x (K, 2, 4), force_d (K, 2, 7);
-        jacobian (K, 2, 2); in_contact (K,) the plan pushes on the wall there (normal force > 0).
+        Ad (K, 8, 8), Bu (K, 8, 4), Bt (K, 8, 2), Ed (K, 8, ND), Ed1 (K, 8, ND) (:func:`discretise`);
+        A (K, 4, 4), E (K, 4, ND) the continuous arm; force_x (K, 2, 4), force_d (K, 2, ND);
+        jacobian (K, 2, 2); in_contact (K,) the plan pushes on the wall there (normal force > 0);
+        dynamics: the :class:`~srl_planner.mpc.actuator.ArmWithLines` linearised.
     """
 
     def __init__(
@@ -197,6 +247,7 @@ class LinearisedPlan:
         dt_s: float,
         tail_s: float = 0.0,
         span_s: tuple[float, float] | None = None,
+        lines: LineActuator | None = None,
     ):
         t_plan = np.asarray(trajectory.t, dtype=float)
         if t_plan.size < 2:
@@ -204,6 +255,8 @@ class LinearisedPlan:
         if not (np.isfinite(dt_s) and dt_s > 0.0):
             raise InputError(f"dt_s = {dt_s!r} must be finite and > 0 [s]")
         self.arm = arm
+        self.lines = lines or LineActuator.from_params(arm.params)
+        self.dynamics = ArmWithLines(arm, self.lines)
         self.contact = contact
         self.dt_s = float(dt_s)
         first, last = (t_plan[0], t_plan[-1]) if span_s is None else (float(span_s[0]), float(span_s[1]))
@@ -213,16 +266,20 @@ class LinearisedPlan:
         self.t = first + dt_s * np.arange(count)
         t_clip = np.minimum(self.t, t_plan[-1])
         self.q = _interpolate(t_clip, t_plan, trajectory.q)
-        self.v = _interpolate(t_clip, t_plan, trajectory.v) * (self.t <= t_plan[-1])[:, None]
+        inside = (self.t <= t_plan[-1])[:, None]
+        self.v = _interpolate(t_clip, t_plan, trajectory.v) * inside
+        self.a = _interpolate(t_clip, t_plan, trajectory.a) * inside
         self.tau = _interpolate(t_clip, t_plan, trajectory.tau)
+        self.line_torque = self.lines.line_torque_Nm(self.tau, self.v, self.a)
         self.force = _interpolate(t_clip, t_plan, trajectory.force_on_env)
         self.mount_offset = _interpolate(t_clip, t_plan, trajectory.mount_offset)
         self.mount_acceleration = _interpolate(t_clip, t_plan, trajectory.mount_acceleration)
         self.mount_velocity = _interpolate(t_clip, t_plan, np.gradient(trajectory.mount_offset, t_plan, axis=0))
-        self.Ad = np.empty((count, NX, NX))
-        self.Bd = np.empty((count, NX, 2))
-        self.Ed = np.empty((count, NX, ND))
-        self.Ed1 = np.empty((count, NX, ND))
+        self.Ad = np.empty((count, NS, NS))
+        self.Bu = np.empty((count, NS, 4))
+        self.Bt = np.empty((count, NS, 2))
+        self.Ed = np.empty((count, NS, ND))
+        self.Ed1 = np.empty((count, NS, ND))
         self.force_x = np.empty((count, 2, NX))
         self.force_d = np.empty((count, 2, ND))
         self.jacobian = np.empty((count, 2, 2))
@@ -232,20 +289,21 @@ class LinearisedPlan:
         self.in_contact = self.force[:, 0] > 0.0
         for k in range(count):
             lin = linearise_knot(
-                arm,
+                self.dynamics,
                 contact,
                 self.q[k],
                 self.v[k],
-                self.tau[k],
+                self.line_torque[k],
                 self.force[k],
                 self.mount_acceleration[k],
                 in_contact=bool(self.in_contact[k]),
             )
-            self.Ad[k], self.Bd[k], self.Ed[k], self.Ed1[k] = discretise(lin, dt_s)
+            self.Ad[k], self.Bu[k], self.Bt[k], self.Ed[k], self.Ed1[k] = discretise(lin, dt_s, self.lines)
             self.force_x[k], self.force_d[k], self.jacobian[k] = lin.force_x, lin.force_d, lin.jacobian
             self.acceleration[k], self.A[k], self.E[k] = lin.acceleration, lin.A, lin.E
-        for name in ("t", "q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration"):
+        for name in ("t", "q", "v", "a", "tau", "line_torque", "force", "mount_offset", "mount_velocity"):
             getattr(self, name).setflags(write=False)
+        self.mount_acceleration.setflags(write=False)
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -255,12 +313,10 @@ class LinearisedPlan:
         return int(np.clip(np.rint((t_s - self.t[0]) / self.dt_s), 0, self.t.size - 1))
 
     def reference_at(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
-        """The plan interpolated at times ``t_s`` [s] (clipped to the grid): q, v, tau, force, mount_*."""
+        """The plan interpolated at times ``t_s`` [s] (clipped to the grid): q, v, tau, line_torque, force, mount_*."""
         t_s = np.clip(np.asarray(t_s, dtype=float), self.t[0], self.t[-1])
-        return {
-            name: _interpolate(np.atleast_1d(t_s), self.t, getattr(self, name))
-            for name in ("q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration")
-        }
+        names = ("q", "v", "tau", "line_torque", "force", "mount_offset", "mount_velocity", "mount_acceleration")
+        return {name: _interpolate(np.atleast_1d(t_s), self.t, getattr(self, name)) for name in names}
 
 
 def nonlinear_residual(
@@ -268,13 +324,13 @@ def nonlinear_residual(
 ) -> tuple[np.ndarray | None, np.ndarray]:
     """What the linear model misses at a measured state: (acceleration [rad/s²], force [N]) residuals.
 
-    The exact arm-in-contact dynamics and contact force at ``x* + dx`` with disturbance ``d``
-    (the first 6 channels; the plan's torques), minus their linearisation at grid point
+    The exact arm-in-contact dynamics (with the rigid lines) and contact force at ``x* + dx``
+    with disturbance ``d`` (the first 6 channels; the plan's line torques), minus their linearisation at grid point
     ``index``. Added to the prediction as constant channels, they make the QP exact at the
     measured state (the plan's linearisation points can be 10 mrad away under the wearer's motion).
     ``force_only``: skip the dynamics (the acceleration residual is ``None``).
     """
-    arm, contact = plan.arm, plan.contact
+    arm, contact = plan.dynamics, plan.contact
     q_ref, v_ref = plan.q[index], plan.v[index]
     q, v = q_ref + dx[:2], v_ref + dx[2:]
     on = 1.0 if plan.in_contact[index] else 0.0
@@ -292,7 +348,7 @@ def nonlinear_residual(
     if force_only:
         return None, force - linear_force
     Jm = _mass_weighted_com_jacobian(arm, q)
-    drive = plan.tau[index] - J.T @ force - Jm.T @ (plan.mount_acceleration[index] + d[4:6])
+    drive = plan.line_torque[index] - arm.damping @ v - J.T @ force - Jm.T @ (plan.mount_acceleration[index] + d[4:6])
     acceleration = pin.aba(arm.model, arm.data, q, v, drive)
     linear_acc = plan.acceleration[index] + (plan.A[index] @ dx + plan.E[index] @ d_lin)[2:]
     return acceleration - linear_acc, force - linear_force

@@ -6,21 +6,22 @@ Cost (per knot ``k = 1..N``, the last one times ``terminal_factor``; weights fro
     w_f (F_n - F_n*)²                      normal force to its reference
     w_p (J_t dq + dm_t)²                   end effector on its contact point (along the wall, world)
     w_ft (F_t - F_t*)²  + w_v |dv|² + w_q |dq|²
-    w_du |F_k - F_{k-1}|² + w_u |F_k - F*_k|²   smooth inputs, near the plan's allocation
-    w_s1 s_k + w_s2 s_k²                    outside the friction cone
+    w_du |u_k - u_{k-1}|² + w_u |u_k - F*_k|²   smooth commands, near the plan's allocation
+    w_s1 e_k + w_s2 e_k²                    outside the friction cone
 
-with ``F_n - F_n* = Fx_n dx + Fd_n d`` (the contact force's linearisation) and ``F*_k`` the
-exact allocation of the planned torques.
+with ``F_n - F_n* = Fx_n dx + Fd_n d`` (the contact force's linearisation), ``u_{-1}`` the
+command sent last and ``F*_k`` the exact allocation of the torques the lines must deliver for
+the plan (:attr:`~srl_planner.mpc.linearise.LinearisedPlan.line_torque`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..actuation.allocation import closed_form_forces, rate_limit_fraction
+from ..actuation.allocation import closed_form_forces
 from ..actuation.hydraulics import HydraulicChain
 from ..model.arm import Arm
-from .linearise import NX, LinearisedPlan
+from .linearise import NS, NX, LinearisedPlan
 from .options import MpcOptions
 from .qp import QpLayout, QpValues, SparseTemplate
 
@@ -37,26 +38,21 @@ class MpcProblem:
         chain: the hydraulic chain (force limits, motor budget, ``B``).
         arm: joint torque, range and velocity limits.
         options: horizon, knots and weights.
-        clutch_time_constant_s: the clutch lag [s] of the rate limit.
     """
 
-    def __init__(
-        self, plan: LinearisedPlan, chain: HydraulicChain, arm: Arm, options: MpcOptions, clutch_time_constant_s: float
-    ):
+    def __init__(self, plan: LinearisedPlan, chain: HydraulicChain, arm: Arm, options: MpcOptions):
         self.plan, self.chain, self.options = plan, chain, options
         N = options.knots
         self.N = N
         self.layout = QpLayout(N, chain.force_max_N)
         self.B = chain.B
-        self.alpha = float(rate_limit_fraction(plan.dt_s, clutch_time_constant_s))
         self.torque_limit = np.asarray(arm.torque_limit, dtype=float)
         self.q_lo, self.q_hi = np.asarray(arm.lower, dtype=float), np.asarray(arm.upper, dtype=float)
         self.v_max = np.asarray(arm.velocity_limit, dtype=float)
         radius = np.asarray(chain.joint_pulley_radius_m)
         n = len(plan)
-        self.force_ref = closed_form_forces(
-            plan.tau, radius, np.full((n, 4), chain.force_min_N), np.full((n, 4), chain.force_max_N), np.zeros(2)
-        )
+        low, high = np.full((n, 4), chain.force_min_N), np.full((n, 4), chain.force_max_N)
+        self.force_ref = closed_form_forces(plan.line_torque, radius, low, high, np.zeros(2))
         self._build_templates()
 
     # -- structure ------------------------------------------------------------------------
@@ -65,18 +61,20 @@ class MpcProblem:
         fc, xc, sc = L.force_cols, L.state_cols, L.slack_cols
         A = SparseTemplate((L.n_row, L.n_var))
         rd = L.rows("dynamics")
+        arm, lag = slice(0, NX), slice(NX, NS)  # the arm's rows/columns of a state block, the clutch forces'
         self._a_dyn_eye = A.add(rd, xc)
-        self._a_dyn_A = A.add(rd[1:, :, None], xc[:-1, None, :])
-        self._a_dyn_B = A.add(rd[:, :, None], fc[:, None, :])
+        # Ad: the arm's rows see the whole state; a clutch force sees only itself (its lag)
+        self._a_dyn_A = A.add(rd[1:, arm, None], xc[:-1, None, :])
+        self._a_dyn_A_lag = A.add(rd[1:, lag], xc[:-1, lag])
+        # Bu: the arm's rows see every command (through the lag and the coupled inertia), a clutch force its own
+        self._a_dyn_B = A.add(rd[:, arm, None], fc[:, None, :])
+        self._a_dyn_B_lag = A.add(rd[:, lag], fc)
         A.add(L.rows("force"), fc)
         A.add(L.rows("motor")[:, :, None], fc[:, None, :])
         A.add(L.rows("torque")[:, :, None], fc[:, None, :])
-        rr = L.rows("rate")
-        A.add(rr, fc)
-        A.add(rr[1:], fc[:-1])
-        A.add(L.rows("state"), xc)
+        A.add(L.rows("state"), xc[:, arm])
         rc = L.rows("cone")
-        self._a_cone = A.add(rc[:, :, None], xc[:, None, :])
+        self._a_cone = A.add(rc[:, :, None], xc[:, None, arm])
         A.add(rc, sc[:, None])
         A.add(L.rows("slack"), sc[:, None])
         A.freeze()
@@ -94,18 +92,25 @@ class MpcProblem:
         diag[-1] = w.input_change_per_N2 + w.input_per_N2
         self._p_force = np.concatenate([diag.ravel(), np.full(4 * (N - 1), -w.input_change_per_N2)])
         self._p_slack = np.full(N, w.cone_slack_per_N2)
-        ones = [np.ones(4 * N)]
-        dyn_placeholder = [np.zeros(4 * 4 * (N - 1)), np.zeros(4 * 4 * N)]
+        lag = NS - NX
+        ones = [np.ones(NS * N)]
+        dyn_placeholder = [
+            np.zeros(NX * NS * (N - 1)),  # Ad, the arm's rows
+            np.zeros(lag * (N - 1)),  # Ad, the lags
+            np.zeros(NX * 4 * N),  # Bu, the arm's rows
+            np.zeros(lag * N),  # Bu, the lags
+        ]
         const = [
             np.ones(4 * N),  # force box
             np.ones(4 * N),  # motor
             np.tile(self.B, (N, 1, 1)).ravel(),  # torque
-            np.ones(4 * N),  # rate, F_k
-            np.full(4 * (N - 1), -(1.0 - self.alpha)),  # rate, F_{k-1}
-            np.ones(4 * N),  # state
+            np.ones(NX * N),  # state
         ]
-        self._a_values = ones + dyn_placeholder + const + [np.zeros(2 * 4 * N), np.full(2 * N, -1.0), np.ones(N)]
-        self._a_col_scale = L.scale[A.cols]
+        self._a_values = ones + dyn_placeholder + const + [np.zeros(2 * NX * N), np.full(2 * N, -1.0), np.ones(N)]
+        # columns scaled by the variables' units, the dynamics rows by their state's unit (every row O(1))
+        self._row_scale = np.ones(L.n_row)
+        self._row_scale[L.rows("dynamics")] = 1.0 / L.scale[L.state_cols]
+        self._a_scale = L.scale[A.cols] * self._row_scale[A.rows]
         self._p_scale = L.scale[P.rows] * L.scale[P.cols]
 
     # -- one window -----------------------------------------------------------------------
@@ -114,48 +119,53 @@ class MpcProblem:
         return np.minimum(start + np.arange(self.N + 1), len(self.plan) - 1)
 
     def values(
-        self, start: int, dx0: np.ndarray, disturbance: np.ndarray, force_now_N: np.ndarray, friction: float
+        self,
+        start: int,
+        dx0: np.ndarray,
+        clutch_force_N: np.ndarray,
+        disturbance: np.ndarray,
+        command_before_N: np.ndarray,
+        friction: float,
     ) -> QpValues:
         """The scaled QP of the window at grid index ``start``.
 
         Args:
             start: grid index of knot 0 (now).
-            dx0: (4,) measured state minus the plan's [rad, rad/s].
-            disturbance: (N + 1, 7) predicted disturbance ``d`` at knots ``0..N`` (module
+            dx0: (4,) measured arm state minus the plan's [rad, rad/s].
+            clutch_force_N: (4,) clutch forces after the lag now [N] (their estimate).
+            disturbance: (N + 1, ND) predicted disturbance ``d`` at knots ``0..N`` (module
                 :mod:`~srl_planner.mpc.linearise`).
-            force_now_N: (4,) measured cylinder forces [N] (the rate limit's start).
+            command_before_N: (4,) the clutch commands sent last [N] (``u_{-1}`` of the smoothing cost).
             friction: Coulomb coefficient of the cone.
         """
         p, L, N, w = self.plan, self.layout, self.N, self.options.weights
         idx = self.window(start)
         k0, k1 = idx[:-1], idx[1:]  # interval k runs from grid k0[k] to k1[k]
         d_now, d_next = disturbance[:-1], disturbance[1:]  # first-order hold over each interval
+        lag = np.arange(NX, NS)
         # -- A values
         a_vals = list(self._a_values)
-        a_vals[self._a_dyn_A] = (-p.Ad[k0[1:]]).ravel()
-        a_vals[self._a_dyn_B] = (-p.Bd[k0] @ self.B).ravel()
-        Fx, Fd = p.force_x[k1], p.force_d[k1]  # (N, 2, 4), (N, 2, 7)
+        a_vals[self._a_dyn_A] = (-p.Ad[k0[1:], :NX, :]).ravel()
+        a_vals[self._a_dyn_A_lag] = (-p.Ad[k0[1:]][:, lag, lag]).ravel()
+        a_vals[self._a_dyn_B] = (-p.Bu[k0, :NX, :]).ravel()
+        a_vals[self._a_dyn_B_lag] = (-p.Bu[k0][:, lag, lag - NX]).ravel()
+        Fx, Fd = p.force_x[k1], p.force_d[k1]  # (N, 2, 4), (N, 2, ND)
         cone_x = np.stack([Fx[:, 1] - friction * Fx[:, 0], -Fx[:, 1] - friction * Fx[:, 0]], axis=1)
         a_vals[self._a_cone] = cone_x.ravel()
-        A = np.concatenate(a_vals) * self._a_col_scale
+        A = np.concatenate(a_vals) * self._a_scale
         # -- bounds
         lo, up = np.empty(L.n_row), np.empty(L.n_row)
         dyn = (
             np.einsum("kij,kj->ki", p.Ed[k0], d_now)
             + np.einsum("kij,kj->ki", p.Ed1[k0], d_next - d_now)
-            - np.einsum("kij,kj->ki", p.Bd[k0], p.tau[k0])
+            - np.einsum("kij,kj->ki", p.Bt[k0], p.line_torque[k0])
         )
-        dyn[0] += p.Ad[k0[0]] @ dx0
+        dyn[0] += p.Ad[k0[0]] @ np.r_[dx0, clutch_force_N]
         self._set(lo, up, "dynamics", dyn, dyn)
         c = self.chain
         self._set(lo, up, "force", c.force_min_N, c.force_max_N)
         self._set(lo, up, "motor", -np.inf, c.motor_force_budget_N)
         self._set(lo, up, "torque", -self.torque_limit, self.torque_limit)
-        rate_lo = np.full((N, 4), self.alpha * c.force_min_N)
-        rate_hi = np.full((N, 4), self.alpha * c.force_max_N)
-        rate_lo[0] += (1.0 - self.alpha) * force_now_N
-        rate_hi[0] += (1.0 - self.alpha) * force_now_N
-        self._set(lo, up, "rate", rate_lo, rate_hi)
         ref_x = np.hstack([p.q[k1], p.v[k1]])
         x_lo = np.hstack([np.broadcast_to(self.q_lo, (N, 2)), np.broadcast_to(-self.v_max, (N, 2))])
         x_hi = np.hstack([np.broadcast_to(self.q_hi, (N, 2)), np.broadcast_to(self.v_max, (N, 2))])
@@ -181,15 +191,17 @@ class MpcProblem:
         P = np.concatenate([self._p_force, Q[:, _UPPER[0], _UPPER[1]].ravel(), self._p_slack]) * self._p_scale
         q = np.zeros(L.n_var)
         q_force = -w.input_per_N2 * self.force_ref[k0]
-        q_force[0] -= w.input_change_per_N2 * force_now_N
+        q_force[0] -= w.input_change_per_N2 * np.asarray(command_before_N, dtype=float)
         q[L.force_cols] = q_force
-        q[L.state_cols] = term[:, None] * (
+        q[L.state_cols[:, :NX]] = term[:, None] * (
             w.force_per_N2 * Fx[:, 0] * dfn[:, None]
             + w.tangential_force_per_N2 * Fx[:, 1] * dft[:, None]
             + w.tangential_position_per_m2 * Jt * d_next[:, 1:2]
         )
         q[L.slack_cols] = w.cone_slack_per_N
         q *= L.scale
+        lo *= self._row_scale
+        up *= self._row_scale
         return QpValues(P=self.P_template.matrix(P), q=q, A=self.A_template.matrix(A), l=lo, u=up)
 
     def _set(self, lo: np.ndarray, up: np.ndarray, group: str, low, high) -> None:
@@ -198,7 +210,7 @@ class MpcProblem:
         up[rows] = high
 
     def unscale(self, z_scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(forces (N, 4) [N], state deviations (N, 4), slacks (N,) [N]) of a scaled solution."""
+        """(commands (N, 4) [N], states (N, 8): deviations and clutch forces, slacks (N,) [N]) of a scaled solution."""
         z = z_scaled * self.layout.scale
         L = self.layout
         return z[L.force_cols], z[L.state_cols], z[L.slack_cols]

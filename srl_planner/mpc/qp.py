@@ -2,30 +2,33 @@
 
 Decision vector (before scaling), ``N`` knots::
 
-    z = [F_0 .. F_{N-1} (4 each) | dx_1 .. dx_N (4 each) | s_1 .. s_N (1 each)]
+    z = [u_0 .. u_{N-1} (4 each) | s_1 .. s_N (8 each) | e_1 .. e_N (1 each)]
 
-``F_k`` the four cylinder forces [N] held over knot interval ``k`` (``tau = B F``, B from
-:class:`~srl_planner.actuation.hydraulics.HydraulicChain`), ``dx_k`` the state deviation from
-the plan [rad, rad/s], ``s_k >= 0`` the friction-cone slack [N]. Rows, each a group of ``N``
-blocks:
+``u_k`` the four clutch force commands [N] held over knot interval ``k`` (the inputs),
+``s_k = (dx_k, F_c,k)`` the arm's state deviation from the plan [rad, rad/s] and the four
+clutch forces after the lag [N] (:func:`~srl_planner.mpc.linearise.discretise`; they reach the
+joints as ``tau = B F_c``, B from :class:`~srl_planner.actuation.hydraulics.HydraulicChain`),
+``e_k >= 0`` the friction-cone slack [N]. Rows, each a group of ``N`` blocks:
 
 =========  ======  ==========================================================================
 group      rows    constraint
 =========  ======  ==========================================================================
-dynamics   4       ``dx_{k+1} - Ad dx_k - Bd B F_k = Ed0 d_k + Ed1 (d_{k+1} - d_k) - Bd tau*_k``
-force      4       ``F_min <= F_k <= F_max`` (preload; pressure rating and clutch cap)
-motor      1       ``sum(F_k) <= T_motor / kappa``
-torque     2       ``|B F_k| <= tau_max`` (joint torque limits)
-rate       4       ``a F_min <= F_k - (1-a) F_{k-1} <= a F_max``, ``a = 1 - exp(-dt/tau_c)``
-                   (the clutch lag's exact reachable set; ``F_{-1}`` the measured forces)
+dynamics   8       ``s_{k+1} - Ad s_k - Bu u_k = Ed0 d_k + Ed1 (d_{k+1} - d_k) - Bt tau*_k``
+force      4       ``F_min <= u_k <= F_max`` (preload; pressure rating and clutch cap)
+motor      1       ``sum(u_k) <= T_motor / kappa``
+torque     2       ``|B u_k| <= tau_max`` (joint torque limits)
 state      4       ``q_lo <= q*_k + dq_k <= q_hi``, ``|v*_k + dv_k| <= v_max``
-cone       2       ``|F_t| - mu F_n <= s_k`` (friction cone, soft)
-slack      1       ``s_k >= 0``
+cone       2       ``|F_t| - mu F_n <= e_k`` (friction cone, soft)
+slack      1       ``e_k >= 0``
 =========  ======  ==========================================================================
 
-The variables are scaled (forces by ``F_max``, angles by 1 mrad, rates by 10 mrad/s) so
-OSQP's tolerances mean the same thing on every block. Every matrix entry that can ever be
-non-zero is stored, so a new window only changes the values (``update(Px=, Ax=)``).
+The limits are on the commands: ``F_c`` is a first-order lag of them, so at every instant it
+is a convex combination of its start and the commands held since, and the same convex box,
+budget and torque polytope hold for it (its start, the measured state, is inside them). The
+lag's reachable set, a separate rate constraint when the forces themselves were the inputs,
+is now the dynamics. The variables are scaled (forces by ``F_max``, angles by 1 mrad, rates
+by 10 mrad/s) so OSQP's tolerances mean the same thing on every block. Every matrix entry that
+can ever be non-zero is stored, so a new window only changes the values (``update(Px=, Ax=)``).
 """
 
 from __future__ import annotations
@@ -41,8 +44,9 @@ FORCE_SCALE_NOTE = "forces scaled by F_max"
 ANGLE_SCALE_RAD = 1e-3
 RATE_SCALE_RAD_S = 1e-2
 SLACK_SCALE_N = 1.0
-ROW_GROUPS = ("dynamics", "force", "motor", "torque", "rate", "state", "cone", "slack")
-ROWS_PER_KNOT = {"dynamics": 4, "force": 4, "motor": 1, "torque": 2, "rate": 4, "state": 4, "cone": 2, "slack": 1}
+STATE_SIZE = 8  # per knot: dq (2), dv (2), F_c (4)
+ROW_GROUPS = ("dynamics", "force", "motor", "torque", "state", "cone", "slack")
+ROWS_PER_KNOT = {"dynamics": STATE_SIZE, "force": 4, "motor": 1, "torque": 2, "state": 4, "cone": 2, "slack": 1}
 
 
 class SparseTemplate:
@@ -104,18 +108,19 @@ class QpLayout:
     """Index bookkeeping of the QP for ``knots`` knots (module docstring)."""
 
     def __init__(self, knots: int, force_scale_N: float):
-        N = knots
+        N, S = knots, STATE_SIZE
         self.knots = N
         self.n_force = 4 * N
-        self.n_state = 4 * N
-        self.n_var = 9 * N
+        self.n_state = S * N
+        self.n_var = (4 + S + 1) * N
         self.force_cols = np.arange(4 * N).reshape(N, 4)
-        self.state_cols = 4 * N + np.arange(4 * N).reshape(N, 4)
-        self.slack_cols = 8 * N + np.arange(N)
+        self.state_cols = 4 * N + np.arange(S * N).reshape(N, S)
+        self.slack_cols = (4 + S) * N + np.arange(N)
+        angles_rates = [ANGLE_SCALE_RAD, ANGLE_SCALE_RAD, RATE_SCALE_RAD_S, RATE_SCALE_RAD_S]
         self.scale = np.concatenate(
             [
                 np.full(4 * N, force_scale_N),
-                np.tile([ANGLE_SCALE_RAD, ANGLE_SCALE_RAD, RATE_SCALE_RAD_S, RATE_SCALE_RAD_S], N),
+                np.tile(angles_rates + [force_scale_N] * 4, N),
                 np.full(N, SLACK_SCALE_N),
             ]
         )
@@ -133,7 +138,8 @@ class QpLayout:
 
     def shift_variables(self, z: np.ndarray, steps: int) -> np.ndarray:
         """``z`` moved ``steps`` knots earlier per block, the last knot repeated (warm start)."""
-        return self._shift(z, steps, [(0, 4), (4 * self.knots, 4), (8 * self.knots, 1)])
+        N, S = self.knots, STATE_SIZE
+        return self._shift(z, steps, [(0, 4), (4 * N, S), ((4 + S) * N, 1)])
 
     def shift_rows(self, y: np.ndarray, steps: int) -> np.ndarray:
         """Dual vector moved ``steps`` knots earlier per row group, the last knot repeated."""
