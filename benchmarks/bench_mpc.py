@@ -7,8 +7,11 @@ on top of the planned sway) of each controller in the coupled 1.5 kHz simulation
 (:func:`srl_planner.simulation.run.simulate`: Pinocchio arm on the moving mount, four Table-1
 lines with their clutch lags, the four-clutch allocator every tick, the unilateral wall):
 plan + open loop, plan + load-cell PI (the arm's gains, :func:`srl_planner.wearer.tracking.arm_gains`)
-and the MPC. ``--ideal-lines`` runs the same on lines that apply their force command at once
-(the actuator the MPC's model assumes).
+and the MPC. The MPC predicts with the plant's lines: the clutch lags and each line's mode on
+``k2`` (``--line-model compliant``, the default; ``rigid``: the lines' rigid reflected inertia
+and damping behind the lags; ``ideal``: the arm alone, commands applied at once;
+:mod:`srl_planner.mpc.actuator`). ``--ideal-lines`` runs the same on lines that apply their
+force command at once (and the MPC with the ideal model).
 
 Each run is a window of the hold (``--run-s``, default 0.3 s, starting ``--start-s`` into the
 hold) so 1000 runs fit in a few minutes on 2 shared cores; the wall is placed so the plan is an
@@ -20,7 +23,8 @@ Prints one JSON line: ``{"mpc": {knots, horizon_s, rate_Hz, solve_median_s, solv
 osqp_iterations_median, ...}, "comparison": {controller: {band_N, band_width_median_N, rms_N,
 min_force_N, contact_lost_runs, peak_pressure_Pa, limits_exceeded_runs, ...}}, ...}`` (solve
 times: OSQP ``update`` + ``solve`` of every re-solve; ``steady_*`` leave out each run's first
-solve, which starts from the plan rather than from a previous solution).
+solve, which starts from the plan rather than from a previous solution; ``load_average``: the
+machine's 1-minute load at the start and the end, next to the timings).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import sys
 import time
 from pathlib import Path
@@ -35,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from srl_planner.actuation.hydraulics import HydraulicChain
-from srl_planner.mpc import MpcOptions, RandomPelvisMotion
+from srl_planner.mpc import LineFidelity, MpcOptions, RandomPelvisMotion
 from srl_planner.mpc.coupled import add_unplanned_motion, mpc_model_for, simulate_mpc
 from srl_planner.pipeline import Pipeline, problem_from_task
 from srl_planner.planning.trajectory import Trajectory
@@ -79,7 +84,8 @@ def _prepare(args) -> dict:
     setup = TrackingSetup(arm, arm.params, plant, reference, None, gains)
     options = MpcOptions(horizon_s=args.horizon_s, knots=args.knots, rate_Hz=args.rate_Hz)
     began = time.perf_counter()
-    model = mpc_model_for(setup, trajectory, options)
+    fidelity = LineFidelity.IDEAL if args.ideal_lines else LineFidelity(args.line_model)
+    model = mpc_model_for(setup, trajectory, options, fidelity)
     build_s = time.perf_counter() - began
     base = environment(reference, 1, mount_motion=sway)
     if args.drilling:
@@ -159,9 +165,16 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ideal-lines", action="store_true", help="lines that apply the force command at once")
     parser.add_argument("--drilling", action="store_true", help="add the task's drilling vibration")
+    parser.add_argument(
+        "--line-model",
+        choices=[f.value for f in LineFidelity],
+        default=LineFidelity.COMPLIANT.value,
+        help="how the MPC models the Table 1 lines (ignored with --ideal-lines)",
+    )
     parser.add_argument("--progress", action="store_true", help="progress on stderr")
     args = parser.parse_args()
 
+    load_start = os.getloadavg()[0]
     _STATE.update(_prepare(args))
     began = time.perf_counter()
     seeds = range(args.runs)
@@ -204,6 +217,8 @@ def main() -> None:
             "solve_median_s": float(np.median(times)),
             "solve_p99_s": float(np.percentile(times, 99)),
             "osqp_iterations_median": float(np.median([x[1] for x in solves])),
+            "osqp_iterations_p99": float(np.percentile([x[1] for x in solves], 99)),
+            "line_model": _STATE["model"].lines.fidelity.value,
             "rate_Hz": options.rate_Hz,
             "steady_solve_median_s": float(np.median([x[0] for x in steady])),
             "steady_solve_p99_s": float(np.percentile([x[0] for x in steady], 99)),
@@ -225,6 +240,7 @@ def main() -> None:
         },
         "wall_s": wall_s,
         "workers": args.workers,
+        "load_average": [load_start, os.getloadavg()[0]],
     }
     print(json.dumps(line))
 

@@ -20,6 +20,7 @@ from srl_planner.mpc import (
     ArmWithLines,
     ContactModel,
     LineActuator,
+    LineFidelity,
     MpcController,
     MpcModel,
     MpcOptions,
@@ -122,7 +123,7 @@ def _forward_dynamics(arm, contact, q_ref, v_ref, tau, f_ref, acc, x, dtau, d, l
 
 def test_rigid_lines_load_the_joints_with_their_reflected_inertia_and_damping(arm):
     """(m1 + m2) r² and (b1 + b2) r² per cylinder, two cylinders a joint (Table 1 on the 21.9/14.0 mm pulleys)."""
-    lines = LineActuator.from_params(arm.params)
+    lines = LineActuator.from_params(arm.params, LineFidelity.RIGID)
     r = np.asarray(arm.params.joint_pulley_radius_m)
     line = arm.params.line
     assert np.allclose(lines.inertia_kg_m2, np.diag(2 * (line.m1_kg + line.m2_kg) * r**2), rtol=1e-12, atol=0.0)
@@ -130,7 +131,7 @@ def test_rigid_lines_load_the_joints_with_their_reflected_inertia_and_damping(ar
     assert np.diag(lines.inertia_kg_m2) == pytest.approx([0.0102, 0.0042], abs=1e-4)
     assert np.diag(lines.damping_Nms_rad) == pytest.approx([0.296, 0.121], abs=1e-3)
     assert lines.clutch_time_constant_s == line.clutch_time_constant_s
-    ideal = LineActuator.from_params(arm.params, ideal=True)
+    ideal = LineActuator.from_params(arm.params, LineFidelity.IDEAL)
     assert ideal.ideal and not np.any(ideal.inertia_kg_m2) and not np.any(ideal.damping_Nms_rad)
     assert np.array_equal(np.asarray(arm.model.armature), np.zeros(2))  # the arm's own model is left as it is
     assert np.allclose(ArmWithLines(arm, lines).model.armature, np.diag(lines.inertia_kg_m2))
@@ -141,7 +142,7 @@ def test_linearisation_matches_finite_differences(arm, with_lines):
     contact = ContactModel.from_params(arm.params, 0.5)
     q, v = np.array([-0.71, 2.06]), np.array([0.1, -0.2])
     tau, f, acc = np.array([0.4, -9.8]), np.array([23.0, 1.0]), np.array([0.2, -0.1])
-    lines = LineActuator.from_params(arm.params) if with_lines else None
+    lines = LineActuator.from_params(arm.params, LineFidelity.RIGID) if with_lines else None
     lin = linearise_knot(ArmWithLines(arm, lines) if with_lines else arm, contact, q, v, tau, f, acc)
     x0, h = np.r_[q, v], 1e-6
 
@@ -188,12 +189,15 @@ def _dense_qp(values):
     return P, values.q, A, values.l, values.u
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
+@pytest.mark.parametrize(
+    ("seed", "fidelity"), [(0, LineFidelity.COMPLIANT), (1, LineFidelity.RIGID), (2, LineFidelity.IDEAL)]
+)
+def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed, fidelity):
     import osqp
 
     options = MpcOptions(horizon_s=0.04, knots=4)
-    small = MpcModel(arm, hold_plan, options, span_s=(0.1, 0.2))
+    lines = LineActuator.from_params(arm.params, fidelity)
+    small = MpcModel(arm, hold_plan, options, span_s=(0.1, 0.2), lines=lines)
     rng = np.random.default_rng(seed)
     problem = small.problem
     disturbance = np.zeros((options.knots + 1, ND))
@@ -201,7 +205,9 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed):
     dx0 = rng.normal(0.0, [2e-3, 2e-3, 2e-2, 2e-2])
     clutch = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
     before = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
-    values = problem.values(0, dx0, clutch, disturbance, before, 0.5)
+    line = np.r_[small.plan.line_torque[0] + rng.normal(0.0, 1.0, 2), rng.normal(0.0, 100.0, 2)]
+    actuator = np.r_[line, clutch] if lines.compliant else clutch
+    values = problem.values(0, dx0, actuator, disturbance, before, 0.5)
     solver = osqp.OSQP()
     solver.setup(
         values.P,

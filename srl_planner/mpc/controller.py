@@ -9,16 +9,17 @@ by every run); :class:`MpcController` is one run's controller: it implements the
 ``mount_velocity_m_s``, ``mount_acceleration_m_s2``.
 
 Every tick it updates the estimate of the normal-force bias (measured load-cell force
-minus the model's force at the measured state, low-passed) and the estimate of the four
-clutch forces ``F_c`` after the lag, the QP's lag states (:mod:`~srl_planner.mpc.qp`): the
-lag model ``tau_c F_c' = F_cmd - F_c`` run on the controller's own commands, exact over a
-tick of held command (``F_c += (1 - exp(-dt/tau_c)) (F_cmd - F_c)``), started from the
-measured pressures times the slave area at a run's first tick (the plan starts with the
-lines in equilibrium, where the pressure is ``F_c``) and after any tick whose command the
-controller did not send. The lag is deterministic and its commands known, so the model run
-is exact; the pressure is not ``F_c`` once the arm moves (``k1 (x1 - x2) = F_c - m1 v1' -
-b1 v1``: the line modes' ripple and the clutch side's damping) and would inject those into
-the QP's start. At ``rate_Hz`` it re-solves:
+minus the model's force at the measured state, low-passed) and the estimate of the lines'
+states the QP starts from (:class:`~srl_planner.mpc.actuator.ActuatorObserver`): the four
+clutch forces ``F_c`` after the lag and, for compliant lines, the line torque and its rate.
+The estimate is the lag model ``tau_c F_c' = F_cmd - F_c`` (and the line mass on ``k2``) run on
+the controller's own commands and the measured joint velocity, exact over a tick of held
+command, started from the measured pressures times the slave area at a run's first tick (the
+plan starts with the lines in equilibrium, where the pressure is ``F_c``) and after any tick
+whose command the controller did not send. The lag is deterministic and its commands known,
+so the model run is exact for it; the pressure is not ``F_c`` once the arm moves
+(``k1 (x1 - x2) = F_c - m1 v1' - b1 v1``: the line modes' ripple and the clutch side's
+damping) and would inject those into the QP's start. At ``rate_Hz`` it re-solves:
 the unplanned mount motion (measured minus planned) is extrapolated over the horizon,
 the QP of the window is written into the OSQP workspace set up once (``update`` of
 ``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
@@ -46,73 +47,22 @@ exceeds a joint limit the command is the allocation of the clipped torque instea
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import osqp
 
-from ..actuation.allocation import rate_limit_fraction
 from ..actuation.hydraulics import HydraulicChain
 from ..core.params import SrlParams
 from ..model.arm import Arm
-from .actuator import LineActuator
+from .actuator import ActuatorObserver, LineActuator
 from .linearise import ND, LinearisedPlan, nonlinear_residual
 from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
+from .report import MpcReport, MpcSolve
 
-__all__ = ["MpcModel", "MpcController", "MpcReport", "MpcSolve"]
+__all__ = ["MpcModel", "MpcController"]
 
 _RHO_START = 0.1  # OSQP's default initial step size rho, restored for a retry
-
-
-@dataclass(frozen=True)
-class MpcSolve:
-    """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back."""
-
-    t_s: float
-    status: str
-    iterations: int
-    solve_time_s: float
-    fallback: bool
-
-
-@dataclass(frozen=True)
-class MpcReport:
-    """What the controller did over one run.
-
-    Attributes:
-        solves: every re-solve, in time order.
-        fallbacks: how many solves fell back to the previous plan's shifted input.
-        fallback_times_s: when [s].
-        off_wall_s: time [s] the load cell read no force, the plan's torques applied instead.
-    """
-
-    solves: tuple[MpcSolve, ...]
-    off_wall_s: float = 0.0
-
-    @property
-    def fallbacks(self) -> int:
-        """Number of solves that fell back."""
-        return sum(s.fallback for s in self.solves)
-
-    @property
-    def fallback_times_s(self) -> tuple[float, ...]:
-        """Times [s] of the solves that fell back."""
-        return tuple(s.t_s for s in self.solves if s.fallback)
-
-    def to_json(self) -> dict:
-        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", ...}``."""
-        times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
-        iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
-        return {
-            "solves": len(self.solves),
-            "fallbacks": self.fallbacks,
-            "fallback_times_s": list(self.fallback_times_s),
-            "solve_median_s": float(np.median(times)),
-            "solve_p99_s": float(np.percentile(times, 99)),
-            "osqp_iterations_median": float(np.median(iters)),
-            "off_wall_s": self.off_wall_s,
-        }
 
 
 class MpcModel:
@@ -127,9 +77,9 @@ class MpcModel:
         friction: the task's Coulomb coefficient (used when ``contact`` is not given).
         span_s: (start, end) [s] of the plan the controller will run over (default: all of it;
             the linearisation costs about a millisecond a knot).
-        lines: the actuator the MPC predicts with (default: the Table 1 lines of ``params``,
-            :meth:`LineActuator.from_params`; ``LineActuator.from_params(params, ideal=True)``
-            for lines that apply the command at once).
+        lines: the actuator the MPC predicts with (default: the Table 1 lines of ``params``
+            with their ``k2`` mode, :meth:`LineActuator.from_params`; ``LineFidelity.RIGID`` or
+            ``IDEAL`` for the rigid lines or lines that apply the command at once).
     """
 
     def __init__(
@@ -181,9 +131,10 @@ class MpcController:
         self._dt = model.plan.dt_s
         self._period = 1.0 / self.options.rate_Hz
         self._area = model.chain.slave_area_m2
-        self._lag_s = model.lines.clutch_time_constant_s
+        self._observer = ActuatorObserver(model.lines)
         ref = problem.force_ref[0]
-        first = problem.values(0, np.zeros(4), ref, np.zeros((problem.N + 1, ND)), ref, 0.0)
+        line0 = np.r_[model.plan.line_torque[0], 0.0, 0.0] if model.lines.compliant else np.zeros(0)
+        first = problem.values(0, np.zeros(4), np.r_[line0, ref], np.zeros((problem.N + 1, ND)), ref, 0.0)
         self._solver = osqp.OSQP()
         self._solver.setup(
             first.P,
@@ -213,9 +164,10 @@ class MpcController:
         self._solves: list[MpcSolve] = []
         self._command: np.ndarray | None = None
         self._off_wall_ticks = 0
-        self._clutch_N: np.ndarray | None = None  # estimate of F_c after the lag [N]
+        self._started = False  # the actuator observer has a state
         self._sent: np.ndarray | None = None  # the command sent at the last tick [N]
         self._sent_t = 0.0
+        self._sent_v = np.zeros(2)  # the joint velocity at the last tick [rad/s]
 
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
@@ -230,18 +182,22 @@ class MpcController:
     @property
     def clutch_force_N(self) -> np.ndarray | None:
         """(4,) current estimate of the clutch forces after the lag [N] (``None`` before the first tick)."""
-        return None if self._clutch_N is None else self._clutch_N.copy()
+        return self._observer.clutch_N.copy() if self._started else None
 
-    def _update_clutch_estimate(self, t: float, pressure_Pa) -> None:
-        """The lag model run on the last tick's command, or the measured pressures (module docstring)."""
-        if self._sent is None or self._clutch_N is None:
-            self._clutch_N = np.asarray(pressure_Pa, dtype=float) * self._area
-        elif self._lag_s == 0.0:
-            self._clutch_N = self._sent.copy()
+    def _actuator_state(self, t: float, measurement) -> np.ndarray:
+        """The lines' state now (module docstring): ``[T, S,] F_c`` as the QP's state orders it."""
+        observer = self._observer
+        v = np.asarray(measurement.v, dtype=float)
+        if self._sent is None or not self._started:
+            observer.start(np.asarray(measurement.pressure_Pa, dtype=float) * self._area, v)
+            self._started = True
         else:
-            fraction = rate_limit_fraction(max(t - self._sent_t, 0.0), self._lag_s)
-            self._clutch_N = self._clutch_N + fraction * (self._sent - self._clutch_N)
+            observer.advance(max(t - self._sent_t, 0.0), self._sent, self._sent_v)
         self._sent = None
+        if not observer.lines.compliant:
+            return observer.clutch_N.copy()
+        T, S = observer.line_torque(v)
+        return np.r_[T, S, observer.clutch_N]
 
     # -- the tick ---------------------------------------------------------------------------
     def joint_torque_demand(self, measurement) -> np.ndarray:
@@ -256,7 +212,7 @@ class MpcController:
         dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]
         self._update_bias(t, float(measurement.force_N), ref, dx0, dm, dmd)
         previous = self._sent
-        self._update_clutch_estimate(t, measurement.pressure_Pa)
+        actuator = self._actuator_state(t, measurement)
         if not measurement.force_N > 0.0:
             # off the wall the model (the arm on a spring-damper wall) does not hold: the plan's
             # torques, allocated, bring the pad back; the MPC re-solves once the load cell reads force
@@ -265,8 +221,8 @@ class MpcController:
             self._next_solve_t = -np.inf
             return ref[12:14].copy()
         if t >= self._next_solve_t - 1e-12:
-            before = self._clutch_N if previous is None else previous
-            self._solve(t, dx0, dm, dmd, dma, before)
+            before = self._observer.clutch_N if previous is None else previous
+            self._solve(t, dx0, actuator, dm, dmd, dma, before)
             self._next_solve_t = t + self._period
         k = min(int((t - self._solve_t) / self._dt + 1e-9), self.options.knots - 1)
         force = self._safe_forces(self._inputs[k])
@@ -284,6 +240,7 @@ class MpcController:
         """
         command = np.asarray(reference_force_N, dtype=float) if self._command is None else self._command
         self._sent, self._sent_t = np.array(command, dtype=float), float(measurement.t_s)
+        self._sent_v = np.array(measurement.v, dtype=float)
         return command
 
     def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
@@ -332,12 +289,12 @@ class MpcController:
         d[:, 7:9] = acc_residual - plan.E[start, 2:, 6] * force_residual[0]
         return d
 
-    def _solve(self, t, dx0, dm, dmd, dma, command_before) -> None:
+    def _solve(self, t, dx0, actuator, dm, dmd, dma, command_before) -> None:
         model, problem = self.model, self.model.problem
         start = model.plan.index(t)
         steps = int(round((t - self._solve_t) / self._dt)) if self._inputs is not None else 0
         disturbance = self._with_residual(start, dx0, self._disturbance(dm, dmd, dma))
-        values = problem.values(start, dx0, self._clutch_N, disturbance, command_before, model.contact.friction)
+        values = problem.values(start, dx0, actuator, disturbance, command_before, model.contact.friction)
         solver = self._solver
         began = time.perf_counter()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
@@ -345,7 +302,9 @@ class MpcController:
         plan_guess = np.zeros(layout.n_var)  # from the plan: its allocation, no deviation, the lags settled on it
         window = problem.window(start)
         plan_guess[layout.force_cols] = problem.force_ref[window[:-1]]
-        plan_guess[layout.state_cols[:, 4:]] = problem.force_ref[window[1:]]
+        plan_guess[layout.state_cols[:, -4:]] = problem.force_ref[window[1:]]
+        if model.lines.compliant:
+            plan_guess[layout.state_cols[:, 4:6]] = model.plan.line_torque[window[1:]]
         plan_guess /= layout.scale
         warm = self._x is not None
         if warm:

@@ -16,21 +16,25 @@ from __future__ import annotations
 import numpy as np
 
 from ..simulation.run import Run, simulate
-from .actuator import LineActuator
-from .controller import MpcController, MpcModel, MpcReport
+from .actuator import LineActuator, LineFidelity
+from .controller import MpcController, MpcModel
 from .disturbance import PelvisMotionSamples, RandomPelvisMotion
 from .options import ContactModel, MpcOptions
+from .report import MpcReport
 
 __all__ = ["mpc_model_for", "simulate_mpc", "add_unplanned_motion"]
 
 
-def mpc_model_for(setup, trajectory, options: MpcOptions | None = None) -> MpcModel:
+def mpc_model_for(
+    setup, trajectory, options: MpcOptions | None = None, fidelity: LineFidelity = LineFidelity.COMPLIANT
+) -> MpcModel:
     """The MPC's model of ``trajectory`` over ``setup``'s contact segment, with ``setup.plant``'s wall and lines.
 
     ``setup``: a :class:`~srl_planner.wearer.tracking.TrackingSetup` (plant, reference, arm, params).
-    The MPC predicts with the actuator the plant has: the Table 1 lines (rigid inertia and
-    damping, clutch lag; :class:`~srl_planner.mpc.actuator.LineActuator`), or lines that apply
-    the command at once when the plant's are ideal (``PlantOptions(ideal_lines=True)``).
+    The MPC predicts with the actuator the plant has: the Table 1 lines modelled as ``fidelity``
+    (clutch lag; the line mode on ``k2`` or its rigid limit: :mod:`~srl_planner.mpc.actuator`),
+    or lines that apply the command at once when the plant's are ideal
+    (``PlantOptions(ideal_lines=True)``).
     """
     reference = setup.reference
     span = (float(reference.t_s[0]), float(reference.t_s[-1]))
@@ -41,7 +45,7 @@ def mpc_model_for(setup, trajectory, options: MpcOptions | None = None) -> MpcMo
         params=setup.params,
         contact=ContactModel.from_wall(setup.plant.contact),
         span_s=span,
-        lines=LineActuator.from_params(setup.params, ideal=setup.plant.ideal),
+        lines=LineActuator.from_params(setup.params, LineFidelity.IDEAL if setup.plant.ideal else fidelity),
     )
 
 

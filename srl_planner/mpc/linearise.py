@@ -48,13 +48,12 @@ __all__ = [
     "linearise_knot",
     "discretise",
     "nonlinear_residual",
+    "state_size",
     "NX",
-    "NS",
     "ND",
 ]
 
 NX = 4  # arm state: q (2), v (2)
-NS = 8  # the MPC's state: the arm's (4) and the four clutch forces F_c after the lag
 ND = 9  # disturbance: mount offset (2), velocity (2), acceleration (2), normal-force bias (1),
 # and the linearisation's acceleration residual at the measured state (2)
 _FD_STEP_RAD = 1e-6  # [rad] central-difference step of the geometric Jacobian derivatives
@@ -172,45 +171,70 @@ def _damping(arm: Arm | ArmWithLines) -> np.ndarray:
     return getattr(arm, "damping", np.zeros((2, 2)))
 
 
+def state_size(lines: LineActuator) -> int:
+    """The MPC's state per knot: the arm's (4), the line torque and its rate (4, ``COMPLIANT``), the lags (4)."""
+    return NX + lines.line_states + 4
+
+
 def discretise(
-    lin: KnotLinearisation, dt_s: float, lines: LineActuator
+    lin: KnotLinearisation, dt_s: float, lines: LineActuator, tau_ref: np.ndarray, v_ref: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Exact discretisation over ``dt_s`` [s] of the arm behind the clutch lags: ``(Ad, Bu, Bt, Ed0, Ed1)``.
+    """Exact discretisation over ``dt_s`` [s] of the arm behind its lines: ``(Ad, Bu, c, Ed0, Ed1)``.
 
-    State ``s = (dx, F_c)`` (:data:`NS`), the clutch forces absolute [N]; continuous
-    ``dx' = A dx + B (lines.B F_c - tau*) + E d``, ``tau_c F_c' = F_cmd - F_c``. Zero-order hold
-    on the commands ``F_cmd`` and on the reference torque ``tau*``, first-order hold on ``d``::
+    State ``s = (dx, [T, S], F_c)`` (:func:`state_size`; ``T`` [N·m], ``S`` [N·m/s] and the
+    clutch forces ``F_c`` [N] absolute), the arm ``dx' = A dx + B (tau - tau*) + E d`` driven by
+    ``tau = lines.B F_c`` (``RIGID``), ``tau = T`` (``COMPLIANT``, :mod:`~srl_planner.mpc.actuator`'s
+    ``S'``) or ``tau = lines.B F_cmd`` (``IDEAL``), ``tau_c F_c' = F_cmd - F_c``. Zero-order hold
+    on the commands ``F_cmd``, first-order hold on ``d``::
 
-        s+ = Ad s + Bu F_cmd - Bt tau* + Ed0 d_k + Ed1 (d_{k+1} - d_k)
+        s+ = Ad s + Bu F_cmd + c + Ed0 d_k + Ed1 (d_{k+1} - d_k)
 
-    the disturbance running linearly from ``d_k`` to ``d_{k+1}`` over the interval (a mount
-    offset that grows with its velocity is then exact, where a held midpoint value is not: the
-    40 Hz contact mode sees the ramp). From one ``expm`` of the block matrix of ``[s, F_cmd,
-    tau*, d_k, (d_{k+1} - d_k)/dt]``. Lines without lag (``lines.ideal``): ``tau = lines.B F_cmd``
-    over the interval and ``F_c+ = F_cmd`` (the force now applied).
+    ``c`` the reference's constant part (``-B tau*`` and the line mode's reference terms), the
+    disturbance running linearly from ``d_k`` to ``d_{k+1}`` over the interval (a mount offset
+    that grows with its velocity is then exact, where a held midpoint value is not: the 40 Hz
+    contact mode sees the ramp). From one ``expm`` of the block matrix of ``[s, F_cmd, 1, d_k,
+    (d_{k+1} - d_k)/dt]``. ``IDEAL``: ``F_c+ = F_cmd`` (the force now applied).
     """
-    n, m = NX, NS
-    cmd, trq, dis = m, m + 4, m + 6  # column starts of F_cmd, tau*, d
+    n, m = NX, state_size(lines)
+    lag = slice(m - 4, m)
+    cmd, one, dis = m, m + 4, m + 5  # column starts of F_cmd, the constant 1, d
     size = dis + 2 * ND
     block = np.zeros((size, size))
     block[:n, :n] = lin.A
-    drive = lin.B @ lines.B  # accelerations per clutch force
-    if lines.ideal:
-        block[:n, cmd : cmd + 4] = drive
-    else:
-        rate = 1.0 / lines.clutch_time_constant_s
-        block[:n, n:m] = drive
-        block[n:m, n:m] = -rate * np.eye(4)
-        block[n:m, cmd : cmd + 4] = rate * np.eye(4)
-    block[:n, trq : trq + 2] = lin.B
+    block[:n, one] = -lin.B @ np.asarray(tau_ref, dtype=float)
     block[:n, dis : dis + ND] = lin.E
     block[dis : dis + ND, dis + ND :] = np.eye(ND) / dt_s
+    B = lines.B
+    if lines.ideal:
+        block[:n, cmd : cmd + 4] = lin.B @ B
+    else:
+        rate = 1.0 / lines.clutch_time_constant_s
+        block[lag, lag] = -rate * np.eye(4)
+        block[lag, cmd : cmd + 4] = rate * np.eye(4)
+    if lines.compliant:
+        T, S = slice(n, n + 2), slice(n + 2, n + 4)
+        M, b, k = lines.moving_mass_kg, lines.damping_Ns_m, lines.stiffness_N_m
+        G = B @ B.T
+        block[:n, T] = lin.B
+        block[T, S] = np.eye(2)
+        # S' = (k/M)(B F_c - T - b G v) - (b/M) S - k G a, with a = a* + A_v dx + B_v (T - tau*) + E_v d
+        block[S, lag] = (k / M) * B
+        block[S, T] = -(k / M) * np.eye(2) - k * G @ lin.B[2:]
+        block[S, 2:4] = -(k * b / M) * G
+        block[S, S] = -(b / M) * np.eye(2)
+        block[S, :n] -= k * G @ lin.A[2:]
+        block[S, dis : dis + ND] = -k * G @ lin.E[2:]
+        block[S, one] = -(k * b / M) * G @ np.asarray(v_ref, dtype=float) - k * G @ (
+            lin.acceleration - lin.B[2:] @ np.asarray(tau_ref, dtype=float)
+        )
+    elif not lines.ideal:
+        block[:n, lag] = lin.B @ B
     phi = expm(block * dt_s)
-    Ad, Bu, Bt = phi[:m, :m].copy(), phi[:m, cmd : cmd + 4].copy(), phi[:m, trq : trq + 2].copy()
+    Ad, Bu, c = phi[:m, :m].copy(), phi[:m, cmd : cmd + 4].copy(), phi[:m, one].copy()
     Ed0, Ed1 = phi[:m, dis : dis + ND].copy(), phi[:m, dis + ND :].copy()
     if lines.ideal:
-        Ad[n:], Bu[n:] = 0.0, np.eye(4)
-    return Ad, Bu, Bt, Ed0, Ed1
+        Ad[lag], Bu[lag], c[lag] = 0.0, np.eye(4), 0.0
+    return Ad, Bu, c, Ed0, Ed1
 
 
 def _interpolate(t_query: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -230,10 +254,12 @@ class LinearisedPlan:
 
     Attributes (arrays over the grid, first axis the knot):
         t: (K,) [s]; q, v, a: (K, 2); tau: (K, 2) the plan's joint torques; line_torque: (K, 2)
-        what the lines must deliver for them (:meth:`LineActuator.line_torque_Nm`);
+        ``B F_c`` the clutches must deliver for them (:meth:`LineActuator.line_torque_Nm`);
+        arm_torque: (K, 2) the torque the linearised arm is driven with (the rigid lines' share added);
         force: (K, 2) force on the wall (forward, up);
         mount_offset, mount_velocity, mount_acceleration: (K, 2) the plan's mount motion;
-        Ad (K, 8, 8), Bu (K, 8, 4), Bt (K, 8, 2), Ed (K, 8, ND), Ed1 (K, 8, ND) (:func:`discretise`);
+        Ad (K, S, S), Bu (K, S, 4), c (K, S), Ed (K, S, ND), Ed1 (K, S, ND) (:func:`discretise`,
+        ``S = state_size(lines)``);
         A (K, 4, 4), E (K, 4, ND) the continuous arm; force_x (K, 2, 4), force_d (K, 2, ND);
         jacobian (K, 2, 2); in_contact (K,) the plan pushes on the wall there (normal force > 0);
         dynamics: the :class:`~srl_planner.mpc.actuator.ArmWithLines` linearised.
@@ -271,15 +297,17 @@ class LinearisedPlan:
         self.a = _interpolate(t_clip, t_plan, trajectory.a) * inside
         self.tau = _interpolate(t_clip, t_plan, trajectory.tau)
         self.line_torque = self.lines.line_torque_Nm(self.tau, self.v, self.a)
+        self.arm_torque = self.lines.line_torque_Nm(self.tau, self.v, self.a, on_joints_only=True)
+        size = state_size(self.lines)
         self.force = _interpolate(t_clip, t_plan, trajectory.force_on_env)
         self.mount_offset = _interpolate(t_clip, t_plan, trajectory.mount_offset)
         self.mount_acceleration = _interpolate(t_clip, t_plan, trajectory.mount_acceleration)
         self.mount_velocity = _interpolate(t_clip, t_plan, np.gradient(trajectory.mount_offset, t_plan, axis=0))
-        self.Ad = np.empty((count, NS, NS))
-        self.Bu = np.empty((count, NS, 4))
-        self.Bt = np.empty((count, NS, 2))
-        self.Ed = np.empty((count, NS, ND))
-        self.Ed1 = np.empty((count, NS, ND))
+        self.Ad = np.empty((count, size, size))
+        self.Bu = np.empty((count, size, 4))
+        self.c = np.empty((count, size))
+        self.Ed = np.empty((count, size, ND))
+        self.Ed1 = np.empty((count, size, ND))
         self.force_x = np.empty((count, 2, NX))
         self.force_d = np.empty((count, 2, ND))
         self.jacobian = np.empty((count, 2, 2))
@@ -293,16 +321,19 @@ class LinearisedPlan:
                 contact,
                 self.q[k],
                 self.v[k],
-                self.line_torque[k],
+                self.arm_torque[k],
                 self.force[k],
                 self.mount_acceleration[k],
                 in_contact=bool(self.in_contact[k]),
             )
-            self.Ad[k], self.Bu[k], self.Bt[k], self.Ed[k], self.Ed1[k] = discretise(lin, dt_s, self.lines)
+            self.Ad[k], self.Bu[k], self.c[k], self.Ed[k], self.Ed1[k] = discretise(
+                lin, dt_s, self.lines, self.arm_torque[k], self.v[k]
+            )
             self.force_x[k], self.force_d[k], self.jacobian[k] = lin.force_x, lin.force_d, lin.jacobian
             self.acceleration[k], self.A[k], self.E[k] = lin.acceleration, lin.A, lin.E
-        for name in ("t", "q", "v", "a", "tau", "line_torque", "force", "mount_offset", "mount_velocity"):
+        for name in ("t", "q", "v", "a", "tau", "line_torque", "arm_torque", "force", "mount_offset"):
             getattr(self, name).setflags(write=False)
+        self.mount_velocity.setflags(write=False)
         self.mount_acceleration.setflags(write=False)
 
     def __len__(self) -> int:
@@ -348,7 +379,7 @@ def nonlinear_residual(
     if force_only:
         return None, force - linear_force
     Jm = _mass_weighted_com_jacobian(arm, q)
-    drive = plan.line_torque[index] - arm.damping @ v - J.T @ force - Jm.T @ (plan.mount_acceleration[index] + d[4:6])
+    drive = plan.arm_torque[index] - arm.damping @ v - J.T @ force - Jm.T @ (plan.mount_acceleration[index] + d[4:6])
     acceleration = pin.aba(arm.model, arm.data, q, v, drive)
     linear_acc = plan.acceleration[index] + (plan.A[index] @ dx + plan.E[index] @ d_lin)[2:]
     return acceleration - linear_acc, force - linear_force

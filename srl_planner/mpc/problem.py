@@ -21,7 +21,7 @@ import numpy as np
 from ..actuation.allocation import closed_form_forces
 from ..actuation.hydraulics import HydraulicChain
 from ..model.arm import Arm
-from .linearise import NS, NX, LinearisedPlan
+from .linearise import NX, LinearisedPlan, state_size
 from .options import MpcOptions
 from .qp import QpLayout, QpValues, SparseTemplate
 
@@ -44,7 +44,8 @@ class MpcProblem:
         self.plan, self.chain, self.options = plan, chain, options
         N = options.knots
         self.N = N
-        self.layout = QpLayout(N, chain.force_max_N)
+        self.S = state_size(plan.lines)
+        self.layout = QpLayout(N, chain.force_max_N, self.S)
         self.B = chain.B
         self.torque_limit = np.asarray(arm.torque_limit, dtype=float)
         self.q_lo, self.q_hi = np.asarray(arm.lower, dtype=float), np.asarray(arm.upper, dtype=float)
@@ -61,13 +62,15 @@ class MpcProblem:
         fc, xc, sc = L.force_cols, L.state_cols, L.slack_cols
         A = SparseTemplate((L.n_row, L.n_var))
         rd = L.rows("dynamics")
-        arm, lag = slice(0, NX), slice(NX, NS)  # the arm's rows/columns of a state block, the clutch forces'
+        S = self.S
+        arm = slice(0, NX)  # the arm's rows/columns of a state block
+        dense, lag = slice(0, S - 4), slice(S - 4, S)  # the arm's and line's rows, the clutch forces'
         self._a_dyn_eye = A.add(rd, xc)
-        # Ad: the arm's rows see the whole state; a clutch force sees only itself (its lag)
-        self._a_dyn_A = A.add(rd[1:, arm, None], xc[:-1, None, :])
+        # Ad: the arm's and line's rows see the whole state; a clutch force sees only itself (its lag)
+        self._a_dyn_A = A.add(rd[1:, dense, None], xc[:-1, None, :])
         self._a_dyn_A_lag = A.add(rd[1:, lag], xc[:-1, lag])
-        # Bu: the arm's rows see every command (through the lag and the coupled inertia), a clutch force its own
-        self._a_dyn_B = A.add(rd[:, arm, None], fc[:, None, :])
+        # Bu: the arm's and line's rows see every command (through the lag and the coupled inertia), a lag its own
+        self._a_dyn_B = A.add(rd[:, dense, None], fc[:, None, :])
         self._a_dyn_B_lag = A.add(rd[:, lag], fc)
         A.add(L.rows("force"), fc)
         A.add(L.rows("motor")[:, :, None], fc[:, None, :])
@@ -92,13 +95,12 @@ class MpcProblem:
         diag[-1] = w.input_change_per_N2 + w.input_per_N2
         self._p_force = np.concatenate([diag.ravel(), np.full(4 * (N - 1), -w.input_change_per_N2)])
         self._p_slack = np.full(N, w.cone_slack_per_N2)
-        lag = NS - NX
-        ones = [np.ones(NS * N)]
+        ones = [np.ones(S * N)]
         dyn_placeholder = [
-            np.zeros(NX * NS * (N - 1)),  # Ad, the arm's rows
-            np.zeros(lag * (N - 1)),  # Ad, the lags
-            np.zeros(NX * 4 * N),  # Bu, the arm's rows
-            np.zeros(lag * N),  # Bu, the lags
+            np.zeros((S - 4) * S * (N - 1)),  # Ad, the arm's and line's rows
+            np.zeros(4 * (N - 1)),  # Ad, the lags
+            np.zeros((S - 4) * 4 * N),  # Bu, the arm's and line's rows
+            np.zeros(4 * N),  # Bu, the lags
         ]
         const = [
             np.ones(4 * N),  # force box
@@ -122,7 +124,7 @@ class MpcProblem:
         self,
         start: int,
         dx0: np.ndarray,
-        clutch_force_N: np.ndarray,
+        actuator_state: np.ndarray,
         disturbance: np.ndarray,
         command_before_N: np.ndarray,
         friction: float,
@@ -132,7 +134,8 @@ class MpcProblem:
         Args:
             start: grid index of knot 0 (now).
             dx0: (4,) measured arm state minus the plan's [rad, rad/s].
-            clutch_force_N: (4,) clutch forces after the lag now [N] (their estimate).
+            actuator_state: (S - 4,) the lines' states now (their estimate): for compliant lines
+                the line torque [N·m] and its rate [N·m/s], then the clutch forces after the lag [N].
             disturbance: (N + 1, ND) predicted disturbance ``d`` at knots ``0..N`` (module
                 :mod:`~srl_planner.mpc.linearise`).
             command_before_N: (4,) the clutch commands sent last [N] (``u_{-1}`` of the smoothing cost).
@@ -142,13 +145,14 @@ class MpcProblem:
         idx = self.window(start)
         k0, k1 = idx[:-1], idx[1:]  # interval k runs from grid k0[k] to k1[k]
         d_now, d_next = disturbance[:-1], disturbance[1:]  # first-order hold over each interval
-        lag = np.arange(NX, NS)
+        S = self.S
+        lag = np.arange(S - 4, S)
         # -- A values
         a_vals = list(self._a_values)
-        a_vals[self._a_dyn_A] = (-p.Ad[k0[1:], :NX, :]).ravel()
+        a_vals[self._a_dyn_A] = (-p.Ad[k0[1:], : S - 4, :]).ravel()
         a_vals[self._a_dyn_A_lag] = (-p.Ad[k0[1:]][:, lag, lag]).ravel()
-        a_vals[self._a_dyn_B] = (-p.Bu[k0, :NX, :]).ravel()
-        a_vals[self._a_dyn_B_lag] = (-p.Bu[k0][:, lag, lag - NX]).ravel()
+        a_vals[self._a_dyn_B] = (-p.Bu[k0, : S - 4, :]).ravel()
+        a_vals[self._a_dyn_B_lag] = (-p.Bu[k0][:, lag, lag - (S - 4)]).ravel()
         Fx, Fd = p.force_x[k1], p.force_d[k1]  # (N, 2, 4), (N, 2, ND)
         cone_x = np.stack([Fx[:, 1] - friction * Fx[:, 0], -Fx[:, 1] - friction * Fx[:, 0]], axis=1)
         a_vals[self._a_cone] = cone_x.ravel()
@@ -158,9 +162,9 @@ class MpcProblem:
         dyn = (
             np.einsum("kij,kj->ki", p.Ed[k0], d_now)
             + np.einsum("kij,kj->ki", p.Ed1[k0], d_next - d_now)
-            - np.einsum("kij,kj->ki", p.Bt[k0], p.line_torque[k0])
+            + p.c[k0]
         )
-        dyn[0] += p.Ad[k0[0]] @ np.r_[dx0, clutch_force_N]
+        dyn[0] += p.Ad[k0[0]] @ np.r_[dx0, actuator_state]
         self._set(lo, up, "dynamics", dyn, dyn)
         c = self.chain
         self._set(lo, up, "force", c.force_min_N, c.force_max_N)
@@ -210,7 +214,10 @@ class MpcProblem:
         up[rows] = high
 
     def unscale(self, z_scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(commands (N, 4) [N], states (N, 8): deviations and clutch forces, slacks (N,) [N]) of a scaled solution."""
+        """A scaled solution's (commands (N, 4) [N], states (N, S), slacks (N,) [N]).
+
+        The states: the arm's deviations, the line torque and its rate (compliant lines), the clutch forces.
+        """
         z = z_scaled * self.layout.scale
         L = self.layout
         return z[L.force_cols], z[L.state_cols], z[L.slack_cols]

@@ -2,18 +2,21 @@
 
 Decision vector (before scaling), ``N`` knots::
 
-    z = [u_0 .. u_{N-1} (4 each) | s_1 .. s_N (8 each) | e_1 .. e_N (1 each)]
+    z = [u_0 .. u_{N-1} (4 each) | s_1 .. s_N (S each) | e_1 .. e_N (1 each)]
 
 ``u_k`` the four clutch force commands [N] held over knot interval ``k`` (the inputs),
-``s_k = (dx_k, F_c,k)`` the arm's state deviation from the plan [rad, rad/s] and the four
-clutch forces after the lag [N] (:func:`~srl_planner.mpc.linearise.discretise`; they reach the
-joints as ``tau = B F_c``, B from :class:`~srl_planner.actuation.hydraulics.HydraulicChain`),
-``e_k >= 0`` the friction-cone slack [N]. Rows, each a group of ``N`` blocks:
+``s_k = (dx_k, [T_k, S_k], F_c,k)`` the arm's state deviation from the plan [rad, rad/s], for
+compliant lines the line torque on the joints [N·m] and its rate [N·m/s], and the four clutch
+forces after the lag [N] (:func:`~srl_planner.mpc.linearise.discretise`, ``S`` =
+:func:`~srl_planner.mpc.linearise.state_size`: 12, or 8 for rigid or ideal lines, whose
+``F_c`` reach the joints as ``tau = B F_c``, B from
+:class:`~srl_planner.actuation.hydraulics.HydraulicChain`), ``e_k >= 0`` the friction-cone
+slack [N]. Rows, each a group of ``N`` blocks:
 
 =========  ======  ==========================================================================
 group      rows    constraint
 =========  ======  ==========================================================================
-dynamics   8       ``s_{k+1} - Ad s_k - Bu u_k = Ed0 d_k + Ed1 (d_{k+1} - d_k) - Bt tau*_k``
+dynamics   S       ``s_{k+1} - Ad s_k - Bu u_k = Ed0 d_k + Ed1 (d_{k+1} - d_k) + c_k``
 force      4       ``F_min <= u_k <= F_max`` (preload; pressure rating and clutch cap)
 motor      1       ``sum(u_k) <= T_motor / kappa``
 torque     2       ``|B u_k| <= tau_max`` (joint torque limits)
@@ -27,7 +30,8 @@ is a convex combination of its start and the commands held since, and the same c
 budget and torque polytope hold for it (its start, the measured state, is inside them). The
 lag's reachable set, a separate rate constraint when the forces themselves were the inputs,
 is now the dynamics. The variables are scaled (forces by ``F_max``, angles by 1 mrad, rates
-by 10 mrad/s) so OSQP's tolerances mean the same thing on every block. Every matrix entry that
+by 10 mrad/s, line torques by 10 N·m, their rates by 1000 N·m/s) and each dynamics row by its
+state's scale, so OSQP's tolerances mean the same thing on every block. Every matrix entry that
 can ever be non-zero is stored, so a new window only changes the values (``update(Px=, Ax=)``).
 """
 
@@ -44,9 +48,10 @@ FORCE_SCALE_NOTE = "forces scaled by F_max"
 ANGLE_SCALE_RAD = 1e-3
 RATE_SCALE_RAD_S = 1e-2
 SLACK_SCALE_N = 1.0
-STATE_SIZE = 8  # per knot: dq (2), dv (2), F_c (4)
+TORQUE_SCALE_NM = 10.0
+TORQUE_RATE_SCALE_NM_S = 1e3
 ROW_GROUPS = ("dynamics", "force", "motor", "torque", "state", "cone", "slack")
-ROWS_PER_KNOT = {"dynamics": STATE_SIZE, "force": 4, "motor": 1, "torque": 2, "state": 4, "cone": 2, "slack": 1}
+ROWS_PER_KNOT = {"force": 4, "motor": 1, "torque": 2, "state": 4, "cone": 2, "slack": 1}  # dynamics: the state size
 
 
 class SparseTemplate:
@@ -105,11 +110,15 @@ class QpValues:
 
 
 class QpLayout:
-    """Index bookkeeping of the QP for ``knots`` knots (module docstring)."""
+    """Index bookkeeping of the QP for ``knots`` knots and ``state_size`` states a knot (8 or 12; module docstring)."""
 
-    def __init__(self, knots: int, force_scale_N: float):
-        N, S = knots, STATE_SIZE
+    def __init__(self, knots: int, force_scale_N: float, state_size: int = 8):
+        if state_size not in (8, 12):
+            raise ValueError(f"state_size = {state_size!r} must be 8 or 12")
+        N, S = knots, state_size
         self.knots = N
+        self.state_size = S
+        self.rows_per_knot = {"dynamics": S, **ROWS_PER_KNOT}
         self.n_force = 4 * N
         self.n_state = S * N
         self.n_var = (4 + S + 1) * N
@@ -117,10 +126,11 @@ class QpLayout:
         self.state_cols = 4 * N + np.arange(S * N).reshape(N, S)
         self.slack_cols = (4 + S) * N + np.arange(N)
         angles_rates = [ANGLE_SCALE_RAD, ANGLE_SCALE_RAD, RATE_SCALE_RAD_S, RATE_SCALE_RAD_S]
+        line = [TORQUE_SCALE_NM] * 2 + [TORQUE_RATE_SCALE_NM_S] * 2 if S == 12 else []
         self.scale = np.concatenate(
             [
                 np.full(4 * N, force_scale_N),
-                np.tile(angles_rates + [force_scale_N] * 4, N),
+                np.tile(angles_rates + line + [force_scale_N] * 4, N),
                 np.full(N, SLACK_SCALE_N),
             ]
         )
@@ -128,22 +138,22 @@ class QpLayout:
         start = 0
         for group in ROW_GROUPS:
             self.row_start[group] = start
-            start += ROWS_PER_KNOT[group] * N
+            start += self.rows_per_knot[group] * N
         self.n_row = start
 
     def rows(self, group: str) -> np.ndarray:
         """(N, r) row indices of a group."""
-        r = ROWS_PER_KNOT[group]
+        r = self.rows_per_knot[group]
         return self.row_start[group] + np.arange(r * self.knots).reshape(self.knots, r)
 
     def shift_variables(self, z: np.ndarray, steps: int) -> np.ndarray:
         """``z`` moved ``steps`` knots earlier per block, the last knot repeated (warm start)."""
-        N, S = self.knots, STATE_SIZE
+        N, S = self.knots, self.state_size
         return self._shift(z, steps, [(0, 4), (4 * N, S), ((4 + S) * N, 1)])
 
     def shift_rows(self, y: np.ndarray, steps: int) -> np.ndarray:
         """Dual vector moved ``steps`` knots earlier per row group, the last knot repeated."""
-        return self._shift(y, steps, [(self.row_start[g], ROWS_PER_KNOT[g]) for g in ROW_GROUPS])
+        return self._shift(y, steps, [(self.row_start[g], self.rows_per_knot[g]) for g in ROW_GROUPS])
 
     def _shift(self, vector: np.ndarray, steps: int, blocks: list[tuple[int, int]]) -> np.ndarray:
         out = np.array(vector, dtype=float, copy=True)

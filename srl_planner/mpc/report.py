@@ -1,0 +1,59 @@
+"""What the receding-horizon controller did over one run: its re-solves and fallbacks."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["MpcReport", "MpcSolve"]
+
+
+@dataclass(frozen=True)
+class MpcSolve:
+    """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back."""
+
+    t_s: float
+    status: str
+    iterations: int
+    solve_time_s: float
+    fallback: bool
+
+
+@dataclass(frozen=True)
+class MpcReport:
+    """What the controller did over one run.
+
+    Attributes:
+        solves: every re-solve, in time order.
+        fallbacks: how many solves fell back to the previous plan's shifted input.
+        fallback_times_s: when [s].
+        off_wall_s: time [s] the load cell read no force, the plan's torques applied instead.
+    """
+
+    solves: tuple[MpcSolve, ...]
+    off_wall_s: float = 0.0
+
+    @property
+    def fallbacks(self) -> int:
+        """Number of solves that fell back."""
+        return sum(s.fallback for s in self.solves)
+
+    @property
+    def fallback_times_s(self) -> tuple[float, ...]:
+        """Times [s] of the solves that fell back."""
+        return tuple(s.t_s for s in self.solves if s.fallback)
+
+    def to_json(self) -> dict:
+        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", ...}``."""
+        times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
+        iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
+        return {
+            "solves": len(self.solves),
+            "fallbacks": self.fallbacks,
+            "fallback_times_s": list(self.fallback_times_s),
+            "solve_median_s": float(np.median(times)),
+            "solve_p99_s": float(np.percentile(times, 99)),
+            "osqp_iterations_median": float(np.median(iters)),
+            "off_wall_s": self.off_wall_s,
+        }
