@@ -205,7 +205,7 @@ def test_osqp_solution_matches_a_dense_solver(arm, hold_plan, seed, fidelity):
     dx0 = rng.normal(0.0, [2e-3, 2e-3, 2e-2, 2e-2])
     clutch = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
     before = problem.force_ref[0] + rng.uniform(0.0, 30.0, 4)
-    line = np.r_[small.plan.line_torque[0] + rng.normal(0.0, 1.0, 2), rng.normal(0.0, 100.0, 2)]
+    line = np.r_[rng.normal(0.0, 3e-4, 4), rng.normal(0.0, 3e-3, 4)]  # stretches [m], velocities [m/s]
     actuator = np.r_[line, clutch] if lines.compliant else clutch
     values = problem.values(0, dx0, actuator, disturbance, before, 0.5)
     solver = osqp.OSQP()

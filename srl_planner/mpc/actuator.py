@@ -16,21 +16,19 @@ cylinder drives one joint), ``M_l = m1 + m2``, ``b_l = b1 + b2``:
   enters Pinocchio as ``model.armature`` (CRBA adds it to the diagonal of ``M``, RNEA adds
   ``armature * a``, ABA and ``computeRNEADerivatives``' ``M`` follow; its ``dtau/dq`` and
   ``dtau/dv`` do not change), the damping as ``-D v``.
-* ``COMPLIANT`` (default): only ``k1`` rigid (its ``m1`` mode, 88 Hz on the arm, is above the
-  MPC's 50 Hz Nyquist). The lines' own mode ``M_l`` on ``k2`` is not: about 26 Hz,
-  ``zeta`` ~0.1 (``sqrt(k2 / M_l)``; the plant's eigenvalues at the panel posture: 25.0-27.1 Hz),
-  so the rigid model's line torque leads the plant's by a lightly damped 26 Hz mode. Per
-  cylinder the line mass at ``x`` with stretch ``e = x - x3``::
+* ``COMPLIANT`` (default): the plant's line equations, both springs. The rigid model is not
+  what the plant does below 50 Hz: the lines' own mode, ``M_l`` on ``k2``, is at about 26 Hz,
+  ``zeta`` ~0.1 (``sqrt(k2 / M_l)``; the plant's eigenvalues at the panel posture: 25.0-27.1 Hz;
+  the ``m1`` mode on ``k1`` at 88 Hz), so the rigid lines' torque leads the plant's. Per
+  cylinder, stretches ``e1 = x1 - x2``, ``e2 = x2 - x3`` and velocities ``w1``, ``w2``::
 
-      M_l x'' = F_c - b_l x' - k2 e,       F_line = k2 e,       tau = B F_line = T
+      e1' = w1 - w2,   e2' = w2 - x3',   m1 w1' = F_c - k1 e1 - b1 w1,   m2 w2' = k1 e1 - k2 e2 - b2 w2
 
-  and for the MPC, per joint, the line torque ``T = k2 B e`` and its rate ``S = T'`` (the
-  common mode of a joint's two lines moves no joint and is left out)::
-
-      S' = (k2 / M_l) (B F_c - T - b_l G qdot) - (b_l / M_l) S - k2 G qddot
-
-  with the arm alone (no armature) driven by ``T``. Static: ``T = B F_c``; ``k2`` to infinity:
-  ``T = B F_c - b_l G qdot - M_l G qddot`` (the rigid model).
+  and the line force on the pulley ``k2 e2``. The equations are the same for every cylinder and
+  linear, so the differences of a joint's two cylinders (``+`` minus ``-``: ``D = B / r``) obey
+  them with ``D F_c`` as the force and ``D x3 = 2 r q``; the MPC keeps these 8 differential
+  states (the common mode of a joint's two lines moves no joint), the arm alone (no armature)
+  driven by ``tau = r k2 D e2``.
 * ``IDEAL``: the actuator of ``PlantOptions(ideal_lines=True)``: massless, undamped lines that
   apply the command at once (``F_c = F_cmd``, ``tau = B F_cmd``).
 
@@ -48,10 +46,10 @@ from scipy.linalg import expm
 
 from ..actuation.hydraulics import HydraulicChain
 from ..core.errors import InputError
-from ..core.params import SrlParams
+from ..core.params import LineParams, SrlParams
 from ..model.arm import Arm
 
-__all__ = ["LineFidelity", "LineActuator", "ArmWithLines", "ActuatorObserver"]
+__all__ = ["LineFidelity", "LineActuator", "ArmWithLines", "ActuatorObserver", "line_matrix"]
 
 
 class LineFidelity(enum.StrEnum):
@@ -68,58 +66,58 @@ class LineActuator:
 
     Attributes:
         torque_map_m: ``B`` (2 rows of 4) [m]: joint torque per cylinder force.
-        moving_mass_kg: ``M_l = m1 + m2`` of one line, reflected to the output [kg] (Table 1).
-        damping_Ns_m: ``b_l = b1 + b2`` of one line, reflected to the output [N·s/m] (Table 1).
-        clutch_time_constant_s: ``tau_c`` [s] (Table 1); 0 for ``IDEAL``.
-        stiffness_N_m: ``k2`` [N/m] (Table 1), used by ``COMPLIANT``.
+        line: the Table 1 line (masses, springs, dampers, clutch lag), reflected to the output.
         fidelity: :class:`LineFidelity`.
     """
 
     torque_map_m: tuple[tuple[float, ...], ...]
-    moving_mass_kg: float
-    damping_Ns_m: float
-    clutch_time_constant_s: float
-    stiffness_N_m: float
+    line: LineParams
     fidelity: LineFidelity
 
     def __post_init__(self) -> None:
-        for name in ("moving_mass_kg", "damping_Ns_m", "clutch_time_constant_s", "stiffness_N_m"):
-            value = float(getattr(self, name))
-            if not (np.isfinite(value) and value >= 0.0):
-                raise InputError(f"LineActuator.{name} = {value!r} must be finite and >= 0")
         if np.shape(self.torque_map_m) != (2, 4):
-            raise InputError(f"LineActuator.torque_map_m must be 2 rows of 4, got shape {np.shape(self.torque_map_m)}")
-        positive = ("moving_mass_kg", "clutch_time_constant_s", "stiffness_N_m")
-        if self.fidelity is LineFidelity.COMPLIANT and min(getattr(self, n) for n in positive) <= 0.0:
-            raise InputError("LineActuator: compliant lines need a moving mass, a clutch lag and a stiffness > 0")
-        if self.fidelity is LineFidelity.RIGID and self.clutch_time_constant_s <= 0.0:
-            raise InputError("LineActuator: rigid lines need a clutch lag > 0 (IDEAL applies the command at once)")
+            shape = np.shape(self.torque_map_m)
+            raise InputError(f"LineActuator.torque_map_m must be 2 rows of 4, got shape {shape}")
+        if not isinstance(self.fidelity, LineFidelity):
+            allowed = [f.value for f in LineFidelity]
+            raise InputError(f"LineActuator.fidelity = {self.fidelity!r} must be one of {allowed}")
 
     @classmethod
     def from_params(cls, params: SrlParams, fidelity: LineFidelity = LineFidelity.COMPLIANT) -> LineActuator:
         """The Table 1 lines of ``params`` on its chain's pulleys, modelled as ``fidelity``."""
-        fidelity = LineFidelity(fidelity)
         B = HydraulicChain.from_params(params).B
-        line = params.line
-        ideal = fidelity is LineFidelity.IDEAL
-        return cls(
-            torque_map_m=tuple(tuple(float(x) for x in row) for row in B),
-            moving_mass_kg=0.0 if ideal else line.m1_kg + line.m2_kg,
-            damping_Ns_m=0.0 if ideal else line.b1_Ns_m + line.b2_Ns_m,
-            clutch_time_constant_s=0.0 if ideal else line.clutch_time_constant_s,
-            stiffness_N_m=line.k2_N_m,
-            fidelity=fidelity,
-        )
+        return cls(tuple(tuple(float(x) for x in row) for row in B), params.line, LineFidelity(fidelity))
+
+    @property
+    def moving_mass_kg(self) -> float:
+        """``M_l = m1 + m2`` of one line [kg] (0 for ``IDEAL``)."""
+        return 0.0 if self.ideal else self.line.m1_kg + self.line.m2_kg
+
+    @property
+    def damping_Ns_m(self) -> float:
+        """``b_l = b1 + b2`` of one line [N·s/m] (0 for ``IDEAL``)."""
+        return 0.0 if self.ideal else self.line.b1_Ns_m + self.line.b2_Ns_m
+
+    @property
+    def clutch_time_constant_s(self) -> float:
+        """``tau_c`` [s] (0 for ``IDEAL``)."""
+        return 0.0 if self.ideal else self.line.clutch_time_constant_s
 
     @property
     def compliant(self) -> bool:
-        """Whether the line torque and its rate are states (``COMPLIANT``)."""
+        """Whether the lines' stretches and velocities are states (``COMPLIANT``)."""
         return self.fidelity is LineFidelity.COMPLIANT
 
     @property
     def line_states(self) -> int:
-        """States of the line mode in the MPC: ``T`` and ``S`` per joint (4) or none."""
-        return 4 if self.compliant else 0
+        """States of the lines in the MPC: ``D e1, D e2, D w1, D w2`` per joint (8) or none."""
+        return 8 if self.compliant else 0
+
+    @property
+    def difference(self) -> np.ndarray:
+        """(2, 4) ``D = B / r``: a joint's ``+`` cylinder minus its ``-`` one."""
+        B = self.B
+        return B / np.abs(B).max(axis=1, keepdims=True)
 
     @property
     def armature_kg_m2(self) -> np.ndarray:
@@ -191,60 +189,75 @@ class ArmWithLines:
 
 
 class ActuatorObserver:
-    """Estimate of the clutch forces (and the line torque and its rate) from the commands sent.
+    """Estimate of the clutch forces (and the lines' stretches and velocities) from the commands sent.
 
-    Per cylinder the lag and, for ``COMPLIANT`` lines, the line mass (module docstring) run on
-    the clutch command held over the tick (exact: the command is held) and the measured joint
+    Per cylinder the lag and, for ``COMPLIANT`` lines, the line (module docstring) run on the
+    clutch command held over the tick (exact: the command is held) and the measured joint
     velocity at the tick's start (``x3' = B^T v``, held). Started from the measured pressures
-    times the slave area, every line in static equilibrium (``F_c = F_line``, ``e = F / k2``,
-    ``x' = x3'``): how every run starts, and what is left when a tick's command is unknown.
+    times the slave area, every line in static equilibrium (``F_c = k1 e1 = k2 e2``,
+    ``w1 = w2 = x3'``): how every run starts, and what is left when a tick's command is unknown.
     """
 
     def __init__(self, lines: LineActuator):
         self.lines = lines
         self._B = lines.B
-        self._steps: dict[float, np.ndarray] = {}
-        self.clutch_N = np.zeros(4)
-        self._stretch_m = np.zeros(4)
-        self._velocity_m_s = np.zeros(4)
+        self._steps: dict[int, np.ndarray] = {}
+        self._state = np.zeros((5, 4))  # F_c, e1, e2, w1, w2 per cylinder
+
+    @property
+    def clutch_N(self) -> np.ndarray:
+        """(4,) clutch forces after the lag [N]."""
+        return self._state[0].copy()
 
     def start(self, force_N: np.ndarray, v_rad_s: np.ndarray) -> None:
         """Every line in static equilibrium at cylinder forces ``force_N`` (4,) [N], joints at ``v`` [rad/s]."""
-        self.clutch_N = np.array(force_N, dtype=float)
-        k2 = self.lines.stiffness_N_m
-        self._stretch_m = self.clutch_N / k2 if k2 > 0.0 else np.zeros(4)
-        self._velocity_m_s = self._B.T @ np.asarray(v_rad_s, dtype=float)
+        force = np.array(force_N, dtype=float)
+        line = self.lines.line
+        x3_dot = self._B.T @ np.asarray(v_rad_s, dtype=float)
+        self._state = np.vstack([force, force / line.k1_N_m, force / line.k2_N_m, x3_dot, x3_dot])
 
     def advance(self, dt_s: float, command_N: np.ndarray, v_rad_s: np.ndarray) -> None:
         """Run the model ``dt_s`` [s] with ``command_N`` (4,) [N] held and the joints at ``v_rad_s``."""
-        lines = self.lines
-        if lines.ideal:
-            self.clutch_N = np.array(command_N, dtype=float)
+        if self.lines.ideal:
+            self._state[0] = command_N
             return
         x3_dot = self._B.T @ np.asarray(v_rad_s, dtype=float)
-        step = self._step(float(dt_s))
-        w = np.vstack([self.clutch_N, self._stretch_m, self._velocity_m_s, command_N, x3_dot])  # (5, 4)
-        self.clutch_N, self._stretch_m, self._velocity_m_s = step @ w
+        self._state = self._step(float(dt_s)) @ np.vstack([self._state, command_N, x3_dot])
 
-    def line_torque(self, v_rad_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(T, S)``: line torque on the joints [N·m] and its rate [N·m/s] (``COMPLIANT``; joints at ``v``)."""
-        k2 = self.lines.stiffness_N_m
-        x3_dot = self._B.T @ np.asarray(v_rad_s, dtype=float)
-        return k2 * self._B @ self._stretch_m, k2 * self._B @ (self._velocity_m_s - x3_dot)
+    def line_states(self) -> np.ndarray:
+        """(8,) the MPC's line states: ``D e1, D e2, D w1, D w2`` (``COMPLIANT``, module docstring)."""
+        return (self.lines.difference @ self._state[1:].T).T.ravel()
+
+    def line_torque_Nm(self) -> np.ndarray:
+        """(2,) the lines' torque on the joints [N·m]: ``B k2 e2`` (``COMPLIANT``)."""
+        return self.lines.line.k2_N_m * self._B @ self._state[2]
 
     def _step(self, dt_s: float) -> np.ndarray:
-        """(3, 5) map ``[F_c, e, x', F_cmd, x3'] -> [F_c, e, x']`` over ``dt_s``, the inputs held (cached)."""
+        """(5, 7) map ``[F_c, e1, e2, w1, w2, F_cmd, x3'] -> [F_c, e1, e2, w1, w2]`` over ``dt_s``, inputs held."""
         key = round(dt_s * 1e9)  # [ns]: the ticks' spacing, without its rounding noise
         step = self._steps.get(key)
         if step is None:
-            lines = self.lines
-            rate = 1.0 / lines.clutch_time_constant_s
-            block = np.zeros((5, 5))
-            block[0, [0, 3]] = -rate, rate  # tau_c F_c' = F_cmd - F_c
-            if lines.compliant:
-                M, b, k = lines.moving_mass_kg, lines.damping_Ns_m, lines.stiffness_N_m
-                block[1, [2, 4]] = 1.0, -1.0  # e' = x' - x3'
-                block[2, [0, 1, 2]] = 1.0 / M, -k / M, -b / M  # M_l x'' = F_c - k2 e - b_l x'
-            step = expm(block * dt_s)[:3]
+            line = self.lines.line
+            rate = 1.0 / line.clutch_time_constant_s
+            block = np.zeros((7, 7))
+            block[0, [0, 5]] = -rate, rate  # tau_c F_c' = F_cmd - F_c
+            if self.lines.compliant:
+                block[:5, :] += line_matrix(line)
+            step = expm(block * dt_s)[:5]
             self._steps[key] = step
         return step
+
+
+def line_matrix(line: LineParams) -> np.ndarray:
+    """(5, 7): ``d/dt [F_c, e1, e2, w1, w2]`` of one line per ``[F_c, e1, e2, w1, w2, F_cmd, x3']``, the lag left out.
+
+    The module docstring's equations (Table 1's ``m1, m2, k1, k2, b1, b2``); the same for the
+    differences of two cylinders.
+    """
+    m1, m2, k1, k2, b1, b2 = line.m1_kg, line.m2_kg, line.k1_N_m, line.k2_N_m, line.b1_Ns_m, line.b2_Ns_m
+    A = np.zeros((5, 7))
+    A[1, [3, 4]] = 1.0, -1.0  # e1' = w1 - w2
+    A[2, [4, 6]] = 1.0, -1.0  # e2' = w2 - x3'
+    A[3, [0, 1, 3]] = 1.0 / m1, -k1 / m1, -b1 / m1
+    A[4, [1, 2, 4]] = k1 / m2, -k2 / m2, -b2 / m2
+    return A

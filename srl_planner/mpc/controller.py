@@ -133,7 +133,9 @@ class MpcController:
         self._area = model.chain.slave_area_m2
         self._observer = ActuatorObserver(model.lines)
         ref = problem.force_ref[0]
-        line0 = np.r_[model.plan.line_torque[0], 0.0, 0.0] if model.lines.compliant else np.zeros(0)
+        observer = ActuatorObserver(model.lines)
+        observer.start(ref, np.zeros(2))
+        line0 = observer.line_states() if model.lines.compliant else np.zeros(0)
         first = problem.values(0, np.zeros(4), np.r_[line0, ref], np.zeros((problem.N + 1, ND)), ref, 0.0)
         self._solver = osqp.OSQP()
         self._solver.setup(
@@ -196,8 +198,7 @@ class MpcController:
         self._sent = None
         if not observer.lines.compliant:
             return observer.clutch_N.copy()
-        T, S = observer.line_torque(v)
-        return np.r_[T, S, observer.clutch_N]
+        return np.r_[observer.line_states(), observer.clutch_N]
 
     # -- the tick ---------------------------------------------------------------------------
     def joint_torque_demand(self, measurement) -> np.ndarray:
@@ -299,18 +300,11 @@ class MpcController:
         began = time.perf_counter()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
         layout = problem.layout
-        plan_guess = np.zeros(layout.n_var)  # from the plan: its allocation, no deviation, the lags settled on it
-        window = problem.window(start)
-        plan_guess[layout.force_cols] = problem.force_ref[window[:-1]]
-        plan_guess[layout.state_cols[:, -4:]] = problem.force_ref[window[1:]]
-        if model.lines.compliant:
-            plan_guess[layout.state_cols[:, 4:6]] = model.plan.line_torque[window[1:]]
-        plan_guess /= layout.scale
         warm = self._x is not None
         if warm:
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
         else:  # first solve of a run
-            solver.warm_start(x=plan_guess, y=np.zeros(layout.n_row))
+            solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if warm and not self._solved(result):
@@ -318,7 +312,7 @@ class MpcController:
             # make OSQP report a false infeasibility: one retry from the plan, without duals,
             # from the initial step size
             solver.update_settings(rho=_RHO_START)
-            solver.warm_start(x=plan_guess, y=np.zeros(layout.n_row))
+            solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
             result = solver.solve(raise_error=False)
             iterations += int(result.info.iter)
         elapsed = time.perf_counter() - began
@@ -341,6 +335,21 @@ class MpcController:
                 fallback=not ok,
             )
         )
+
+    def _plan_guess(self, start: int) -> np.ndarray:
+        """Scaled start from the plan: its allocation, no deviation, the lags and lines settled on it."""
+        model, problem = self.model, self.model.problem
+        layout = problem.layout
+        guess = np.zeros(layout.n_var)
+        window = problem.window(start)
+        guess[layout.force_cols] = problem.force_ref[window[:-1]]
+        guess[layout.state_cols[:, -4:]] = problem.force_ref[window[1:]]
+        if model.lines.compliant:  # every line in equilibrium at the plan's allocation
+            settled = ActuatorObserver(model.lines)
+            for k, force in zip(layout.state_cols, problem.force_ref[window[1:]], strict=True):
+                settled.start(force, model.plan.v[window[0]])
+                guess[k[4:-4]] = settled.line_states()
+        return guess / layout.scale
 
     @staticmethod
     def _solved(result) -> bool:

@@ -39,7 +39,7 @@ from scipy.linalg import expm
 
 from ..core.errors import InputError
 from ..model.arm import Arm
-from .actuator import ArmWithLines, LineActuator
+from .actuator import ArmWithLines, LineActuator, line_matrix
 from .options import ContactModel
 
 __all__ = [
@@ -172,7 +172,7 @@ def _damping(arm: Arm | ArmWithLines) -> np.ndarray:
 
 
 def state_size(lines: LineActuator) -> int:
-    """The MPC's state per knot: the arm's (4), the line torque and its rate (4, ``COMPLIANT``), the lags (4)."""
+    """The MPC's state per knot: the arm's (4), the lines' (8, ``COMPLIANT``), the lags (4)."""
     return NX + lines.line_states + 4
 
 
@@ -181,15 +181,16 @@ def discretise(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Exact discretisation over ``dt_s`` [s] of the arm behind its lines: ``(Ad, Bu, c, Ed0, Ed1)``.
 
-    State ``s = (dx, [T, S], F_c)`` (:func:`state_size`; ``T`` [N·m], ``S`` [N·m/s] and the
-    clutch forces ``F_c`` [N] absolute), the arm ``dx' = A dx + B (tau - tau*) + E d`` driven by
-    ``tau = lines.B F_c`` (``RIGID``), ``tau = T`` (``COMPLIANT``, :mod:`~srl_planner.mpc.actuator`'s
-    ``S'``) or ``tau = lines.B F_cmd`` (``IDEAL``), ``tau_c F_c' = F_cmd - F_c``. Zero-order hold
+    State ``s = (dx, [L], F_c)`` (:func:`state_size`; the lines' differential stretches [m] and
+    velocities [m/s] ``L`` and the clutch forces ``F_c`` [N] absolute), the arm
+    ``dx' = A dx + B (tau - tau*) + E d`` driven by ``tau = lines.B F_c`` (``RIGID``),
+    ``tau = r k2 D e2`` (``COMPLIANT``, :mod:`~srl_planner.mpc.actuator`) or ``tau = lines.B F_cmd``
+    (``IDEAL``), ``tau_c F_c' = F_cmd - F_c``. Zero-order hold
     on the commands ``F_cmd``, first-order hold on ``d``::
 
         s+ = Ad s + Bu F_cmd + c + Ed0 d_k + Ed1 (d_{k+1} - d_k)
 
-    ``c`` the reference's constant part (``-B tau*`` and the line mode's reference terms), the
+    ``c`` the reference's constant part (``-B tau*`` and the lines' ``-D x3'*``), the
     disturbance running linearly from ``d_k`` to ``d_{k+1}`` over the interval (a mount offset
     that grows with its velocity is then exact, where a held midpoint value is not: the 40 Hz
     contact mode sees the ramp). From one ``expm`` of the block matrix of ``[s, F_cmd, 1, d_k,
@@ -212,21 +213,20 @@ def discretise(
         block[lag, lag] = -rate * np.eye(4)
         block[lag, cmd : cmd + 4] = rate * np.eye(4)
     if lines.compliant:
-        T, S = slice(n, n + 2), slice(n + 2, n + 4)
-        M, b, k = lines.moving_mass_kg, lines.damping_Ns_m, lines.stiffness_N_m
-        G = B @ B.T
-        block[:n, T] = lin.B
-        block[T, S] = np.eye(2)
-        # S' = (k/M)(B F_c - T - b G v) - (b/M) S - k G a, with a = a* + A_v dx + B_v (T - tau*) + E_v d
-        block[S, lag] = (k / M) * B
-        block[S, T] = -(k / M) * np.eye(2) - k * G @ lin.B[2:]
-        block[S, 2:4] = -(k * b / M) * G
-        block[S, S] = -(b / M) * np.eye(2)
-        block[S, :n] -= k * G @ lin.A[2:]
-        block[S, dis : dis + ND] = -k * G @ lin.E[2:]
-        block[S, one] = -(k * b / M) * G @ np.asarray(v_ref, dtype=float) - k * G @ (
-            lin.acceleration - lin.B[2:] @ np.asarray(tau_ref, dtype=float)
-        )
+        # the lines' differential states (D e1, D e2, D w1, D w2, 2 each) from the one line's matrix
+        D = lines.difference
+        radius = np.diag(np.abs(B).max(axis=1))
+        line = line_matrix(lines.line)
+        x3_dot = D @ B.T  # (D x3)' per joint velocity
+        rows = [slice(n + 2 * i, n + 2 * i + 2) for i in range(4)]
+        for r in range(1, 5):
+            row = rows[r - 1]
+            block[row, lag] += line[r, 0] * D
+            for c in range(1, 5):
+                block[row, rows[c - 1]] += line[r, c] * np.eye(2)
+            block[row, 2:4] += line[r, 6] * x3_dot
+            block[row, one] += line[r, 6] * x3_dot @ np.asarray(v_ref, dtype=float)
+        block[:n, rows[1]] = lin.B @ radius * lines.line.k2_N_m  # tau = r k2 D e2
     elif not lines.ideal:
         block[:n, lag] = lin.B @ B
     phi = expm(block * dt_s)

@@ -5,10 +5,10 @@ Decision vector (before scaling), ``N`` knots::
     z = [u_0 .. u_{N-1} (4 each) | s_1 .. s_N (S each) | e_1 .. e_N (1 each)]
 
 ``u_k`` the four clutch force commands [N] held over knot interval ``k`` (the inputs),
-``s_k = (dx_k, [T_k, S_k], F_c,k)`` the arm's state deviation from the plan [rad, rad/s], for
-compliant lines the line torque on the joints [N·m] and its rate [N·m/s], and the four clutch
+``s_k = (dx_k, [L_k], F_c,k)`` the arm's state deviation from the plan [rad, rad/s], for
+compliant lines their differential stretches [m] and velocities [m/s], and the four clutch
 forces after the lag [N] (:func:`~srl_planner.mpc.linearise.discretise`, ``S`` =
-:func:`~srl_planner.mpc.linearise.state_size`: 12, or 8 for rigid or ideal lines, whose
+:func:`~srl_planner.mpc.linearise.state_size`: 16, or 8 for rigid or ideal lines, whose
 ``F_c`` reach the joints as ``tau = B F_c``, B from
 :class:`~srl_planner.actuation.hydraulics.HydraulicChain`), ``e_k >= 0`` the friction-cone
 slack [N]. Rows, each a group of ``N`` blocks:
@@ -30,7 +30,7 @@ is a convex combination of its start and the commands held since, and the same c
 budget and torque polytope hold for it (its start, the measured state, is inside them). The
 lag's reachable set, a separate rate constraint when the forces themselves were the inputs,
 is now the dynamics. The variables are scaled (forces by ``F_max``, angles by 1 mrad, rates
-by 10 mrad/s, line torques by 10 N·m, their rates by 1000 N·m/s) and each dynamics row by its
+by 10 mrad/s, line stretches by 0.1 mm, line velocities by 1 mm/s) and each dynamics row by its
 state's scale, so OSQP's tolerances mean the same thing on every block. Every matrix entry that
 can ever be non-zero is stored, so a new window only changes the values (``update(Px=, Ax=)``).
 """
@@ -48,8 +48,8 @@ FORCE_SCALE_NOTE = "forces scaled by F_max"
 ANGLE_SCALE_RAD = 1e-3
 RATE_SCALE_RAD_S = 1e-2
 SLACK_SCALE_N = 1.0
-TORQUE_SCALE_NM = 10.0
-TORQUE_RATE_SCALE_NM_S = 1e3
+STRETCH_SCALE_M = 1e-4
+LINE_VELOCITY_SCALE_M_S = 1e-3
 ROW_GROUPS = ("dynamics", "force", "motor", "torque", "state", "cone", "slack")
 ROWS_PER_KNOT = {"force": 4, "motor": 1, "torque": 2, "state": 4, "cone": 2, "slack": 1}  # dynamics: the state size
 
@@ -110,11 +110,11 @@ class QpValues:
 
 
 class QpLayout:
-    """Index bookkeeping of the QP for ``knots`` knots and ``state_size`` states a knot (8 or 12; module docstring)."""
+    """Index bookkeeping of the QP for ``knots`` knots and ``state_size`` states a knot (8 or 16; module docstring)."""
 
     def __init__(self, knots: int, force_scale_N: float, state_size: int = 8):
-        if state_size not in (8, 12):
-            raise ValueError(f"state_size = {state_size!r} must be 8 or 12")
+        if state_size not in (8, 16):
+            raise ValueError(f"state_size = {state_size!r} must be 8 or 16")
         N, S = knots, state_size
         self.knots = N
         self.state_size = S
@@ -126,7 +126,7 @@ class QpLayout:
         self.state_cols = 4 * N + np.arange(S * N).reshape(N, S)
         self.slack_cols = (4 + S) * N + np.arange(N)
         angles_rates = [ANGLE_SCALE_RAD, ANGLE_SCALE_RAD, RATE_SCALE_RAD_S, RATE_SCALE_RAD_S]
-        line = [TORQUE_SCALE_NM] * 2 + [TORQUE_RATE_SCALE_NM_S] * 2 if S == 12 else []
+        line = [STRETCH_SCALE_M] * 4 + [LINE_VELOCITY_SCALE_M_S] * 4 if S == 16 else []
         self.scale = np.concatenate(
             [
                 np.full(4 * N, force_scale_N),
