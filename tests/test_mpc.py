@@ -309,11 +309,11 @@ def test_applied_input_never_exceeds_a_hard_limit_in_the_simulation(arm, disturb
 
 @pytest.mark.parametrize("seed", [3, 4])
 def test_mpc_band_narrower_than_open_loop_under_unplanned_motion(disturbed_runs, seed):
-    """With the actuator the MPC models (ideal lines: force commands applied at once), its band beats open loop's."""
-    runs = disturbed_runs[seed, True]
+    """On the Table 1 lines (lags, line modes: what the MPC now models), its band beats open loop's by a third."""
+    runs = disturbed_runs[seed, False]
     late = runs["mpc"].reference.t_s >= SETTLE_S
     width = {name: np.ptp(runs[name].error_N[late]) for name in ("mpc", "open_loop")}
-    assert width["mpc"] < width["open_loop"]
+    assert width["mpc"] < 0.67 * width["open_loop"]
 
 
 def test_infeasible_qp_falls_back_and_says_so(arm, q_hold, model):
@@ -346,4 +346,6 @@ def test_options_are_validated():
         MpcOptions(horizon_s=float("nan"))
     with pytest.raises(InputError, match="mpc.rate_Hz"):
         MpcOptions(rate_Hz=2000.0)
+    with pytest.raises(InputError, match="mpc.acceleration_memory_s"):
+        MpcOptions(acceleration_memory_s=0.0)
     assert MpcOptions(horizon_s=0.3, knots=30).dt_s == pytest.approx(0.01)

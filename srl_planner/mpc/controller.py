@@ -46,6 +46,7 @@ exceeds a joint limit the command is the allocation of the clipped torque instea
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -270,10 +271,16 @@ class MpcController:
         N = self.options.knots
         tau = self._dt * np.arange(N + 1)[:, None]
         d = np.zeros((N + 1, ND))
-        if self.options.predict_acceleration:
+        memory = self.options.acceleration_memory_s
+        if self.options.predict_acceleration and math.isinf(memory):
             d[:, 0:2] = dm + dmd * tau + 0.5 * dma * tau**2
             d[:, 2:4] = dmd + dma * tau
             d[:, 4:6] = dma
+        elif self.options.predict_acceleration:  # the acceleration fades: dma exp(-tau / memory)
+            fade = np.exp(-tau / memory)
+            d[:, 0:2] = dm + dmd * tau + dma * memory**2 * (fade - 1.0 + tau / memory)
+            d[:, 2:4] = dmd + dma * memory * (1.0 - fade)
+            d[:, 4:6] = dma * fade
         else:
             d[:, 0:2] = dm + dmd * tau
             d[:, 2:4] = dmd

@@ -79,8 +79,13 @@ class MpcOptions:
         force_bias_time_constant_s: time constant [s] of the low-pass estimate of the measured
             minus the modelled contact force (offset-free tracking of a contact the model gets
             slightly wrong); 0 disables it.
-        predict_acceleration: extrapolate the measured unplanned mount motion at constant
+        predict_acceleration: extrapolate the measured unplanned mount motion with its
             acceleration over the horizon (``False``: constant velocity).
+        acceleration_memory_s: with ``predict_acceleration``, the time constant [s] over which
+            the predicted acceleration fades (``dma exp(-t / memory)``; ``inf``: held constant).
+            Tuning: 40 ms, of 20, 40, 80 ms and held, gave the narrowest band on the Table 1
+            lines (the MPC acts one clutch lag and line mode ahead, where the acceleration of the
+            0.1-2 Hz motion has partly changed; held over the 0.2 s horizon it overshoots).
     """
 
     horizon_s: float = 0.2
@@ -91,7 +96,8 @@ class MpcOptions:
     eps_abs: float = 1e-5
     eps_rel: float = 1e-5
     force_bias_time_constant_s: float = 0.02
-    predict_acceleration: bool = False
+    predict_acceleration: bool = True
+    acceleration_memory_s: float = 0.04
 
     def __post_init__(self) -> None:
         _check("horizon_s", self.horizon_s, *HORIZON_RANGE_S)
@@ -104,6 +110,9 @@ class MpcOptions:
         _check("eps_abs", self.eps_abs, 0.0, 1.0, lo_open=True)
         _check("eps_rel", self.eps_rel, 0.0, 1.0, lo_open=True)
         _check("force_bias_time_constant_s", self.force_bias_time_constant_s, 0.0, 10.0)
+        memory = float(self.acceleration_memory_s)
+        if not (memory > 0.0 and (math.isfinite(memory) or memory == math.inf)):
+            raise InputError(f"mpc.acceleration_memory_s = {self.acceleration_memory_s!r} must be > 0 [s] (inf: held)")
         if not isinstance(self.weights, MpcWeights):
             raise InputError(f"mpc.weights must be an MpcWeights, got {type(self.weights).__name__}")
 
