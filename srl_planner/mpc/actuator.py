@@ -28,7 +28,9 @@ cylinder drives one joint), ``M_l = m1 + m2``, ``b_l = b1 + b2``:
   linear, so the differences of a joint's two cylinders (``+`` minus ``-``: ``D = B / r``) obey
   them with ``D F_c`` as the force and ``D x3 = 2 r q``; the MPC keeps these 8 differential
   states (the common mode of a joint's two lines moves no joint), the arm alone (no armature)
-  driven by ``tau = r k2 D e2``.
+  driven by ``tau = r k2 D e2``. These are the plant's line equations
+  (:meth:`~srl_planner.simulation.plant.CoupledArm.linear_matrix`) in stretch coordinates, the
+  MPC's prediction checked against the plant in ``tests/test_mpc_lines.py``.
 * ``IDEAL``: the actuator of ``PlantOptions(ideal_lines=True)``: massless, undamped lines that
   apply the command at once (``F_c = F_cmd``, ``tau = B F_cmd``).
 

@@ -11,7 +11,7 @@ by every run); :class:`MpcController` is one run's controller: it implements the
 Every tick it updates the estimate of the normal-force bias (measured load-cell force
 minus the model's force at the measured state, low-passed) and the estimate of the lines'
 states the QP starts from (:class:`~srl_planner.mpc.actuator.ActuatorObserver`): the four
-clutch forces ``F_c`` after the lag and, for compliant lines, the line torque and its rate.
+clutch forces ``F_c`` after the lag and, for compliant lines, the lines' stretches and velocities.
 The estimate is the lag model ``tau_c F_c' = F_cmd - F_c`` (and the line mass on ``k2``) run on
 the controller's own commands and the measured joint velocity, exact over a tick of held
 command, started from the measured pressures times the slave area at a run's first tick (the
@@ -134,9 +134,8 @@ class MpcController:
         self._area = model.chain.slave_area_m2
         self._observer = ActuatorObserver(model.lines)
         ref = problem.force_ref[0]
-        observer = ActuatorObserver(model.lines)
-        observer.start(ref, np.zeros(2))
-        line0 = observer.line_states() if model.lines.compliant else np.zeros(0)
+        self._observer.start(ref, np.zeros(2))  # a placeholder instance for the setup; reset() restarts it
+        line0 = self._observer.line_states() if model.lines.compliant else np.zeros(0)
         first = problem.values(0, np.zeros(4), np.r_[line0, ref], np.zeros((problem.N + 1, ND)), ref, 0.0)
         self._solver = osqp.OSQP()
         self._solver.setup(
@@ -188,7 +187,7 @@ class MpcController:
         return self._observer.clutch_N.copy() if self._started else None
 
     def _actuator_state(self, t: float, measurement) -> np.ndarray:
-        """The lines' state now (module docstring): ``[T, S,] F_c`` as the QP's state orders it."""
+        """The lines' state now (module docstring): ``[D e1, D e2, D w1, D w2,] F_c`` as the QP's state orders it."""
         observer = self._observer
         v = np.asarray(measurement.v, dtype=float)
         if self._sent is None or not self._started:

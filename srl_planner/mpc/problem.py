@@ -135,7 +135,7 @@ class MpcProblem:
             start: grid index of knot 0 (now).
             dx0: (4,) measured arm state minus the plan's [rad, rad/s].
             actuator_state: (S - 4,) the lines' states now (their estimate): for compliant lines
-                the line torque [N·m] and its rate [N·m/s], then the clutch forces after the lag [N].
+                the lines' differential stretches [m] and velocities [m/s], then the clutch forces after the lag [N].
             disturbance: (N + 1, ND) predicted disturbance ``d`` at knots ``0..N`` (module
                 :mod:`~srl_planner.mpc.linearise`).
             command_before_N: (4,) the clutch commands sent last [N] (``u_{-1}`` of the smoothing cost).
@@ -216,7 +216,7 @@ class MpcProblem:
     def unscale(self, z_scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A scaled solution's (commands (N, 4) [N], states (N, S), slacks (N,) [N]).
 
-        The states: the arm's deviations, the line torque and its rate (compliant lines), the clutch forces.
+        The states: the arm's deviations, the lines' stretches and velocities (compliant lines), the clutch forces.
         """
         z = z_scaled * self.layout.scale
         L = self.layout
