@@ -22,7 +22,9 @@ hide the unplanned motion's).
 Prints one JSON line: ``{"mpc": {knots, horizon_s, rate_Hz, solve_median_s, solve_p99_s,
 osqp_iterations_median, ...}, "comparison": {controller: {band_N, band_width_median_N, rms_N,
 min_force_N, contact_lost_runs, peak_pressure_Pa, limits_exceeded_runs, ...}}, ...}`` (solve
-times: OSQP ``update`` + ``solve`` of every re-solve; ``steady_*`` leave out each run's first
+times: OSQP ``update`` + ``solve`` of every re-solve, wall clock and ``solve_cpu_*`` the process's
+CPU time over the same calls (on a shared machine the wall clock also counts the waits for a
+core); ``steady_*`` leave out each run's first
 solve, which starts from the plan rather than from a previous solution; ``load_average``: the
 machine's 1-minute load at the start and the end, next to the timings).
 """
@@ -149,7 +151,7 @@ def _one(seed: int) -> dict:
             "sim_s": elapsed,
         }
         if report is not None:
-            out[name]["solves"] = [(x.solve_time_s, x.iterations, x.fallback) for x in report.solves]
+            out[name]["solves"] = [(x.solve_time_s, x.iterations, x.fallback, x.cpu_time_s) for x in report.solves]
     return out
 
 
@@ -220,6 +222,8 @@ def main() -> None:
             "osqp_iterations_p99": float(np.percentile([x[1] for x in solves], 99)),
             "line_model": _STATE["model"].lines.fidelity.value,
             "rate_Hz": options.rate_Hz,
+            "solve_cpu_median_s": float(np.median([x[3] for x in solves])),
+            "solve_cpu_p99_s": float(np.percentile([x[3] for x in solves], 99)),
             "steady_solve_median_s": float(np.median([x[0] for x in steady])),
             "steady_solve_p99_s": float(np.percentile([x[0] for x in steady], 99)),
             "solve_max_s": float(times.max()),

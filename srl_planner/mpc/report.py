@@ -11,13 +11,19 @@ __all__ = ["MpcReport", "MpcSolve"]
 
 @dataclass(frozen=True)
 class MpcSolve:
-    """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back."""
+    """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back.
+
+    ``solve_time_s`` is wall time (OSQP ``update`` + ``solve``); ``cpu_time_s`` the process's CPU
+    time over the same calls, which on a shared machine leaves out the time the process waited
+    for a core.
+    """
 
     t_s: float
     status: str
     iterations: int
     solve_time_s: float
     fallback: bool
+    cpu_time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -45,9 +51,10 @@ class MpcReport:
         return tuple(s.t_s for s in self.solves if s.fallback)
 
     def to_json(self) -> dict:
-        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", ...}``."""
+        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", "solve_cpu_*", ...}``."""
         times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
         iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
+        cpu = np.array([s.cpu_time_s for s in self.solves]) if self.solves else np.zeros(1)
         return {
             "solves": len(self.solves),
             "fallbacks": self.fallbacks,
@@ -55,5 +62,7 @@ class MpcReport:
             "solve_median_s": float(np.median(times)),
             "solve_p99_s": float(np.percentile(times, 99)),
             "osqp_iterations_median": float(np.median(iters)),
+            "solve_cpu_median_s": float(np.median(cpu)),
+            "solve_cpu_p99_s": float(np.percentile(cpu, 99)),
             "off_wall_s": self.off_wall_s,
         }
