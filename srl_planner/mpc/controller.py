@@ -9,7 +9,17 @@ by every run); :class:`MpcController` is one run's controller: it implements the
 ``mount_velocity_m_s``, ``mount_acceleration_m_s2``.
 
 Every tick it updates the estimate of the normal-force bias (measured load-cell force
-minus the model's force at the measured state, low-passed). At ``rate_Hz`` it re-solves:
+minus the model's force at the measured state, low-passed) and the estimate of the lines'
+states the QP starts from (:class:`~srl_planner.mpc.actuator.ActuatorObserver`): the four
+clutch forces ``F_c`` after the lag and, for compliant lines, the lines' stretches and velocities.
+The estimate is the lag model ``tau_c F_c' = F_cmd - F_c`` (and the line mass on ``k2``) run on
+the controller's own commands and the measured joint velocity, exact over a tick of held
+command, started from the measured pressures times the slave area at a run's first tick (the
+plan starts with the lines in equilibrium, where the pressure is ``F_c``) and after any tick
+whose command the controller did not send. The lag is deterministic and its commands known,
+so the model run is exact for it; the pressure is not ``F_c`` once the arm moves
+(``k1 (x1 - x2) = F_c - m1 v1' - b1 v1``: the line modes' ripple and the clutch side's
+damping) and would inject those into the QP's start. At ``rate_Hz`` it re-solves:
 the unplanned mount motion (measured minus planned) is extrapolated over the horizon,
 the QP of the window is written into the OSQP workspace set up once (``update`` of
 ``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
@@ -36,8 +46,8 @@ exceeds a joint limit the command is the allocation of the clipped torque instea
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import osqp
@@ -45,63 +55,15 @@ import osqp
 from ..actuation.hydraulics import HydraulicChain
 from ..core.params import SrlParams
 from ..model.arm import Arm
+from .actuator import ActuatorObserver, LineActuator
 from .linearise import ND, LinearisedPlan, nonlinear_residual
 from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
+from .report import MpcReport, MpcSolve
 
-__all__ = ["MpcModel", "MpcController", "MpcReport", "MpcSolve"]
+__all__ = ["MpcModel", "MpcController"]
 
 _RHO_START = 0.1  # OSQP's default initial step size rho, restored for a retry
-
-
-@dataclass(frozen=True)
-class MpcSolve:
-    """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back."""
-
-    t_s: float
-    status: str
-    iterations: int
-    solve_time_s: float
-    fallback: bool
-
-
-@dataclass(frozen=True)
-class MpcReport:
-    """What the controller did over one run.
-
-    Attributes:
-        solves: every re-solve, in time order.
-        fallbacks: how many solves fell back to the previous plan's shifted input.
-        fallback_times_s: when [s].
-        off_wall_s: time [s] the load cell read no force, the plan's torques applied instead.
-    """
-
-    solves: tuple[MpcSolve, ...]
-    off_wall_s: float = 0.0
-
-    @property
-    def fallbacks(self) -> int:
-        """Number of solves that fell back."""
-        return sum(s.fallback for s in self.solves)
-
-    @property
-    def fallback_times_s(self) -> tuple[float, ...]:
-        """Times [s] of the solves that fell back."""
-        return tuple(s.t_s for s in self.solves if s.fallback)
-
-    def to_json(self) -> dict:
-        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", ...}``."""
-        times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
-        iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
-        return {
-            "solves": len(self.solves),
-            "fallbacks": self.fallbacks,
-            "fallback_times_s": list(self.fallback_times_s),
-            "solve_median_s": float(np.median(times)),
-            "solve_p99_s": float(np.percentile(times, 99)),
-            "osqp_iterations_median": float(np.median(iters)),
-            "off_wall_s": self.off_wall_s,
-        }
 
 
 class MpcModel:
@@ -116,6 +78,9 @@ class MpcModel:
         friction: the task's Coulomb coefficient (used when ``contact`` is not given).
         span_s: (start, end) [s] of the plan the controller will run over (default: all of it;
             the linearisation costs about a millisecond a knot).
+        lines: the actuator the MPC predicts with (default: the Table 1 lines of ``params``
+            with their ``k2`` mode, :meth:`LineActuator.from_params`; ``LineFidelity.RIGID`` or
+            ``IDEAL`` for the rigid lines or lines that apply the command at once).
     """
 
     def __init__(
@@ -128,20 +93,26 @@ class MpcModel:
         contact: ContactModel | None = None,
         friction: float = 0.5,
         span_s: tuple[float, float] | None = None,
+        lines: LineActuator | None = None,
     ):
         params = params or arm.params
         options = MpcOptions() if options is None else options
         self.arm, self.options, self.params = arm, options, params
         self.contact = contact or ContactModel.from_params(params, friction)
         self.chain = HydraulicChain.from_params(params)
-        self.plan = LinearisedPlan(arm, trajectory, self.contact, options.dt_s, tail_s=options.horizon_s, span_s=span_s)
-        self.problem = MpcProblem(self.plan, self.chain, arm, options, params.line.clutch_time_constant_s)
+        self.lines = lines or LineActuator.from_params(params)
+        self.plan = LinearisedPlan(
+            arm, trajectory, self.contact, options.dt_s, tail_s=options.horizon_s, span_s=span_s, lines=self.lines
+        )
+        self.problem = MpcProblem(self.plan, self.chain, arm, options)
         p = self.plan
         # every reference quantity the ticks interpolate, side by side: (K, 16)
-        self._reference = np.hstack([p.q, p.v, p.force, p.mount_offset, p.mount_velocity, p.mount_acceleration, p.tau])
+        self._reference = np.hstack(
+            [p.q, p.v, p.force, p.mount_offset, p.mount_velocity, p.mount_acceleration, p.line_torque]
+        )
 
     def reference(self, t_s: float) -> np.ndarray:
-        """(16,) plan at ``t_s`` [s]: q, v, force, mount offset, velocity, acceleration, tau (linear)."""
+        """(16,) plan at ``t_s`` [s]: q, v, force, mount offset, velocity, acceleration, line torque (linear)."""
         p = self.plan
         x = (min(max(t_s, p.t[0]), p.t[-1]) - p.t[0]) / p.dt_s
         i = min(int(x), len(p) - 2)
@@ -161,7 +132,11 @@ class MpcController:
         self._dt = model.plan.dt_s
         self._period = 1.0 / self.options.rate_Hz
         self._area = model.chain.slave_area_m2
-        first = problem.values(0, np.zeros(4), np.zeros((problem.N + 1, ND)), model.problem.force_ref[0], 0.0)
+        self._observer = ActuatorObserver(model.lines)
+        ref = problem.force_ref[0]
+        self._observer.start(ref, np.zeros(2))  # a placeholder instance for the setup; reset() restarts it
+        line0 = self._observer.line_states() if model.lines.compliant else np.zeros(0)
+        first = problem.values(0, np.zeros(4), np.r_[line0, ref], np.zeros((problem.N + 1, ND)), ref, 0.0)
         self._solver = osqp.OSQP()
         self._solver.setup(
             first.P,
@@ -191,6 +166,10 @@ class MpcController:
         self._solves: list[MpcSolve] = []
         self._command: np.ndarray | None = None
         self._off_wall_ticks = 0
+        self._started = False  # the actuator observer has a state
+        self._sent: np.ndarray | None = None  # the command sent at the last tick [N]
+        self._sent_t = 0.0
+        self._sent_v = np.zeros(2)  # the joint velocity at the last tick [rad/s]
 
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
@@ -201,6 +180,25 @@ class MpcController:
     def force_bias_N(self) -> float:
         """Current estimate of measured minus modelled normal force [N]."""
         return self._bias_N
+
+    @property
+    def clutch_force_N(self) -> np.ndarray | None:
+        """(4,) current estimate of the clutch forces after the lag [N] (``None`` before the first tick)."""
+        return self._observer.clutch_N.copy() if self._started else None
+
+    def _actuator_state(self, t: float, measurement) -> np.ndarray:
+        """The lines' state now (module docstring): ``[D e1, D e2, D w1, D w2,] F_c`` as the QP's state orders it."""
+        observer = self._observer
+        v = np.asarray(measurement.v, dtype=float)
+        if self._sent is None or not self._started:
+            observer.start(np.asarray(measurement.pressure_Pa, dtype=float) * self._area, v)
+            self._started = True
+        else:
+            observer.advance(max(t - self._sent_t, 0.0), self._sent, self._sent_v)
+        self._sent = None
+        if not observer.lines.compliant:
+            return observer.clutch_N.copy()
+        return np.r_[observer.line_states(), observer.clutch_N]
 
     # -- the tick ---------------------------------------------------------------------------
     def joint_torque_demand(self, measurement) -> np.ndarray:
@@ -214,6 +212,8 @@ class MpcController:
         dmd = np.asarray(measurement.mount_velocity_m_s, dtype=float) - ref[8:10]
         dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]
         self._update_bias(t, float(measurement.force_N), ref, dx0, dm, dmd)
+        previous = self._sent
+        actuator = self._actuator_state(t, measurement)
         if not measurement.force_N > 0.0:
             # off the wall the model (the arm on a spring-damper wall) does not hold: the plan's
             # torques, allocated, bring the pad back; the MPC re-solves once the load cell reads force
@@ -222,8 +222,8 @@ class MpcController:
             self._next_solve_t = -np.inf
             return ref[12:14].copy()
         if t >= self._next_solve_t - 1e-12:
-            force_now = np.asarray(measurement.pressure_Pa, dtype=float) * self._area
-            self._solve(t, dx0, dm, dmd, dma, force_now)
+            before = self._observer.clutch_N if previous is None else previous
+            self._solve(t, dx0, actuator, dm, dmd, dma, before)
             self._next_solve_t = t + self._period
         k = min(int((t - self._solve_t) / self._dt + 1e-9), self.options.knots - 1)
         force = self._safe_forces(self._inputs[k])
@@ -239,9 +239,10 @@ class MpcController:
         ``reference_force_N`` (4,) [N], the allocation of that torque: the command only when the
         QP's forces, pulled into the box and budget, would exceed a joint torque limit.
         """
-        if self._command is None:
-            return np.asarray(reference_force_N, dtype=float)
-        return self._command
+        command = np.asarray(reference_force_N, dtype=float) if self._command is None else self._command
+        self._sent, self._sent_t = np.array(command, dtype=float), float(measurement.t_s)
+        self._sent_v = np.array(measurement.v, dtype=float)
+        return command
 
     def _update_bias(self, t, force_N, ref, dx0, dm, dmd) -> None:
         """Low-pass the measured minus the model's exact normal force at the measured state.
@@ -269,10 +270,16 @@ class MpcController:
         N = self.options.knots
         tau = self._dt * np.arange(N + 1)[:, None]
         d = np.zeros((N + 1, ND))
-        if self.options.predict_acceleration:
+        memory = self.options.acceleration_memory_s
+        if self.options.predict_acceleration and math.isinf(memory):
             d[:, 0:2] = dm + dmd * tau + 0.5 * dma * tau**2
             d[:, 2:4] = dmd + dma * tau
             d[:, 4:6] = dma
+        elif self.options.predict_acceleration:  # the acceleration fades: dma exp(-tau / memory)
+            fade = np.exp(-tau / memory)
+            d[:, 0:2] = dm + dmd * tau + dma * memory**2 * (fade - 1.0 + tau / memory)
+            d[:, 2:4] = dmd + dma * memory * (1.0 - fade)
+            d[:, 4:6] = dma * fade
         else:
             d[:, 0:2] = dm + dmd * tau
             d[:, 2:4] = dmd
@@ -289,24 +296,21 @@ class MpcController:
         d[:, 7:9] = acc_residual - plan.E[start, 2:, 6] * force_residual[0]
         return d
 
-    def _solve(self, t, dx0, dm, dmd, dma, force_now) -> None:
+    def _solve(self, t, dx0, actuator, dm, dmd, dma, command_before) -> None:
         model, problem = self.model, self.model.problem
         start = model.plan.index(t)
         steps = int(round((t - self._solve_t) / self._dt)) if self._inputs is not None else 0
         disturbance = self._with_residual(start, dx0, self._disturbance(dm, dmd, dma))
-        values = problem.values(start, dx0, disturbance, force_now, model.contact.friction)
+        values = problem.values(start, dx0, actuator, disturbance, command_before, model.contact.friction)
         solver = self._solver
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.process_time()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
         layout = problem.layout
-        plan_guess = np.zeros(layout.n_var)  # from the plan: its allocation, no deviation
-        plan_guess[layout.force_cols] = problem.force_ref[problem.window(start)[:-1]]
-        plan_guess /= layout.scale
         warm = self._x is not None
         if warm:
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
         else:  # first solve of a run
-            solver.warm_start(x=plan_guess, y=np.zeros(layout.n_row))
+            solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if warm and not self._solved(result):
@@ -314,10 +318,10 @@ class MpcController:
             # make OSQP report a false infeasibility: one retry from the plan, without duals,
             # from the initial step size
             solver.update_settings(rho=_RHO_START)
-            solver.warm_start(x=plan_guess, y=np.zeros(layout.n_row))
+            solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
             result = solver.solve(raise_error=False)
             iterations += int(result.info.iter)
-        elapsed = time.perf_counter() - began
+        elapsed, elapsed_cpu = time.perf_counter() - began, time.process_time() - began_cpu
         ok = self._solved(result)
         if ok:
             self._x, self._y = np.array(result.x), np.array(result.y)
@@ -335,8 +339,24 @@ class MpcController:
                 iterations=iterations,
                 solve_time_s=elapsed,
                 fallback=not ok,
+                cpu_time_s=elapsed_cpu,
             )
         )
+
+    def _plan_guess(self, start: int) -> np.ndarray:
+        """Scaled start from the plan: its allocation, no deviation, the lags and lines settled on it."""
+        model, problem = self.model, self.model.problem
+        layout = problem.layout
+        guess = np.zeros(layout.n_var)
+        window = problem.window(start)
+        guess[layout.force_cols] = problem.force_ref[window[:-1]]
+        guess[layout.state_cols[:, -4:]] = problem.force_ref[window[1:]]
+        if model.lines.compliant:  # every line in equilibrium at the plan's allocation
+            settled = ActuatorObserver(model.lines)
+            for k, force in zip(layout.state_cols, problem.force_ref[window[1:]], strict=True):
+                settled.start(force, model.plan.v[window[0]])
+                guess[k[4:-4]] = settled.line_states()
+        return guess / layout.scale
 
     @staticmethod
     def _solved(result) -> bool:
