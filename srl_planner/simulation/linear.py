@@ -119,6 +119,17 @@ class ArmLoops:
         self.C_pressure = plant.P * plant.slave_area_m2  # (4, n): k1 (x1 - x2)
         self.allocation_direction = allocation_gain(plant, tau_Nm) @ J[0]  # (4,) line references per newton
 
+    def digest(self) -> str:
+        """SHA-256 of every matrix the margins and the tuning read (a key for stored tuning results)."""
+        import hashlib
+
+        h = hashlib.sha256(repr(float(self.dt)).encode())
+        for a in (self.Ad, self.Bd, self.C_force, self.B_force, self.C_pressure, self.allocation_direction):
+            a = np.ascontiguousarray(a, dtype=float)
+            h.update(repr(a.shape).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
+
     # -- load-cell PI ------------------------------------------------------------
     def _closed_force(self, gains: PIGains) -> np.ndarray:
         """Closed-loop state matrix of the load-cell PI (state: plant, integrator s_{k-1})."""

@@ -50,6 +50,7 @@ from ..simulation.linear import ArmLoops, LoopMargins, tune_arm_pi
 from ..simulation.plant import CoupledArm, PlantOptions
 from ..simulation.reference import SETTLE_S, ContactReference, environment
 from ..simulation.run import CONTACT_MADE_N, Run, simulate
+from . import gain_cache
 
 __all__ = [
     "GAIN_MARGIN_DB",
@@ -67,8 +68,21 @@ GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the b
 
 @functools.lru_cache(maxsize=8)
 def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
-    """The bench tuning of one loop (cached: it depends on the line's parameters only)."""
-    return tune_pi(bench, controller).gains
+    """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
+    return gain_cache.cached(
+        ("bench", repr(bench), Controller(controller).value),
+        lambda: {"gains": _gains_json(tune_pi(bench, controller).gains)},
+        lambda value: _gains_of(value["gains"]),
+    )
+
+
+def _gains_json(gains: PIGains) -> list[float]:
+    return [float(gains.kp), float(gains.ki_per_s)]
+
+
+def _gains_of(value) -> PIGains:
+    kp, ki = value
+    return PIGains(float(kp), float(ki))
 
 
 def arm_gains(
@@ -76,9 +90,16 @@ def arm_gains(
 ) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
     """PI gains tuned on the arm, from the bench gains (module docstring, **Gains**).
 
-    Returns per PI controller ``(bench gains, arm gains, arm margins, how)``.
+    Returns per PI controller ``(bench gains, arm gains, arm margins, how)``. Kept on disk by
+    :mod:`.gain_cache` (keyed by the bench line and the arm loops' matrices) when ``$SRL_CACHE`` is set.
     """
     bench = LineModel.from_params(params)
+    parts = ("arm", GAIN_MARGIN_DB, None if sway_Hz is None else float(sway_Hz), repr(bench), loops.digest())
+    return gain_cache.cached(parts, lambda: _tuned_json(loops, bench, sway_Hz), _tuned_of)
+
+
+def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dict:
+    """:func:`arm_gains` computed, as JSON-ready values."""
     target = 10.0 ** (GAIN_MARGIN_DB / 20.0)
     out = {}
     for controller, loop, margins_of in (
@@ -95,7 +116,21 @@ def arm_gains(
             f"step{' + sway sensitivity' if loop == 'force' and sway_Hz else ''} objective "
             f"{tuned.start_cost:.4g} -> {tuned.cost:.4g}, gain margin >= {GAIN_MARGIN_DB:g} dB"
         )
-        out[controller] = (base, tuned.gains, margins, how)
+        out[controller.value] = {
+            "bench": _gains_json(base),
+            "gains": _gains_json(tuned.gains),
+            "margins": [margins.gain_margin_dB, margins.phase_margin_deg, margins.crossover_Hz, margins.max_gain_factor],
+            "how": how,
+        }
+    return out
+
+
+def _tuned_of(value: dict) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
+    out = {}
+    for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
+        v = value[controller.value]
+        margins = LoopMargins(*(float(x) for x in v["margins"]))
+        out[controller] = (_gains_of(v["bench"]), _gains_of(v["gains"]), margins, str(v["how"]))
     return out
 
 

@@ -1,0 +1,141 @@
+"""Tuned PI gains kept on disk across processes, keyed by everything they depend on.
+
+Tuning the two PI loops (the bench tuning, then the arm's tuning on the linearised arm in
+contact, and their margins) costs more than the simulation that uses the gains; the result is
+a few numbers that depend only on the tuner's inputs. This module stores them in the cache
+folder of the planner's built solvers (:func:`srl_planner.planning.cache.cache_dir`: ``$SRL_CACHE``,
+used when that variable is set, the same rule as the planner's disk cache).
+
+The key is a SHA-256 of the format, the numpy / scipy / python-control versions, the source of
+the modules that tune (so a change of the tuning code never reuses an old result) and the
+caller's parts: the bench line's parameters (its full ``repr``) and the arm loops' matrices
+(their bytes), so a changed design, posture or contact never reuses another's gains. A file
+holds a JSON header line ``{"format", "key", "sha256"}`` and the JSON payload; a file whose
+header, key or checksum does not match, or that does not parse, is removed and the value
+recomputed. Files are written to a temporary name and renamed (atomic), and any failure to
+read or write the folder falls back to computing (the value is the same either way).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["FORMAT", "enabled", "gains_key", "load", "store", "cached"]
+
+FORMAT = "srl_planner-gains-1"
+_SOURCES = (
+    "actuation/pi_tuning.py",
+    "actuation/force_control.py",
+    "actuation/line_model.py",
+    "actuation/bench_reference.py",
+    "actuation/loop_analysis.py",
+    "simulation/linear.py",
+    "wearer/tracking.py",
+    "wearer/gain_cache.py",
+)
+_DIGEST: list[str] = []
+
+
+def enabled() -> bool:
+    """Whether tuned gains are kept on disk: when ``$SRL_CACHE`` is set (the planner's rule)."""
+    from ..planning.cache import enabled_by_default
+
+    return enabled_by_default()
+
+
+def _folder() -> Path:
+    from ..planning.cache import cache_dir
+
+    return cache_dir()
+
+
+def _source_digest() -> str:
+    if not _DIGEST:
+        root = Path(__file__).resolve().parents[1]
+        h = hashlib.sha256()
+        for name in _SOURCES:
+            h.update((root / name).read_bytes())
+        _DIGEST.append(h.hexdigest())
+    return _DIGEST[0]
+
+
+def gains_key(*parts) -> str:
+    """SHA-256 of the format, the numeric libraries' versions, the tuning sources and ``parts`` (reprs)."""
+    import control
+    import scipy
+
+    text = repr((FORMAT, np.__version__, scipy.__version__, control.__version__, _source_digest(), parts))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _path(key: str) -> Path:
+    return _folder() / f"{key}.gains.json"
+
+
+def load(key: str) -> dict | None:
+    """The value stored under ``key``, or ``None`` (missing, stale or corrupted: the file is removed)."""
+    try:
+        path = _path(key)
+        raw = path.read_bytes()
+    except OSError:
+        return None
+    try:
+        header_line, payload = raw.split(b"\n", 1)
+        header = json.loads(header_line)
+        if header.get("format") != FORMAT or header.get("key") != key:
+            raise ValueError("stale header")
+        if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
+            raise ValueError("checksum mismatch")
+        value = json.loads(payload)
+        if not isinstance(value, dict):
+            raise ValueError("payload is not an object")
+    except Exception:  # noqa: BLE001 - any defect of a cache file means: recompute it
+        try:
+            path.unlink()
+        except OSError:
+            pass
+        return None
+    return value
+
+
+def store(key: str, value: dict) -> bool:
+    """Write ``value`` (JSON-ready) under ``key``, atomically; ``False`` when the folder is not writable."""
+    try:
+        payload = json.dumps(value, sort_keys=True).encode()
+        header = json.dumps({"format": FORMAT, "key": key, "sha256": hashlib.sha256(payload).hexdigest()}).encode()
+        folder = _folder()
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(header + b"\n" + payload)
+        os.replace(tmp, _path(key))
+    except (OSError, TypeError, ValueError):
+        return False
+    return True
+
+
+def cached(key_parts: tuple, compute: Callable[[], dict], decode: Callable[[dict], object]):
+    """``decode`` of the value stored under the key of ``key_parts``, else of ``compute()`` (stored).
+
+    Without ``$SRL_CACHE`` nothing is read or written. A stored value that ``decode`` rejects
+    (``KeyError``, ``TypeError``, ``ValueError``) is recomputed and overwritten.
+    """
+    if not enabled():
+        return decode(compute())
+    key = gains_key(*key_parts)
+    stored = load(key)
+    if stored is not None:
+        try:
+            return decode(stored)
+        except (KeyError, TypeError, ValueError):
+            pass
+    value = compute()
+    store(key, value)
+    return decode(value)
