@@ -119,7 +119,12 @@ def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dic
         out[controller.value] = {
             "bench": _gains_json(base),
             "gains": _gains_json(tuned.gains),
-            "margins": [margins.gain_margin_dB, margins.phase_margin_deg, margins.crossover_Hz, margins.max_gain_factor],
+            "margins": [
+                margins.gain_margin_dB,
+                margins.phase_margin_deg,
+                margins.crossover_Hz,
+                margins.max_gain_factor,
+            ],
             "how": how,
         }
     return out
