@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal as sps
 
 from ..core.errors import InputError
 
@@ -64,6 +63,8 @@ def paper_experiment_reference(
     t = np.arange(0.0, chirp_start + chirp_duration_s, dt_s)
     F = np.where(t < step_time_s, low_N, high_N).astype(float)
     tc = t[t >= chirp_start] - chirp_start
+    from scipy import signal as sps
+
     F[t >= chirp_start] = high_N + amplitude_N * sps.chirp(
         tc, f0_Hz, chirp_duration_s, f1_Hz, method="logarithmic", phi=-90.0
     )

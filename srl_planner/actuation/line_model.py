@@ -61,7 +61,6 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
-from scipy import signal as sps
 
 from ..core.errors import InputError
 from ..core.params import HydraulicParams, LineParams, SrlParams
@@ -145,6 +144,8 @@ def zoh_discretize(ss: StateSpace, dt_s: float) -> StateSpace:
         raise InputError("zoh_discretize expects a continuous model (dt_s is None)")
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         raise InputError(f"dt_s = {dt_s!r} must be a positive finite sample time [s]")
+    from scipy import signal as sps
+
     Ad, Bd, _, _, _ = sps.cont2discrete((ss.A, ss.B, ss.C, ss.D), float(dt_s), method="zoh")
     return StateSpace(_readonly(Ad), _readonly(Bd), ss.C, ss.D, ss.states, ss.inputs, ss.outputs, float(dt_s))
 
@@ -169,6 +170,8 @@ def modal_run(A: np.ndarray, B: np.ndarray, U: np.ndarray, x0: np.ndarray) -> np
     ``scipy.signal.lfilter`` (C speed) with its initial condition; ``x = Re(V eta)``. Needs a
     diagonalisable ``A`` (the closed loops here have distinct eigenvalues).
     """
+    from scipy import signal as sps
+
     lam, V = np.linalg.eig(A)
     drive = np.linalg.solve(V, B @ U.T)  # (n, N)
     eta0 = np.linalg.solve(V, x0.astype(complex))

@@ -35,9 +35,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import control
 import numpy as np
-from scipy import linalg, optimize
+from scipy import linalg
 
 from ..actuation.force_control import PIGains
 from .plant import CoupledArm
@@ -164,6 +163,8 @@ class ArmLoops:
 
     def force_margins(self, gains: PIGains, max_gain_factor: float | None = None) -> LoopMargins:
         """Margins of the load-cell PI loop (``max_gain_factor`` if already known, e.g. of scaled gains)."""
+        import control
+
         omega, z, P = self._response(self.B_force[:, None], self.C_force[None, :])
         L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P[:, 0, 0]
         if max_gain_factor is None:
@@ -175,6 +176,8 @@ class ArmLoops:
 
         ``L_i = c (P_ii - P_io c (I + c P_oo)^-1 P_oi)`` on the frequency grid (``c`` the PI).
         """
+        import control
+
         omega, z, P = self._response(self.Bd, self.C_pressure)  # P: (F, 4, 4)
         c = gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)
         factor = max_gain_factor
@@ -257,6 +260,8 @@ class ArmLoops:
         return np.logspace(-1.0, math.log10(math.pi / self.dt * 0.999), 600)
 
     def _margins(self, L, closed, factor: float | None = None) -> LoopMargins:
+        import control
+
         frd = L if isinstance(L, control.FrequencyResponseData) else control.frd(L, self._omega())
         gm, pm, _, _, wgc, _ = control.stability_margins(frd)
         gm_db = 20.0 * math.log10(gm) if gm is not None and np.isfinite(gm) and gm > 0 else math.inf
@@ -271,6 +276,8 @@ class ArmLoops:
 
     @staticmethod
     def _max_factor(closed) -> float:
+        from scipy import optimize
+
         def radius(g: float) -> float:
             return float(np.max(np.abs(np.linalg.eigvals(closed(g))))) - 1.0
 
@@ -321,6 +328,8 @@ def tune_arm_pi(
         sway_Hz: the task's sway frequency [Hz] (load-cell loop: its sensitivity is added), or ``None``.
 
     """
+    from scipy import optimize
+
     count = [0]
 
     def cost(g: PIGains) -> float:

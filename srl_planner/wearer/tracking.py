@@ -38,7 +38,6 @@ import numpy as np
 from ..actuation.force_control import Controller, PIGains
 from ..actuation.hydraulics import HydraulicChain
 from ..actuation.line_model import LineModel
-from ..actuation.pi_tuning import tune_pi
 from ..core.controllers import ExtraController
 from ..core.errors import InputError
 from ..core.params import SrlParams
@@ -69,6 +68,8 @@ GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the b
 @functools.lru_cache(maxsize=8)
 def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
     """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
+    from ..actuation.pi_tuning import tune_pi
+
     return gain_cache.cached(
         ("bench", repr(bench), Controller(controller).value),
         lambda: {"gains": _gains_json(tune_pi(bench, controller).gains)},
