@@ -43,12 +43,36 @@ def read_stl_vertices(path: str | Path) -> np.ndarray:
 
 
 @functools.cache
-def _human_models() -> tuple[pin.Model, pin.GeometryModel]:
+def _human_model() -> pin.Model:
+    return pin.buildModelFromUrdf(str(human_urdf_path()), pin.JointModelFreeFlyer())
+
+
+def _package_dirs() -> list[str]:
+    return [str(example_robot_data_dir().parents[1])]
+
+
+@functools.cache
+def _human_visual_model() -> pin.GeometryModel:
+    """Every visual mesh of the human (loading them all costs ~0.4 s: only the viewer and the mounts need it)."""
     path = str(human_urdf_path())
-    package_dir = str(example_robot_data_dir().parents[1])
-    model = pin.buildModelFromUrdf(path, pin.JointModelFreeFlyer())
-    visual = pin.buildGeomFromUrdf(model, path, pin.GeometryType.VISUAL, package_dirs=[package_dir])
-    return model, visual
+    return pin.buildGeomFromUrdf(_human_model(), path, pin.GeometryType.VISUAL, package_dirs=_package_dirs())
+
+
+@functools.cache
+def _foot_visual_model() -> pin.GeometryModel:
+    """The foot meshes alone, from the same URDF with every other link's ``<visual>`` removed.
+
+    Pinocchio's own parser places them, so each object equals its namesake in :func:`_human_visual_model`.
+    """
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(human_urdf_path()).getroot()
+    for link in root.iter("link"):
+        if "foot" not in link.get("name", ""):
+            for visual in link.findall("visual"):
+                link.remove(visual)
+    text = ET.tostring(root, encoding="unicode")
+    return pin.buildGeomFromUrdfString(_human_model(), text, pin.GeometryType.VISUAL, package_dirs=_package_dirs())
 
 
 @dataclass(frozen=True)
@@ -72,9 +96,8 @@ class Wearer:
 
     def __init__(self, arm: Arm):
         self.arm = arm
-        human, visual = _human_models()
+        human = _human_model()
         self.human_model = human
-        self.human_visual_model = visual
         mount = arm.params.mount
         # In the pelvis frame's (human) axes: x forward, y up, z right.
         translation = np.array([mount.forward_m, mount.up_m, mount.right_m])
@@ -91,6 +114,11 @@ class Wearer:
         self.ee_frame_id = self.model.getFrameId("srl_ee")
         self.arm_q_index = np.array([self.model.joints[self.model.getJointId(n)].idx_q for n in ("shoulder", "elbow")])
         self.arm_v_index = np.array([self.model.joints[self.model.getJointId(n)].idx_v for n in ("shoulder", "elbow")])
+
+    @property
+    def human_visual_model(self) -> pin.GeometryModel:
+        """The human's visual geometry (STL meshes), loaded on first use."""
+        return _human_visual_model()
 
     def _add_mount_inertia(self, pelvis_frame: int) -> None:
         """Put the arm's fixed mount mass on the pelvis body if appendModel left it out."""
@@ -109,8 +137,7 @@ class Wearer:
         data = self.model.createData()
         pin.forwardKinematics(self.model, data, q)
         lowest = np.inf
-        human_visual = self.human_visual_model
-        for geom in human_visual.geometryObjects:
+        for geom in _foot_visual_model().geometryObjects:
             if "foot" not in geom.name:
                 continue
             joint = self.model.getJointId(self.human_model.names[geom.parentJoint])
