@@ -25,8 +25,6 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 __all__ = ["FORMAT", "enabled", "gains_key", "load", "store", "cached"]
 
 FORMAT = "srl_planner-gains-1"
@@ -68,10 +66,10 @@ def _source_digest() -> str:
 
 def gains_key(*parts) -> str:
     """SHA-256 of the format, the numeric libraries' versions, the tuning sources and ``parts`` (reprs)."""
-    import control
-    import scipy
+    from importlib.metadata import version  # not ``import control``: that would load matplotlib
 
-    text = repr((FORMAT, np.__version__, scipy.__version__, control.__version__, _source_digest(), parts))
+    versions = tuple(version(name) for name in ("numpy", "scipy", "control"))
+    text = repr((FORMAT, versions, _source_digest(), parts))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
