@@ -187,23 +187,33 @@ def _series(name: str, value, n: int | None) -> np.ndarray:
     return a
 
 
-def _linear_run(model, controller, gains, r, W, x_plant, integ) -> tuple[np.ndarray, np.ndarray]:
-    """Plant states (N, n) and clutch commands (N,) of the loop without current limits (:func:`modal_run`)."""
+def _linear_run(model, controller, gains, r, W, x_plant, integ, rows) -> tuple[np.ndarray, np.ndarray]:
+    """Outputs ``rows @ x`` (N, p) of the plant states and clutch commands (N,) of the loop without current limits.
+
+    By :func:`modal_run`, which forms only the rows asked for (and the measured signal and the integrator).
+    """
     cl = closed_loop(model, controller, gains)
-    n = x_plant.size
-    x0 = x_plant if cl.A.shape[0] == n else np.r_[x_plant, integ]
-    X = modal_run(cl.A, cl.B, np.column_stack([r, W]), x0)
+    n, m, p = x_plant.size, cl.A.shape[0], rows.shape[0]
+    x0 = x_plant if m == n else np.r_[x_plant, integ]
+    U = np.column_stack([r, W])
     if controller is Controller.OPEN_LOOP:
-        return X, r / model.dc_gain(Signal.LOAD_CELL_FORCE)
+        R = np.zeros((p, m))
+        R[:, :n] = rows
+        return modal_run(cl.A, cl.B, U, x0, R), r / model.dc_gain(Signal.LOAD_CELL_FORCE)
     ss = model.discrete()
     cm, dm = ss.output_row(_MEASURED[controller])
+    R = np.zeros((p + 2, m))
+    R[:p, :n], R[p, :n] = rows, cm
+    if m > n:
+        R[p + 1, n] = 1.0  # the integrator s_{k-1}
+    Y = modal_run(cl.A, cl.B, U, x0, R)
     rg = 1.0 if controller is Controller.FORCE_PI else model.slave_area_m2 * pressure_reference_gain(model)
-    error = rg * r - (X[:, :n] @ cm + W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]])
-    s_prev = X[:, n] if X.shape[1] > n else 0.0
-    return X[:, :n], (gains.kp + gains.ki_per_s * ss.dt_s) * error + gains.ki_per_s * s_prev
+    error = rg * r - (Y[:, p] + W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]])
+    s_prev = Y[:, p + 1] if m > n else 0.0
+    return Y[:, :p], (gains.kp + gains.ki_per_s * ss.dt_s) * error + gains.ki_per_s * s_prev
 
 
-def simulate(
+def simulate_signals(
     model: LineModel,
     controller: Controller,
     force_ref_N: np.ndarray,
@@ -212,8 +222,14 @@ def simulate(
     env_displacement_m: np.ndarray | None = None,
     env_velocity_m_s: np.ndarray | None = None,
     limit_current: bool = True,
-) -> Simulation:
+    signals: tuple[Signal, ...] | None = None,
+) -> tuple[dict, np.ndarray, np.ndarray, PIGains | None]:
     """Simulate a force controller on a line and load, sample by sample at ``model.dt_s``.
+
+    Returns ``(outputs, command, saturated, gains)``: the named outputs (``signals``, default
+    every :class:`Signal`) [SI], the clutch force commands [N] and where the current was
+    limited, each (N,), and the gains used. :func:`simulate` wraps them in a :class:`Simulation`;
+    the tuner asks for the load-cell force alone (the linear run then forms only that row).
 
     Args:
         model: the line and its load (``model.load=None``: blocked output, whose wall is then
@@ -232,13 +248,10 @@ def simulate(
             of ``env_displacement_m``.
         limit_current: limit the clutch current to ``[0, clutch_current_max_A]`` (an MR
             clutch only pulls), with conditional integration; ``False`` for the linear loop.
+        signals: the outputs to form; ``None``: every :class:`Signal`.
 
     The run starts at the static equilibrium for ``force_ref_N[0]`` and the first
     environment sample (integrator preset so the command holds it).
-
-    Returns:
-        :class:`Simulation` with the load-cell force, master pressure, clutch force and
-        current, output displacement, each (N,).
 
     Raises:
         InputError: arrays of the wrong shape or not finite; a compliant load with
@@ -291,13 +304,18 @@ def simulate(
         rg = 1.0 if controller is Controller.FORCE_PI else pressure_ref
 
     W = np.column_stack([xe, ve])  # environment inputs, (N, 2)
-    drive = W @ Bw.T  # their effect on the next state, (N, n)
-    if controller is not Controller.OPEN_LOOP:
-        meas_ff = W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]]
-    X, cmd = _linear_run(model, controller, gains, r, W, x, integ)
+    wanted = tuple(ss.outputs) if signals is None else tuple(Signal(sig) for sig in signals)
+    C_rows = np.array([ss.C[ss.outputs.index(sig)] for sig in wanted])
+    D_rows = np.array([ss.D[ss.outputs.index(sig)] for sig in wanted])
+    Y, cmd = _linear_run(model, controller, gains, r, W, x, integ, C_rows)
     sat = np.zeros(n_samples, dtype=bool)
     linear = cmd.min() >= u_min and cmd.max() <= u_max  # the limits never act: the loop is linear
-    for k in range(0 if linear else n_samples):  # else sample by sample with the limits
+    if not linear:  # sample by sample with the limits
+        drive = W @ Bw.T  # the environment's effect on the next state, (N, n)
+        if controller is not Controller.OPEN_LOOP:
+            meas_ff = W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]]
+        X = np.empty((n_samples, x.size))
+    for k in range(0 if linear else n_samples):
         X[k] = x
         if controller is Controller.OPEN_LOOP:
             u = g1 * r[k]
@@ -315,8 +333,44 @@ def simulate(
             u = min(max(u, u_min), u_max)
         cmd[k] = u
         x = Ad @ x + bu * u + drive[k]
-    Y = X @ ss.C.T + np.column_stack([cmd, xe, ve]) @ ss.D.T
-    out = {sig: Y[:, i] for i, sig in enumerate(ss.outputs)}
+    if not linear:
+        Y = X @ C_rows.T
+    Y = Y + np.column_stack([cmd, xe, ve]) @ D_rows.T
+    return {sig: Y[:, i] for i, sig in enumerate(wanted)}, cmd, sat, gains
+
+
+def simulate(
+    model: LineModel,
+    controller: Controller,
+    force_ref_N: np.ndarray,
+    *,
+    gains: PIGains | None = None,
+    env_displacement_m: np.ndarray | None = None,
+    env_velocity_m_s: np.ndarray | None = None,
+    limit_current: bool = True,
+) -> Simulation:
+    """Simulate a force controller on a line and load, sample by sample at ``model.dt_s``.
+
+    Arguments, start and limits as :func:`simulate_signals`, which runs it.
+
+    Returns:
+        :class:`Simulation` with the load-cell force, master pressure, clutch force and
+        current, output displacement, each (N,).
+    """
+    controller = Controller(controller)
+    out, cmd, sat, gains = simulate_signals(
+        model,
+        controller,
+        force_ref_N,
+        gains=gains,
+        env_displacement_m=env_displacement_m,
+        env_velocity_m_s=env_velocity_m_s,
+        limit_current=limit_current,
+    )
+    r = np.asarray(force_ref_N, dtype=float)
+    n_samples, dt = r.size, model.dt_s
+    xe = np.zeros(n_samples) if env_displacement_m is None else np.asarray(env_displacement_m, dtype=float)
+    newton_per_A = model.current_gain_N_per_A
 
     def ro(a: np.ndarray) -> np.ndarray:
         a = np.array(a, dtype=float)

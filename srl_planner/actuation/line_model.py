@@ -163,22 +163,26 @@ def siso(ss: StateSpace, signal: Signal, source: Input = Input.CLUTCH_FORCE_COMM
     return control.ss(ss.A, ss.B[:, [j]], c[None, :], [[d[j]]], dt)
 
 
-def modal_run(A: np.ndarray, B: np.ndarray, U: np.ndarray, x0: np.ndarray) -> np.ndarray:
+def modal_run(A: np.ndarray, B: np.ndarray, U: np.ndarray, x0: np.ndarray, C: np.ndarray | None = None) -> np.ndarray:
     """States ``x_k`` (N, n) of ``x_{k+1} = A x_k + B u_k`` from ``x0`` for inputs ``U`` (N, m).
 
     In the eigenbasis ``A = V diag(lambda) V^-1`` each mode is a first-order recursion, run by
     ``scipy.signal.lfilter`` (C speed) with its initial condition; ``x = Re(V eta)``. Needs a
-    diagonalisable ``A`` (the closed loops here have distinct eigenvalues).
+    diagonalisable ``A`` (the closed loops here have distinct eigenvalues). With ``C`` (p, n),
+    only the outputs ``C x_k`` (N, p) are formed (``Re((C V) eta)``: less work for few rows).
     """
     from scipy import signal as sps
 
     lam, V = np.linalg.eig(A)
-    drive = np.linalg.solve(V, B @ U.T)  # (n, N)
+    VB = np.linalg.solve(V, B.astype(complex))
+    UT = np.ascontiguousarray(U.T, dtype=float)
+    drive = VB.real @ UT + 1j * (VB.imag @ UT)  # (n, N); real products: numpy's complex matmul is far slower
     eta0 = np.linalg.solve(V, x0.astype(complex))
     eta = np.empty_like(drive)
     for i in range(lam.size):
         eta[i], _ = sps.lfilter([0.0, 1.0], [1.0, -lam[i]], drive[i], zi=[eta0[i]])
-    return (V @ eta).real.T
+    rows = V if C is None else np.asarray(C, dtype=float) @ V
+    return (rows.real @ eta.real - rows.imag @ eta.imag).T
 
 
 @dataclass(frozen=True)

@@ -33,8 +33,9 @@ from .force_control import (
     PIGains,
     measured_signal,
     simulate,
+    simulate_signals,
 )
-from .line_model import LineModel
+from .line_model import LineModel, Signal
 from .loop_analysis import LoopMargins, loop_margins, max_stable_gain, spectral_radius
 
 __all__ = [
@@ -129,8 +130,10 @@ class _Experiment:
 
     def evaluate(self, gains: PIGains) -> TuningPoint:
         """Run ``gains`` through the experiment with the current limits (:func:`simulate`)."""
-        sim = simulate(self.model, self.controller, self.reference.force_ref_N, gains=gains)
-        return self._point(gains, sim.load_cell_force_N, bool(sim.saturated.any()))
+        out, _, saturated, _ = simulate_signals(
+            self.model, self.controller, self.reference.force_ref_N, gains=gains, signals=(Signal.LOAD_CELL_FORCE,)
+        )
+        return self._point(gains, out[Signal.LOAD_CELL_FORCE], bool(saturated.any()))
 
     def feasible(self, gains: PIGains, gain_margin_dB: float) -> bool:
         """Stable, and still stable with both gains times ``10^(GM/20)``."""
