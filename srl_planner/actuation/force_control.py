@@ -187,8 +187,10 @@ def _series(name: str, value, n: int | None) -> np.ndarray:
     return a
 
 
-def _linear_run(model, controller, gains, r, W, x_plant, integ, rows) -> tuple[np.ndarray, np.ndarray]:
-    """Outputs ``rows @ x`` (N, p) of the plant states and clutch commands (N,) of the loop without current limits.
+def _linear_run(model, controller, gains, r, W, x_plant, integ, rows) -> tuple[np.ndarray, np.ndarray, object]:
+    """Outputs ``rows @ x`` (N, p), clutch commands (N,) and integrator ``s_{k-1}`` (N,) of the unlimited loop.
+
+    ``rows`` act on the plant states; without an integrator, ``integ`` is returned as it came.
 
     By :func:`modal_run`, which forms only the rows asked for (and the measured signal and the integrator).
     """
@@ -199,7 +201,7 @@ def _linear_run(model, controller, gains, r, W, x_plant, integ, rows) -> tuple[n
     if controller is Controller.OPEN_LOOP:
         R = np.zeros((p, m))
         R[:, :n] = rows
-        return modal_run(cl.A, cl.B, U, x0, R), r / model.dc_gain(Signal.LOAD_CELL_FORCE)
+        return modal_run(cl.A, cl.B, U, x0, R), r / model.dc_gain(Signal.LOAD_CELL_FORCE), integ
     ss = model.discrete()
     cm, dm = ss.output_row(_MEASURED[controller])
     R = np.zeros((p + 2, m))
@@ -210,7 +212,11 @@ def _linear_run(model, controller, gains, r, W, x_plant, integ, rows) -> tuple[n
     rg = 1.0 if controller is Controller.FORCE_PI else model.slave_area_m2 * pressure_reference_gain(model)
     error = rg * r - (Y[:, p] + W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]])
     s_prev = Y[:, p + 1] if m > n else 0.0
-    return Y[:, :p], (gains.kp + gains.ki_per_s * ss.dt_s) * error + gains.ki_per_s * s_prev
+    return (
+        Y[:, :p],
+        (gains.kp + gains.ki_per_s * ss.dt_s) * error + gains.ki_per_s * s_prev,
+        (s_prev if m > n else integ),
+    )
 
 
 def simulate_signals(
@@ -307,15 +313,23 @@ def simulate_signals(
     wanted = tuple(ss.outputs) if signals is None else tuple(Signal(sig) for sig in signals)
     C_rows = np.array([ss.C[ss.outputs.index(sig)] for sig in wanted])
     D_rows = np.array([ss.D[ss.outputs.index(sig)] for sig in wanted])
-    Y, cmd = _linear_run(model, controller, gains, r, W, x, integ, C_rows)
+    Y, cmd, _ = _linear_run(model, controller, gains, r, W, x, integ, C_rows)
     sat = np.zeros(n_samples, dtype=bool)
-    linear = cmd.min() >= u_min and cmd.max() <= u_max  # the limits never act: the loop is linear
-    if not linear:  # sample by sample with the limits
+    outside = np.flatnonzero(~((cmd >= u_min) & (cmd <= u_max)))  # NaN (a diverging linear run) counts
+    linear = outside.size == 0  # the limits never act: the loop is linear
+    first = n_samples if linear else int(outside[0])  # up to here the limited loop is the linear one
+    if not linear:  # from the first limited sample on, sample by sample with the limits
+        if first > 0:
+            X0, _, s_prev = _linear_run(
+                model, controller, gains, r[: first + 1], W[: first + 1], x, integ, np.eye(x.size)
+            )
+            x = X0[first]
+            integ = float(s_prev[first]) if isinstance(s_prev, np.ndarray) else integ
         drive = W @ Bw.T  # the environment's effect on the next state, (N, n)
         if controller is not Controller.OPEN_LOOP:
             meas_ff = W @ dm[[Input.ENV_DISPLACEMENT, Input.ENV_VELOCITY]]
         X = np.empty((n_samples, x.size))
-    for k in range(0 if linear else n_samples):
+    for k in range(first, n_samples):
         X[k] = x
         if controller is Controller.OPEN_LOOP:
             u = g1 * r[k]
@@ -334,7 +348,7 @@ def simulate_signals(
         cmd[k] = u
         x = Ad @ x + bu * u + drive[k]
     if not linear:
-        Y = X @ C_rows.T
+        Y[first:] = X[first:] @ C_rows.T
     Y = Y + np.column_stack([cmd, xe, ve]) @ D_rows.T
     return {sig: Y[:, i] for i, sig in enumerate(wanted)}, cmd, sat, gains
 
