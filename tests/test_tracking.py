@@ -34,6 +34,7 @@ from srl_planner.simulation.plant import CoupledArm, PlantOptions
 from srl_planner.simulation.reference import ContactReference
 from srl_planner.simulation.run import simulate
 from srl_planner.tasks import load_task
+from srl_planner.wearer import gain_cache, tracking
 from srl_planner.wearer.tracking import TrackingSetup, arm_gains, tracking_report
 
 FORCE_N = 23.0  # [N] the paper's panel holding force
@@ -95,6 +96,57 @@ def test_step_objective_by_lyapunov_matches_the_simulated_step(arm, q_panel):
         e = loops.step_error(loop, gains, duration_s=4.0)
         assert abs(e[-1]) < 1e-6  # settled: the tail beyond 4 s is negligible
         assert loops.step_ise(loop, gains) == pytest.approx(float(np.sum(e * e)) * loops.dt, rel=1e-8)
+
+
+def _panel_loops(arm, q_panel, params=None):
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    plant = CoupledArm(arm, params=params, wall_forward_m=pad[0])
+    return ArmLoops(plant, q_panel, arm.static_torques(q_panel, (FORCE_N, 0.0)))
+
+
+def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
+    arm, q_panel, hold_gains, tmp_path, monkeypatch
+):
+    """With $SRL_CACHE the arm's gains come back from disk exactly; a damaged file is tuned again and rewritten."""
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    loops = _panel_loops(arm, q_panel)
+    assert arm_gains(loops, arm.params) == hold_gains  # tuned (no file yet) and stored
+    (stored,) = tmp_path.glob("*.gains.json")
+
+    def no_tuning(*args, **kwargs):
+        raise AssertionError("tuned again although the gains are stored")
+
+    with monkeypatch.context() as m:
+        m.setattr(tracking, "tune_arm_pi", no_tuning)
+        assert arm_gains(loops, arm.params) == hold_gains  # from the file, bit for bit
+    calls = []
+    real = tracking.tune_arm_pi
+    monkeypatch.setattr(tracking, "tune_arm_pi", lambda *a, **k: calls.append(1) or real(*a, **k))
+    raw = bytearray(stored.read_bytes())
+    raw[-5] ^= 0x01  # one flipped bit in the payload: the checksum no longer matches
+    stored.write_bytes(bytes(raw))
+    assert arm_gains(loops, arm.params) == hold_gains
+    assert len(calls) == 2  # both loops tuned again
+    assert gain_cache.load(stored.name.split(".")[0]) is not None  # and the file rewritten whole
+
+
+def test_a_changed_design_never_reuses_stored_gains(arm, q_panel, tmp_path, monkeypatch):
+    """A line parameter or a stiffer wall changes the key: the tuner runs (here stubbed) instead of reading a file."""
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    computed = []
+
+    def stub(loops, bench, sway_Hz):
+        computed.append(loops.digest())
+        gains = [1e-3, 10.0]
+        row = {"bench": gains, "gains": gains, "margins": [6.0, 60.0, 5.0, 2.0], "how": "stub"}
+        return {"force_pi": row, "pressure_pi": row}
+
+    monkeypatch.setattr(tracking, "_tuned_json", stub)
+    stiffer = arm.params.with_overrides({"line.k2_N_m": arm.params.line.k2_N_m * 1.01})
+    for params in (arm.params, arm.params, stiffer):
+        arm_gains(_panel_loops(arm, q_panel, params), params)
+    assert len(computed) == 2 and computed[0] != computed[1]  # the repeat came from disk, the new design did not
+    assert len(list(tmp_path.glob("*.gains.json"))) == 2
 
 
 def test_arm_tuning_improves_on_the_bench_start_and_keeps_6_dB(arm, q_panel, hold_gains):
