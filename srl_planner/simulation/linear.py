@@ -168,7 +168,7 @@ class ArmLoops:
         omega, z, P = self._response(self.B_force[:, None], self.C_force[None, :])
         L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P[:, 0, 0]
         if max_gain_factor is None:
-            max_gain_factor = self._max_factor(lambda g: self._closed_force(gains.scaled(g)))
+            max_gain_factor = self.max_gain_factor("force", gains)
         return self._margins(control.frd(L, omega), None, max_gain_factor)
 
     def pressure_margins(self, gains: PIGains, max_gain_factor: float | None = None) -> LoopMargins:
@@ -182,7 +182,7 @@ class ArmLoops:
         c = gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)
         factor = max_gain_factor
         if factor is None:
-            factor = self._max_factor(lambda g: self._closed_pressure(gains.scaled(g)))
+            factor = self.max_gain_factor("pressure", gains)
         worst: LoopMargins | None = None
         for i in range(4):
             o = [j for j in range(4) if j != i]
@@ -249,6 +249,11 @@ class ArmLoops:
         P = self.C_force @ np.linalg.solve(z * np.eye(n) - self.Ad, self.B_force.astype(complex))
         L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P
         return float(abs(1.0 / (1.0 + L)))
+
+    def max_gain_factor(self, loop: str, gains: PIGains) -> float:
+        """``LoopMargins.max_gain_factor`` of ``loop`` (``"force"`` or ``"pressure"``) alone, without the margins."""
+        closed = self._closed_force if loop == "force" else self._closed_pressure
+        return self._max_factor(lambda g: closed(gains.scaled(g)))
 
     def stable_at(self, loop: str, gains: PIGains) -> float:
         """Spectral radius minus one of the closed loop (< 0: stable)."""

@@ -108,8 +108,8 @@ def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dic
         (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
     ):
         base = _bench_gains(bench, controller)
-        m = margins_of(base)
-        start = base if m.max_gain_factor >= target else base.scaled(0.999 * m.max_gain_factor / target)
+        factor = loops.max_gain_factor(loop, base)  # the bench gains' margins: only their gain limit is used
+        start = base if factor >= target else base.scaled(0.999 * factor / target)
         tuned = tune_arm_pi(loops, loop, start, gain_margin_factor=target, sway_Hz=sway_Hz if loop == "force" else None)
         margins = margins_of(tuned.gains)
         how = (
