@@ -157,6 +157,11 @@ def discretise(lin: KnotLinearisation, dt_s: float) -> tuple[np.ndarray, np.ndar
     is then exact, where a held midpoint value is not: the 40 Hz contact mode sees the ramp).
     From ``expm`` of the block matrix ``[[A, B, E, 0], [0, 0, 0, 0], [0, 0, 0, I/dt], [0, 0, 0, 0]]``.
     """
+    return _split(expm(_hold_block(lin, dt_s)))
+
+
+def _hold_block(lin: KnotLinearisation, dt_s: float) -> np.ndarray:
+    """The block matrix of :func:`discretise` times ``dt_s``."""
     n = NX
     size = n + 2 + 2 * ND
     block = np.zeros((size, size))
@@ -164,8 +169,13 @@ def discretise(lin: KnotLinearisation, dt_s: float) -> tuple[np.ndarray, np.ndar
     block[:n, n : n + 2] = lin.B
     block[:n, n + 2 : n + 2 + ND] = lin.E
     block[n + 2 : n + 2 + ND, n + 2 + ND :] = np.eye(ND) / dt_s
-    phi = expm(block * dt_s)
-    return phi[:n, :n], phi[:n, n : n + 2], phi[:n, n + 2 : n + 2 + ND], phi[:n, n + 2 + ND :]
+    return block * dt_s
+
+
+def _split(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(Ad, Bd, Ed0, Ed1)`` of ``expm`` of the block (stacked over leading axes)."""
+    n = NX
+    return phi[..., :n, :n], phi[..., :n, n : n + 2], phi[..., :n, n + 2 : n + 2 + ND], phi[..., :n, n + 2 + ND :]
 
 
 def _interpolate(t_query: np.ndarray, t: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -230,6 +240,7 @@ class LinearisedPlan:
         self.A = np.empty((count, NX, NX))
         self.E = np.empty((count, NX, ND))
         self.in_contact = self.force[:, 0] > 0.0
+        blocks = np.empty((count, NX + 2 + 2 * ND, NX + 2 + 2 * ND))
         for k in range(count):
             lin = linearise_knot(
                 arm,
@@ -241,9 +252,11 @@ class LinearisedPlan:
                 self.mount_acceleration[k],
                 in_contact=bool(self.in_contact[k]),
             )
-            self.Ad[k], self.Bd[k], self.Ed[k], self.Ed1[k] = discretise(lin, dt_s)
+            blocks[k] = _hold_block(lin, dt_s)
             self.force_x[k], self.force_d[k], self.jacobian[k] = lin.force_x, lin.force_d, lin.jacobian
             self.acceleration[k], self.A[k], self.E[k] = lin.acceleration, lin.A, lin.E
+        # :func:`discretise` of every knot in one call (scipy's expm of a stack: the same matrices, bit for bit)
+        self.Ad[:], self.Bd[:], self.Ed[:], self.Ed1[:] = _split(expm(blocks))
         for name in ("t", "q", "v", "tau", "force", "mount_offset", "mount_velocity", "mount_acceleration"):
             getattr(self, name).setflags(write=False)
 
