@@ -18,7 +18,9 @@ transfer: on the arm the load-cell loop's plant (normal-force correction to load
 has a lightly damped peak near 25 Hz (gain 3.4 at 24.7 Hz on the panel task, the arm in
 contact on its lines) with the clutch lag's phase on top, which bounds ``kp`` hard and leaves
 room for ``ki`` (the tuned loop is nearly a pure integrator). The linearisation is taken at the first sample
-of the measured window.
+of the measured window. With ``$SRL_CACHE`` set, the bench and the arm gains (with their margins)
+are kept on disk (:mod:`.gain_cache`): a second plan of the same design and posture reads them
+instead of tuning again, with the same numbers to the last digit.
 
 **Numbers** (:meth:`TrackingReport.to_json`), per controller, over the measured window (the
 holds after ``SETTLE_S``, :mod:`~srl_planner.simulation.reference`): ``band_N`` = [below,
