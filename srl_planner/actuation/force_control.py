@@ -363,28 +363,15 @@ def simulate(
     env_velocity_m_s: np.ndarray | None = None,
     limit_current: bool = True,
 ) -> Simulation:
-    """Simulate a force controller on a line and load, sample by sample at ``model.dt_s``.
+    """Simulate a force controller on a line and load (:func:`simulate_signals`, same arguments).
 
-    Arguments, start and limits as :func:`simulate_signals`, which runs it.
-
-    Returns:
-        :class:`Simulation` with the load-cell force, master pressure, clutch force and
-        current, output displacement, each (N,).
+    Returns a :class:`Simulation`: load-cell force, master pressure, clutch force and current, output, each (N,).
     """
     controller = Controller(controller)
-    out, cmd, sat, gains = simulate_signals(
-        model,
-        controller,
-        force_ref_N,
-        gains=gains,
-        env_displacement_m=env_displacement_m,
-        env_velocity_m_s=env_velocity_m_s,
-        limit_current=limit_current,
-    )
+    options = {"gains": gains, "env_displacement_m": env_displacement_m, "env_velocity_m_s": env_velocity_m_s}
+    out, cmd, sat, gains = simulate_signals(model, controller, force_ref_N, limit_current=limit_current, **options)
     r = np.asarray(force_ref_N, dtype=float)
-    n_samples, dt = r.size, model.dt_s
-    xe = np.zeros(n_samples) if env_displacement_m is None else np.asarray(env_displacement_m, dtype=float)
-    newton_per_A = model.current_gain_N_per_A
+    xe = np.zeros(r.size) if env_displacement_m is None else np.asarray(env_displacement_m, dtype=float)
 
     def ro(a: np.ndarray) -> np.ndarray:
         a = np.array(a, dtype=float)
@@ -395,14 +382,14 @@ def simulate(
     return Simulation(
         controller=controller,
         gains=gains,
-        t_s=ro(np.arange(n_samples) * dt),
+        t_s=ro(np.arange(r.size) * model.dt_s),
         force_ref_N=ro(r),
         load_cell_force_N=ro(out[Signal.LOAD_CELL_FORCE]),
         k2_force_N=ro(out[Signal.K2_FORCE]),
         master_pressure_Pa=ro(out[Signal.MASTER_PRESSURE]),
         clutch_force_N=ro(out[Signal.CLUTCH_FORCE]),
         clutch_force_command_N=ro(cmd),
-        clutch_current_A=ro(cmd / newton_per_A),
+        clutch_current_A=ro(cmd / model.current_gain_N_per_A),
         output_displacement_m=ro(out[Signal.OUTPUT_DISPLACEMENT]),
         env_displacement_m=ro(xe),
         saturated=sat,
