@@ -349,3 +349,18 @@ def test_options_are_validated():
     with pytest.raises(InputError, match="mpc.acceleration_memory_s"):
         MpcOptions(acceleration_memory_s=0.0)
     assert MpcOptions(horizon_s=0.3, knots=30).dt_s == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize("ideal", [False, True])
+def test_the_plans_stacked_discretisation_is_the_per_knot_one(models, ideal):
+    from srl_planner.mpc.linearise import discretise, linearise_knot
+
+    p = models[ideal].plan
+    for k in (0, len(p) // 2, len(p) - 1):
+        lin = linearise_knot(
+            p.dynamics, p.contact, p.q[k], p.v[k], p.arm_torque[k], p.force[k], p.mount_acceleration[k],
+            in_contact=bool(p.in_contact[k]),
+        )  # fmt: skip
+        single = discretise(lin, p.dt_s, p.lines, p.arm_torque[k], p.v[k])
+        for stacked, one in zip((p.Ad[k], p.Bu[k], p.c[k], p.Ed[k], p.Ed1[k]), single, strict=True):
+            np.testing.assert_allclose(stacked, one, rtol=1e-12, atol=1e-15)

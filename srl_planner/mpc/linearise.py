@@ -196,6 +196,13 @@ def discretise(
     contact mode sees the ramp). From one ``expm`` of the block matrix of ``[s, F_cmd, 1, d_k,
     (d_{k+1} - d_k)/dt]``. ``IDEAL``: ``F_c+ = F_cmd`` (the force now applied).
     """
+    return _split(expm(_hold_block(lin, dt_s, lines, tau_ref, v_ref)), lines)
+
+
+def _hold_block(
+    lin: KnotLinearisation, dt_s: float, lines: LineActuator, tau_ref: np.ndarray, v_ref: np.ndarray
+) -> np.ndarray:
+    """The block matrix of :func:`discretise`, times ``dt_s``."""
     n, m = NX, state_size(lines)
     lag = slice(m - 4, m)
     cmd, one, dis = m, m + 4, m + 5  # column starts of F_cmd, the constant 1, d
@@ -229,11 +236,19 @@ def discretise(
         block[:n, rows[1]] = lin.B @ radius * lines.line.k2_N_m  # tau = r k2 D e2
     elif not lines.ideal:
         block[:n, lag] = lin.B @ B
-    phi = expm(block * dt_s)
-    Ad, Bu, c = phi[:m, :m].copy(), phi[:m, cmd : cmd + 4].copy(), phi[:m, one].copy()
-    Ed0, Ed1 = phi[:m, dis : dis + ND].copy(), phi[:m, dis + ND :].copy()
-    if lines.ideal:
-        Ad[lag], Bu[lag], c[lag] = 0.0, np.eye(4), 0.0
+    return block * dt_s
+
+
+def _split(phi: np.ndarray, lines: LineActuator):
+    """``(Ad, Bu, c, Ed0, Ed1)`` of ``expm`` of :func:`_hold_block` (stacked over a leading axis or not)."""
+    m = state_size(lines)
+    lag = slice(m - 4, m)
+    cmd, one, dis = m, m + 4, m + 5
+    Ad, Bu = phi[..., :m, :m].copy(), phi[..., :m, cmd : cmd + 4].copy()
+    c = phi[..., :m, one].copy()
+    Ed0, Ed1 = phi[..., :m, dis : dis + ND].copy(), phi[..., :m, dis + ND :].copy()
+    if lines.ideal:  # the force now applied: F_c+ = F_cmd
+        Ad[..., lag, :], Bu[..., lag, :], c[..., lag] = 0.0, np.eye(4), 0.0
     return Ad, Bu, c, Ed0, Ed1
 
 
@@ -315,6 +330,7 @@ class LinearisedPlan:
         self.A = np.empty((count, NX, NX))
         self.E = np.empty((count, NX, ND))
         self.in_contact = self.force[:, 0] > 0.0
+        blocks = []
         for k in range(count):
             lin = linearise_knot(
                 self.dynamics,
@@ -326,11 +342,11 @@ class LinearisedPlan:
                 self.mount_acceleration[k],
                 in_contact=bool(self.in_contact[k]),
             )
-            self.Ad[k], self.Bu[k], self.c[k], self.Ed[k], self.Ed1[k] = discretise(
-                lin, dt_s, self.lines, self.arm_torque[k], self.v[k]
-            )
+            blocks.append(_hold_block(lin, dt_s, self.lines, self.arm_torque[k], self.v[k]))
             self.force_x[k], self.force_d[k], self.jacobian[k] = lin.force_x, lin.force_d, lin.jacobian
             self.acceleration[k], self.A[k], self.E[k] = lin.acceleration, lin.A, lin.E
+        # :func:`discretise` of every knot in one call (scipy's expm of a stack: the same matrices)
+        self.Ad[:], self.Bu[:], self.c[:], self.Ed[:], self.Ed1[:] = _split(expm(np.stack(blocks)), self.lines)
         for name in ("t", "q", "v", "a", "tau", "line_torque", "arm_torque", "force", "mount_offset"):
             getattr(self, name).setflags(write=False)
         self.mount_velocity.setflags(write=False)

@@ -159,11 +159,7 @@ class MpcProblem:
         A = np.concatenate(a_vals) * self._a_scale
         # -- bounds
         lo, up = np.empty(L.n_row), np.empty(L.n_row)
-        dyn = (
-            np.einsum("kij,kj->ki", p.Ed[k0], d_now)
-            + np.einsum("kij,kj->ki", p.Ed1[k0], d_next - d_now)
-            + p.c[k0]
-        )
+        dyn = np.einsum("kij,kj->ki", p.Ed[k0], d_now) + np.einsum("kij,kj->ki", p.Ed1[k0], d_next - d_now) + p.c[k0]
         dyn[0] += p.Ad[k0[0]] @ np.r_[dx0, actuator_state]
         self._set(lo, up, "dynamics", dyn, dyn)
         c = self.chain

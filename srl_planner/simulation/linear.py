@@ -35,9 +35,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import control
 import numpy as np
-from scipy import linalg, optimize
+from scipy import linalg
 
 from ..actuation.force_control import PIGains
 from .plant import CoupledArm
@@ -119,6 +118,17 @@ class ArmLoops:
         self.C_pressure = plant.P * plant.slave_area_m2  # (4, n): k1 (x1 - x2)
         self.allocation_direction = allocation_gain(plant, tau_Nm) @ J[0]  # (4,) line references per newton
 
+    def digest(self) -> str:
+        """SHA-256 of every matrix the margins and the tuning read (a key for stored tuning results)."""
+        import hashlib
+
+        h = hashlib.sha256(repr(float(self.dt)).encode())
+        for a in (self.Ad, self.Bd, self.C_force, self.B_force, self.C_pressure, self.allocation_direction):
+            a = np.ascontiguousarray(a, dtype=float)
+            h.update(repr(a.shape).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
+
     # -- load-cell PI ------------------------------------------------------------
     def _closed_force(self, gains: PIGains) -> np.ndarray:
         """Closed-loop state matrix of the load-cell PI (state: plant, integrator s_{k-1})."""
@@ -153,10 +163,12 @@ class ArmLoops:
 
     def force_margins(self, gains: PIGains, max_gain_factor: float | None = None) -> LoopMargins:
         """Margins of the load-cell PI loop (``max_gain_factor`` if already known, e.g. of scaled gains)."""
+        import control
+
         omega, z, P = self._response(self.B_force[:, None], self.C_force[None, :])
         L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P[:, 0, 0]
         if max_gain_factor is None:
-            max_gain_factor = self._max_factor(lambda g: self._closed_force(gains.scaled(g)))
+            max_gain_factor = self.max_gain_factor("force", gains)
         return self._margins(control.frd(L, omega), None, max_gain_factor)
 
     def pressure_margins(self, gains: PIGains, max_gain_factor: float | None = None) -> LoopMargins:
@@ -164,11 +176,13 @@ class ArmLoops:
 
         ``L_i = c (P_ii - P_io c (I + c P_oo)^-1 P_oi)`` on the frequency grid (``c`` the PI).
         """
+        import control
+
         omega, z, P = self._response(self.Bd, self.C_pressure)  # P: (F, 4, 4)
         c = gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)
         factor = max_gain_factor
         if factor is None:
-            factor = self._max_factor(lambda g: self._closed_pressure(gains.scaled(g)))
+            factor = self.max_gain_factor("pressure", gains)
         worst: LoopMargins | None = None
         for i in range(4):
             o = [j for j in range(4) if j != i]
@@ -236,6 +250,11 @@ class ArmLoops:
         L = (gains.kp + gains.ki_per_s * self.dt * z / (z - 1.0)) * P
         return float(abs(1.0 / (1.0 + L)))
 
+    def max_gain_factor(self, loop: str, gains: PIGains) -> float:
+        """``LoopMargins.max_gain_factor`` of ``loop`` (``"force"`` or ``"pressure"``) alone, without the margins."""
+        closed = self._closed_force if loop == "force" else self._closed_pressure
+        return self._max_factor(lambda g: closed(gains.scaled(g)))
+
     def stable_at(self, loop: str, gains: PIGains) -> float:
         """Spectral radius minus one of the closed loop (< 0: stable)."""
         M = self._closed_force(gains) if loop == "force" else self._closed_pressure(gains)
@@ -246,6 +265,8 @@ class ArmLoops:
         return np.logspace(-1.0, math.log10(math.pi / self.dt * 0.999), 600)
 
     def _margins(self, L, closed, factor: float | None = None) -> LoopMargins:
+        import control
+
         frd = L if isinstance(L, control.FrequencyResponseData) else control.frd(L, self._omega())
         gm, pm, _, _, wgc, _ = control.stability_margins(frd)
         gm_db = 20.0 * math.log10(gm) if gm is not None and np.isfinite(gm) and gm > 0 else math.inf
@@ -260,6 +281,8 @@ class ArmLoops:
 
     @staticmethod
     def _max_factor(closed) -> float:
+        from scipy import optimize
+
         def radius(g: float) -> float:
             return float(np.max(np.abs(np.linalg.eigvals(closed(g))))) - 1.0
 
@@ -310,6 +333,8 @@ def tune_arm_pi(
         sway_Hz: the task's sway frequency [Hz] (load-cell loop: its sensitivity is added), or ``None``.
 
     """
+    from scipy import optimize
+
     count = [0]
 
     def cost(g: PIGains) -> float:

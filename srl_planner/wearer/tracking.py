@@ -18,7 +18,9 @@ transfer: on the arm the load-cell loop's plant (normal-force correction to load
 has a lightly damped peak near 25 Hz (gain 3.4 at 24.7 Hz on the panel task, the arm in
 contact on its lines) with the clutch lag's phase on top, which bounds ``kp`` hard and leaves
 room for ``ki`` (the tuned loop is nearly a pure integrator). The linearisation is taken at the first sample
-of the measured window.
+of the measured window. With the disk cache on (the default), the bench and the arm gains (with their margins)
+are kept on disk (:mod:`.gain_cache`): a second plan of the same design and posture reads them
+instead of tuning again, with the same numbers to the last digit.
 
 **Numbers** (:meth:`TrackingReport.to_json`), per controller, over the measured window (the
 holds after ``SETTLE_S``, :mod:`~srl_planner.simulation.reference`): ``band_N`` = [below,
@@ -38,7 +40,6 @@ import numpy as np
 from ..actuation.force_control import Controller, PIGains
 from ..actuation.hydraulics import HydraulicChain
 from ..actuation.line_model import LineModel
-from ..actuation.pi_tuning import tune_pi
 from ..core.controllers import ExtraController
 from ..core.errors import InputError
 from ..core.params import SrlParams
@@ -50,6 +51,7 @@ from ..simulation.linear import ArmLoops, LoopMargins, tune_arm_pi
 from ..simulation.plant import CoupledArm, PlantOptions
 from ..simulation.reference import SETTLE_S, ContactReference, environment
 from ..simulation.run import CONTACT_MADE_N, Run, simulate
+from . import gain_cache
 
 __all__ = [
     "GAIN_MARGIN_DB",
@@ -67,8 +69,23 @@ GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the b
 
 @functools.lru_cache(maxsize=8)
 def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
-    """The bench tuning of one loop (cached: it depends on the line's parameters only)."""
-    return tune_pi(bench, controller).gains
+    """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
+    from ..actuation.pi_tuning import tune_pi
+
+    return gain_cache.cached(
+        ("bench", repr(bench), Controller(controller).value),
+        lambda: {"gains": _gains_json(tune_pi(bench, controller).gains)},
+        lambda value: _gains_of(value["gains"]),
+    )
+
+
+def _gains_json(gains: PIGains) -> list[float]:
+    return [float(gains.kp), float(gains.ki_per_s)]
+
+
+def _gains_of(value) -> PIGains:
+    kp, ki = value
+    return PIGains(float(kp), float(ki))
 
 
 def arm_gains(
@@ -76,9 +93,16 @@ def arm_gains(
 ) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
     """PI gains tuned on the arm, from the bench gains (module docstring, **Gains**).
 
-    Returns per PI controller ``(bench gains, arm gains, arm margins, how)``.
+    Returns per PI controller ``(bench gains, arm gains, arm margins, how)``. Kept on disk by
+    :mod:`.gain_cache` (keyed by the bench line and the arm loops' matrices) unless the disk cache is off.
     """
     bench = LineModel.from_params(params)
+    parts = ("arm", GAIN_MARGIN_DB, None if sway_Hz is None else float(sway_Hz), repr(bench), loops.digest())
+    return gain_cache.cached(parts, lambda: _tuned_json(loops, bench, sway_Hz), _tuned_of)
+
+
+def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dict:
+    """:func:`arm_gains` computed, as JSON-ready values."""
     target = 10.0 ** (GAIN_MARGIN_DB / 20.0)
     out = {}
     for controller, loop, margins_of in (
@@ -86,8 +110,8 @@ def arm_gains(
         (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
     ):
         base = _bench_gains(bench, controller)
-        m = margins_of(base)
-        start = base if m.max_gain_factor >= target else base.scaled(0.999 * m.max_gain_factor / target)
+        factor = loops.max_gain_factor(loop, base)  # the bench gains' margins: only their gain limit is used
+        start = base if factor >= target else base.scaled(0.999 * factor / target)
         tuned = tune_arm_pi(loops, loop, start, gain_margin_factor=target, sway_Hz=sway_Hz if loop == "force" else None)
         margins = margins_of(tuned.gains)
         how = (
@@ -95,7 +119,26 @@ def arm_gains(
             f"step{' + sway sensitivity' if loop == 'force' and sway_Hz else ''} objective "
             f"{tuned.start_cost:.4g} -> {tuned.cost:.4g}, gain margin >= {GAIN_MARGIN_DB:g} dB"
         )
-        out[controller] = (base, tuned.gains, margins, how)
+        out[controller.value] = {
+            "bench": _gains_json(base),
+            "gains": _gains_json(tuned.gains),
+            "margins": [
+                margins.gain_margin_dB,
+                margins.phase_margin_deg,
+                margins.crossover_Hz,
+                margins.max_gain_factor,
+            ],
+            "how": how,
+        }
+    return out
+
+
+def _tuned_of(value: dict) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
+    out = {}
+    for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
+        v = value[controller.value]
+        margins = LoopMargins(*(float(x) for x in v["margins"]))
+        out[controller] = (_gains_of(v["bench"]), _gains_of(v["gains"]), margins, str(v["how"]))
     return out
 
 
