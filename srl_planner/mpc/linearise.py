@@ -244,8 +244,7 @@ def _split(phi: np.ndarray, lines: LineActuator):
     m = state_size(lines)
     lag = slice(m - 4, m)
     cmd, one, dis = m, m + 4, m + 5
-    Ad, Bu = phi[..., :m, :m].copy(), phi[..., :m, cmd : cmd + 4].copy()
-    c = phi[..., :m, one].copy()
+    Ad, Bu, c = phi[..., :m, :m].copy(), phi[..., :m, cmd : cmd + 4].copy(), phi[..., :m, one].copy()
     Ed0, Ed1 = phi[..., :m, dis : dis + ND].copy(), phi[..., :m, dis + ND :].copy()
     if lines.ideal:  # the force now applied: F_c+ = F_cmd
         Ad[..., lag, :], Bu[..., lag, :], c[..., lag] = 0.0, np.eye(4), 0.0
