@@ -37,11 +37,19 @@ from .verify import link_depths, link_points, wall_collision
 
 __all__ = [
     "SLACK_RELATIVE_TOLERANCE",
+    "SKIP_START_FACTOR",
     "relaxation_violations",
     "friction_violation",
     "reach_slack_allowed",
     "feasible_slacks",
 ]
+
+SKIP_START_FACTOR = 100.0
+"""The relaxed diagnosis solves its starts (the guess and each elbow branch) from the least relaxed
+one up, and skips a start whose relaxed objective is above this factor times the best solution
+found (an assumption: on the task library the other branch's start is 700-1000 times the best
+solution and ends 4,000-40,000 times above it, at 6-8 s of solver time per skipped solve)."""
+
 
 SLACK_RELATIVE_TOLERANCE = 1e-5  # a relaxation below this fraction of its bound counts as none
 REACH_SLACK_TOLERANCE_M = 1e-7  # [m]

@@ -14,7 +14,7 @@ from ..core.errors import InputError
 from ..core.limits import Limit, Violation
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
-from . import cache, compiled
+from . import cache, compiled, diagnostics
 from .clearance import wall_verdict
 from .config import KnotValues, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
@@ -343,8 +343,12 @@ class Planner:
             if all(np.max(np.abs(alt - g)) > 1e-6 for g in starts):
                 starts.append(alt)
         best = None
-        for start in starts:
-            r = self._run(rb, rtask, self._relaxed_start(rb, rtask, start))
+        points = [self._relaxed_start(rb, rtask, start) for start in starts]
+        f_start = [float(rb.solver.get_function("nlp_f")(x=x, p=rtask.p)["f"]) for x in points]
+        for i in np.argsort(f_start, kind="stable"):
+            if best is not None and best.success and f_start[i] > diagnostics.SKIP_START_FACTOR * best.objective:
+                continue  # a start that needs far more relaxation than a solution already found
+            r = self._run(rb, rtask, points[i])
             if best is None or (r.success and (not best.success or r.objective < best.objective)):
                 best = r
         stats = dataclasses.replace(stats, relaxed_status=best.status)
