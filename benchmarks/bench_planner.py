@@ -1,6 +1,7 @@
 """Planner speed: build time and median solve time, IPOPT and fatrop, printed as one JSON line.
 
-(a) ``reach``: 100 knots of 10 ms, from rest to a wall point within the torque limits.
+(a) ``reach``: 100 knots of 10 ms, from the reference's rest posture (-1.0, 1.7) rad to a wall point within
+    the torque limits.
 (b) ``panel_hold``: reach 1 s, press 23 N in 0.5 s, hold 3 s carrying a 1 kg panel (10 ms knots, 450).
 (c) ``panel_hold_100_knots``: the same on 100 knots (reach 0.3 s, press 0.2 s, hold 0.5 s).
 (d) ``hold_100``: the Crocoddyl reference hold: 100 knots (1 s), starting in contact at rest at
@@ -53,9 +54,14 @@ CROC_PYTHON = Path.home() / ".cache" / "croc-env" / "bin" / "python"
 CROC_TASK = {"reach": "reach", "hold_100": "hold_100"}  # our task -> the reference's
 
 
+CROCODDYL_REST = (-1.0, 1.7)  # [rad] the rest posture of ../shared/peers/crocoddyl_reference.py's reach
+
+
 def _problems():
-    reach = [
-        PlanningProblem((Phase(PhaseKind.REACH, 1.0),), wall_forward_m=0.6, contact_up_m=up, friction=0.5)
+    reach = [  # the reference's reach: from its rest posture (end-effector 0.587 m forward, behind the 0.6 m wall)
+        PlanningProblem(
+            (Phase(PhaseKind.REACH, 1.0),), wall_forward_m=0.6, contact_up_m=up, friction=0.5, q_rest=CROCODDYL_REST
+        )
         for up in (0.10, 0.12)
     ]
 
