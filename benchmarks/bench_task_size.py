@@ -6,6 +6,11 @@ resident memory are read from `os.wait4`. Prints one JSON line: per case the med
 `--runs` runs. The budget the bound is meant to hold: 60 s and 2 GB on two cores.
 
     python benchmarks/bench_task_size.py [--runs 1] [--cases feasible_hold,infeasible_hold]
+        [--intervals 250,365,500,730]
+
+``--intervals`` runs every case at each size (a case that does not fit a size is left out) and
+adds ``"curve": {case: [{"intervals", "wall_s", "cpu_s", "max_rss_MB"}, ...]}``: how the cost
+grows with the task's length. ``cases`` keeps the figures at the largest size.
 """
 
 import argparse
@@ -59,6 +64,8 @@ def cases(n: int) -> dict[str, str]:
         + phase("release", 1.0),
     }
     reach_s = (n - 16 * 35 - 100) / DEFAULT_KNOTS_PER_SECOND  # 16 strokes of 35 intervals, press and release 50
+    if reach_s < 0.3:
+        return out
     strokes = HEAD.format(name="strokes") + phase("reach", reach_s) + phase("press", 0.5, 20.0)
     for i in range(16):
         strokes += phase("stroke", 0.35, 20.0, 1.3 if i % 2 == 0 else 1.1)
@@ -84,21 +91,26 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--runs", type=int, default=1)
     parser.add_argument("--cases", default="feasible_hold,strokes_20_phases,infeasible_hold")
+    parser.add_argument("--intervals", default=str(MAX_INTERVALS), help="comma-separated task sizes")
     args = parser.parse_args()
+    sizes = sorted(int(v) for v in args.intervals.split(","))
     result = {"benchmark": "task_size", "max_intervals": MAX_INTERVALS, "runs": args.runs, "cases": {}}
+    curve: dict[str, list] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, text in cases(MAX_INTERVALS).items():
-            if name not in args.cases.split(","):
-                continue
-            path = Path(tmp) / f"{name}.toml"
-            path.write_text(text)
-            n = task_intervals(load_task(path))
-            runs = [run_once(path) for _ in range(args.runs)]
-            result["cases"][name] = {
-                "intervals": n,
-                "exit": runs[0]["exit"],
-                **{k: round(statistics.median(r[k] for r in runs), 2) for k in ("wall_s", "cpu_s", "max_rss_MB")},
-            }
+        for size in sizes:
+            for name, text in cases(size).items():
+                if name not in args.cases.split(","):
+                    continue
+                path = Path(tmp) / f"{name}_{size}.toml"
+                path.write_text(text)
+                n = task_intervals(load_task(path))
+                runs = [run_once(path) for _ in range(args.runs)]
+                keys = ("wall_s", "cpu_s", "max_rss_MB")
+                figures = {k: round(statistics.median(r[k] for r in runs), 2) for k in keys}
+                result["cases"][name] = {"intervals": n, "exit": runs[0]["exit"], **figures}
+                curve.setdefault(name, []).append({"intervals": n, **figures})
+    if len(sizes) > 1:
+        result["curve"] = curve
     print(json.dumps(result))
 
 
