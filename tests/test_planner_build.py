@@ -240,3 +240,21 @@ def test_the_disk_cache_is_on_by_default_in_the_user_cache_folder(monkeypatch, t
     assert not cache.enabled_by_default()
     monkeypatch.setenv("SRL_CACHE", str(tmp_path / "mine"))
     assert cache.enabled_by_default() and cache.cache_dir() == tmp_path / "mine"
+
+
+def test_checked_files_refuse_another_key_and_a_flipped_byte(tmp_path):
+    from srl_planner.core.checked_file import read_payload, write_payload
+
+    path = tmp_path / "sub" / "entry.json"
+    write_payload(path, "fmt-1", "k", b'{"a": 1}')
+    assert read_payload(path, "fmt-1", "k") == b'{"a": 1}'
+    assert read_payload(tmp_path / "missing.json", "fmt-1", "k") is None
+    for fmt, key in (("fmt-2", "k"), ("fmt-1", "other")):
+        with pytest.raises(ValueError, match="stale header"):
+            read_payload(path, fmt, key)
+    raw = bytearray(path.read_bytes())
+    raw[-2] ^= 0x01
+    path.write_bytes(bytes(raw))
+    with pytest.raises(ValueError, match="checksum"):
+        read_payload(path, "fmt-1", "k")
+    assert [p.name for p in path.parent.iterdir()] == ["entry.json"]  # no temporary file left behind

@@ -30,12 +30,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+from ..core.checked_file import read_payload, write_payload
 
 __all__ = [
     "Built", "enabled_by_default", "cache_dir", "cache_key", "library_path", "load_built", "store_built", "MEMORY",
@@ -136,16 +137,9 @@ def load_built(key: str) -> Built | None:
     """The built solver stored under ``key``, or ``None`` (missing, stale or corrupted: the file is removed)."""
     path = _path(key)
     try:
-        raw = path.read_bytes()
-    except OSError:
-        return None
-    try:
-        header_line, payload = raw.split(b"\n", 1)
-        header = json.loads(header_line)
-        if header.get("format") != FORMAT or header.get("key") != key:
-            raise ValueError("stale header")
-        if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
-            raise ValueError("checksum mismatch")
+        payload = read_payload(path, FORMAT, key)
+        if payload is None:
+            return None
         data = json.loads(payload)
         solver, library = _solver(data, str(data.get("name", "plan")))
         built = Built(
@@ -182,14 +176,7 @@ def store_built(key: str, built: Built) -> bool:
             data.update(library=built.library.name, library_sha256=_sha256_file(built.library), options=built.options)
         else:
             data["solver"] = built.solver.serialize()
-        payload = json.dumps(data).encode()
-        header = json.dumps({"format": FORMAT, "key": key, "sha256": hashlib.sha256(payload).hexdigest()}).encode()
-        folder = cache_dir()
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(header + b"\n" + payload)
-        os.replace(tmp, _path(key))
+        write_payload(_path(key), FORMAT, key, json.dumps(data).encode())
     except (OSError, RuntimeError):
         return False
     return True

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+from ..core.checked_file import read_payload, write_payload
 
 __all__ = ["FORMAT", "enabled", "gains_key", "load", "store", "cached"]
 
@@ -79,18 +79,11 @@ def _path(key: str) -> Path:
 
 def load(key: str) -> dict | None:
     """The value stored under ``key``, or ``None`` (missing, stale or corrupted: the file is removed)."""
+    path = _path(key)
     try:
-        path = _path(key)
-        raw = path.read_bytes()
-    except OSError:
-        return None
-    try:
-        header_line, payload = raw.split(b"\n", 1)
-        header = json.loads(header_line)
-        if header.get("format") != FORMAT or header.get("key") != key:
-            raise ValueError("stale header")
-        if hashlib.sha256(payload).hexdigest() != header.get("sha256"):
-            raise ValueError("checksum mismatch")
+        payload = read_payload(path, FORMAT, key)
+        if payload is None:
+            return None
         value = json.loads(payload)
         if not isinstance(value, dict):
             raise ValueError("payload is not an object")
@@ -106,14 +99,7 @@ def load(key: str) -> dict | None:
 def store(key: str, value: dict) -> bool:
     """Write ``value`` (JSON-ready) under ``key``, atomically; ``False`` when the folder is not writable."""
     try:
-        payload = json.dumps(value, sort_keys=True).encode()
-        header = json.dumps({"format": FORMAT, "key": key, "sha256": hashlib.sha256(payload).hexdigest()}).encode()
-        folder = _folder()
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".json")
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(header + b"\n" + payload)
-        os.replace(tmp, _path(key))
+        write_payload(_path(key), FORMAT, key, json.dumps(value, sort_keys=True).encode())
     except (OSError, TypeError, ValueError):
         return False
     return True
