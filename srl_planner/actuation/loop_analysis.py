@@ -25,6 +25,7 @@ __all__ = [
     "loop_frequency_response",
     "loop_margins",
     "spectral_radius",
+    "first_crossing",
     "max_stable_gain",
     "continuous_max_stable_gain",
     "closed_loop_bandwidth",
@@ -96,6 +97,20 @@ def spectral_radius(model: LineModel, controller: Controller, gains: PIGains) ->
     return float(np.max(np.abs(np.linalg.eigvals(closed_loop(model, controller, gains).A))))
 
 
+def first_crossing(excess, grid: np.ndarray, *, xtol: float, rtol: float = 1e-10) -> float:
+    """The first ``g`` of an increasing ``grid`` where ``excess(g)`` reaches 0 (a root-locus scan).
+
+    ``grid[0]`` if ``excess`` is already >= 0 there; else the first grid interval where it turns
+    >= 0, refined by ``brentq``; ``inf`` if it stays negative over the grid.
+    """
+    if excess(grid[0]) >= 0.0:
+        return float(grid[0])
+    for lo, hi in zip(grid[:-1], grid[1:], strict=True):
+        if excess(hi) >= 0.0:
+            return float(optimize.brentq(excess, lo, hi, xtol=xtol, rtol=rtol))
+    return math.inf
+
+
 def max_stable_gain(model: LineModel, controller: Controller, gains: PIGains, limit: float = 1e6) -> float:
     """Smallest factor ``g`` on ``gains`` at which the discrete closed loop becomes unstable.
 
@@ -104,23 +119,11 @@ def max_stable_gain(model: LineModel, controller: Controller, gains: PIGains, li
     With ``gains = PIGains(1, 0)`` this is the largest stable proportional gain [N/N].
     """
     measured_signal(controller)
-    grid = np.logspace(-4.0, math.log10(limit), 241)
-    prev = grid[0]
-    if spectral_radius(model, controller, gains.scaled(prev)) >= 1.0:
-        return float(prev)
-    for g in grid[1:]:
-        if spectral_radius(model, controller, gains.scaled(g)) >= 1.0:
-            return float(
-                optimize.brentq(
-                    lambda x: spectral_radius(model, controller, gains.scaled(x)) - 1.0,
-                    prev,
-                    g,
-                    xtol=1e-12,
-                    rtol=1e-10,
-                )
-            )
-        prev = g
-    return math.inf
+
+    def excess(g: float) -> float:
+        return spectral_radius(model, controller, gains.scaled(g)) - 1.0
+
+    return first_crossing(excess, np.logspace(-4.0, math.log10(limit), 241), xtol=1e-12)
 
 
 def continuous_max_stable_gain(model: LineModel, controller: Controller, limit: float = 1e6) -> float:
@@ -137,13 +140,7 @@ def continuous_max_stable_gain(model: LineModel, controller: Controller, limit: 
     def abscissa(g: float) -> float:
         return float(np.max(np.linalg.eigvals(ss.A - g * np.outer(b, c)).real))
 
-    grid = np.logspace(-4.0, math.log10(limit), 241)
-    if abscissa(grid[0]) >= 0.0:
-        return float(grid[0])
-    for lo, hi in zip(grid[:-1], grid[1:], strict=True):
-        if abscissa(hi) >= 0.0:
-            return float(optimize.brentq(abscissa, lo, hi, xtol=1e-12, rtol=1e-10))
-    return math.inf
+    return first_crossing(abscissa, np.logspace(-4.0, math.log10(limit), 241), xtol=1e-12)
 
 
 def closed_loop_bandwidth(model: LineModel, controller: Controller, gains: PIGains | None = None) -> float:

@@ -281,18 +281,13 @@ class ArmLoops:
 
     @staticmethod
     def _max_factor(closed) -> float:
-        from scipy import optimize
+        from ..actuation.loop_analysis import first_crossing
 
         def radius(g: float) -> float:
             return float(np.max(np.abs(np.linalg.eigvals(closed(g))))) - 1.0
 
-        grid = np.logspace(-2.0, 4.0, 25)  # four points a decade, then bisection of the first crossing
-        if radius(grid[0]) >= 0.0:
-            return float(grid[0])
-        for lo, hi in zip(grid[:-1], grid[1:], strict=True):
-            if radius(hi) >= 0.0:
-                return float(optimize.brentq(radius, lo, hi, xtol=1e-10, rtol=1e-10))
-        return math.inf
+        # four points a decade, then bisection of the first crossing
+        return first_crossing(radius, np.logspace(-2.0, 4.0, 25), xtol=1e-10)
 
 
 @dataclass(frozen=True)
