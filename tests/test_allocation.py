@@ -449,3 +449,16 @@ def test_results_are_read_only():
     result = allocator.allocate(demand)
     demand[0] = 99.0
     assert result.tau_demand_Nm[0] == 10.0
+
+
+def test_budget_holds_when_one_joint_demands_exactly_the_whole_budget():
+    """The shoulder's demand fills the motor budget exactly and the elbow asks for a hair more:
+    the budget is a hard limit (a candidate 6e-10 relative above it once won on its lower cost)."""
+    r = np.array([0.0219, 0.014])
+    budget = 1214.01596  # [N] sum of the four forces; each cylinder capped at the same force
+    for tau_elbow in (1e-8, -5e-9):
+        F = alloc.coupled_forces(
+            np.array([r[0] * budget, tau_elbow]), r, np.zeros(4), np.full(4, budget), np.zeros(2), budget
+        )
+        assert F.sum() <= budget * (1 + 1e-12)
+        assert np.sign(F[2] - F[3]) == np.sign(tau_elbow)  # the elbow still gets its share, inside the budget

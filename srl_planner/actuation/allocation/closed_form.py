@@ -123,7 +123,8 @@ def coupled_forces(
         return max(alpha + beta * d for beta, alpha in pieces[j])
 
     scale = max(budget_N, 1.0)
-    tol = 1e-9 * scale
+    tol = 1e-9 * scale  # pieces and box: a candidate computed on a kink or an end is on it within rounding
+    budget_tol = 1e-12 * scale  # the budget itself is a hard limit: only rounding may pass it
     best: tuple[float, float, float, float] | None = None
     for option1 in options[0]:
         for option2 in options[1]:
@@ -153,7 +154,7 @@ def coupled_forces(
                 continue
             d = [min(max(d[j], box[j][0]), box[j][1]) for j in range(2)]
             total = g(0, d[0]) + g(1, d[1])
-            if total > budget_N + tol:
+            if total > budget_N + budget_tol:
                 continue
             cost = (r[0] * d[0] - float(tau_Nm[0])) ** 2 + (r[1] * d[1] - float(tau_Nm[1])) ** 2
             if best is None or cost < best[0] * (1.0 - 1e-12) or (cost <= best[0] * (1.0 + 1e-12) and total < best[1]):
