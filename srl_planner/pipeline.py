@@ -183,8 +183,12 @@ class Pipeline:
         self.support = SupportModel(self.wearer)
         self.planner = Planner(self.arm, **(DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options))
 
-    def plan(self, task: Task) -> PlanResult:
-        """Plan one task; never raises for an infeasible task (the verdict says why)."""
+    def plan(self, task: Task, *, track: bool = True) -> PlanResult:
+        """Plan one task; never raises for an infeasible task (the verdict says why).
+
+        ``track``: also simulate the force tracking of a feasible plan (its report only: the verdict
+        never depends on it; ``check`` and ``explore`` judge verdicts and peaks without it).
+        """
         start = time.perf_counter()
         check_task_size(task, self.planner.knots_per_second)  # bounded work, before anything is built
         check_task_for_design(task, self.params)
@@ -212,7 +216,7 @@ class Pipeline:
         if feasible:
             # The wearer's load and the force tracking are reported for plans that hold every limit.
             load = trajectory_wearer_load(self.wearer, traj, support=self.support)
-            if any(p.kind is not PhaseKind.REACH for p in task.phases):
+            if track and any(p.kind is not PhaseKind.REACH for p in task.phases):
                 log("tracking")
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 report = tracking_report(

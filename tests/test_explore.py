@@ -118,7 +118,7 @@ def test_cli_explore_json(paths, capsys):
 def test_a_solver_failure_is_recorded_not_fatal(monkeypatch):
     from srl_planner.pipeline import Pipeline
 
-    def broken(self, task):
+    def broken(self, task, **options):
         raise RuntimeError("Error calling FatropInterface::init for 'plan'\nmore detail")
 
     monkeypatch.setattr(Pipeline, "plan", broken)

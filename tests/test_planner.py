@@ -18,6 +18,7 @@ from srl_planner.planning import (
     PlanningProblem,
     rnea_with_base_acceleration,
 )
+from srl_planner.planning.trajectory import Trajectory
 
 R, P, H, S, RE = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE
 KPS = 20.0  # [1/s] coarse grid: 50 ms steps keep the file fast; the limits are checked on every knot
@@ -28,11 +29,63 @@ def planner(arm):
     return Planner(arm, knots_per_second=KPS, solver="fatrop")
 
 
+def _sampled_speed(traj, samples: int = 200) -> np.ndarray:
+    """(2,) max |v| over ``samples`` points of every interval of the planned cubic (the knots' q, v, a and
+    the jerk that reaches the next knot's v), independent of :meth:`Trajectory.velocity_peaks`."""
+    h = np.diff(traj.t)[:, None]
+    v, a = traj.v, traj.a
+    jerk = 2 * (v[1:] - v[:-1] - h * a[:-1]) / h**2
+    dt = np.linspace(0.0, 1.0, samples + 1)[None, :, None] * h[:, None]
+    return np.abs(v[:-1, None] + a[:-1, None] * dt + jerk[:, None] * dt**2 / 2).max(axis=(0, 1))
+
+
 def _limits_hold(arm, traj, bound):
     tol = 1e-6
     assert np.all(np.abs(traj.tau) <= np.asarray(bound) * (1 + tol))
     assert np.all(traj.q >= np.asarray(arm.lower) - tol) and np.all(traj.q <= np.asarray(arm.upper) + tol)
-    assert np.all(np.abs(traj.v) <= np.asarray(arm.velocity_limit) * (1 + tol))
+    assert np.all(_sampled_speed(traj) <= np.asarray(arm.velocity_limit) * (1 + tol))  # between knots too
+
+
+def test_velocity_peak_between_knots_is_the_quadratics_vertex():
+    """Two knots at rest with a start acceleration A: v(dt) = A dt - A dt² / h peaks at A h / 4, at h / 2."""
+    h, accel = 0.05, 8.0
+    traj = Trajectory(
+        t=[0.0, h], q=np.zeros((2, 2)), v=np.zeros((2, 2)), a=[[accel, -accel], [0.0, 0.0]], tau=np.zeros((2, 2)),
+        force_on_env=np.zeros((2, 2)), phase=["reach", "reach"], mount_offset=np.zeros((2, 2)),
+        mount_acceleration=np.zeros((2, 2)),
+    )  # fmt: skip
+    peak, when = traj.velocity_peaks()
+    np.testing.assert_allclose(peak, [accel * h / 4] * 2, rtol=1e-12)
+    np.testing.assert_allclose(when, [h / 2] * 2, rtol=1e-12)
+    np.testing.assert_allclose(_sampled_speed(traj), peak, rtol=1e-4)
+
+
+def test_velocity_limit_holds_between_knots_where_it_binds(arm):
+    """A 0.16 s reach on 50 ms intervals: the shoulder runs at its 3 rad/s limit, on the knots and in between.
+
+    The velocity rows at the knots alone let a plan keep its knots at the limit and reach 3.29 rad/s
+    inside an interval; the planner bounds the middle Bernstein point of each interval's quadratic too.
+    """
+    problem = PlanningProblem((Phase(R, 0.16),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5, q_rest=(-1.0, 1.7))
+    out = Planner(arm, knots_per_second=KPS, warm_start=False).solve(problem)
+    assert out.feasible
+    limit = np.asarray(arm.velocity_limit)
+    assert np.abs(out.trajectory.v[:, 0]).max() >= 0.999 * limit[0]  # the limit binds
+    assert np.all(_sampled_speed(out.trajectory) <= limit * (1 + 1e-6))
+    row = [p for p in out.verification.peaks if p.limit is Limit.JOINT_VELOCITY and p.where == "shoulder"][0]
+    assert row.peak == pytest.approx(_sampled_speed(out.trajectory)[0], rel=1e-6)
+
+
+def test_a_relaxed_solution_that_needs_no_relaxation_and_passes_every_check_is_the_plan(arm, monkeypatch):
+    """Policy step 3: the primary plan failed its check (here: rejected once, as a plan that grazes the
+    wall between two constraint points is); the relaxed solve needs no slack and its plan passes: the plan."""
+    problem = PlanningProblem((Phase(R, 0.2),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5, q_rest=(-1.0, 1.7))
+    planner = Planner(arm, knots_per_second=KPS, warm_start=False)
+    monkeypatch.setattr(Planner, "_accept", lambda *args: None)  # the primary's verification fails
+    out = planner.solve(problem)
+    assert out.feasible and not out.relaxed and out.verification.passed and not out.violations
+    assert any("needed no relaxation" in n for n in out.notes) and out.stats.relaxed_status is not None
+    _limits_hold(arm, out.trajectory, planner.torque_bound)
 
 
 def test_reach_ends_on_target_at_rest(arm, planner):
@@ -144,10 +197,21 @@ def test_reach_out_of_annulus(planner):
     assert reach and reach[0].value == pytest.approx(np.hypot(1.0, 0.2)) and reach[0].bound == pytest.approx(0.9)
 
 
-def test_reach_too_fast_needs_torque(planner):
+def test_reach_too_fast_for_the_joints_is_proven_before_any_solve(arm, planner):
+    """0.1 s from rest to (0.6, 0.3) m: on every in-range elbow branch some joint's mean speed over the
+    reach, |q_contact - q_rest| / 0.1 s, exceeds its limit; the verdict names that mean (a lower bound)."""
     out = planner.solve(PlanningProblem((Phase(R, 0.1),), wall_forward_m=0.6, contact_up_m=0.3, friction=0.5))
-    assert not out.feasible
-    assert Limit.JOINT_TORQUE in {v.limit for v in out.violations}
+    assert not out.feasible and out.trajectory is None and out.stats.iterations == 0
+    postures = [s.q for s in arm.inverse_kinematics([0.6, 0.3]) if s.within_range]
+    means = [np.abs(q - np.asarray(DEFAULT_Q_REST)) / 0.1 for q in postures]
+    best = min(means, key=lambda m: np.max(m / np.asarray(arm.velocity_limit)))
+    found = {v.where: v for v in out.violations}
+    assert {v.limit for v in out.violations} == {Limit.JOINT_VELOCITY}
+    for j, name in enumerate(("shoulder", "elbow")):
+        if best[j] > arm.velocity_limit[j]:
+            assert found[name].value == pytest.approx(best[j], rel=1e-9) and found[name].time_span_s == (0.0, 0.1)
+        else:
+            assert name not in found
 
 
 def test_contact_too_high_for_range(arm, planner):

@@ -219,3 +219,28 @@ def test_feasible_plans_keep_every_link_point_behind_the_wall(library, task):
     free_ee = np.where(contact_interval, -np.inf, depth[:, 1])
     assert np.max(free_ee) <= 1e-6, f"{task}: end-effector {np.max(free_ee):.3g} m past the wall"
     assert np.any(~contact_interval)  # the free reach is checked
+    speed = np.abs(v[:-1] + dt * a[:-1] + dt**2 / 2 * jerk).reshape(-1, 2)  # the same cubic's velocity
+    assert np.all(speed.max(axis=0) <= np.asarray(arm.velocity_limit) * (1 + 1e-6))
+
+
+def test_a_transit_too_fast_for_a_joint_is_proven_before_any_solve(library):
+    """grind_knee_height: the release's return from the contact posture to the folded rest takes 0.4 s.
+
+    The elbow must turn |q2(contact) - q2(rest)| in that time (inverse kinematics of the wall point from
+    the mount, the in-range branch): its mean speed is a lower bound of its peak; above the 4 rad/s
+    limit, no motion exists and no solver runs."""
+    from srl_planner.planning import DEFAULT_Q_REST
+
+    result = library.results["grind_knee_height"]
+    (viol,) = result.verdict.violations
+    problem = problem_from_task(result.task, library.pipeline.wearer)
+    arm = library.pipeline.arm
+    t_contact_end, t_end = 5.0, 5.4  # reach 1.2 + press 0.4 + hold 3.0, then the release's 0.4 s halves
+    mount = np.asarray(problem.mount_motion.position(np.array([t_contact_end]))).reshape(-1, 2)[0]
+    target = np.array([problem.wall_forward_m, problem.contact_up_m]) - mount
+    branches = [s.q for s in arm.inverse_kinematics(target) if s.within_range]
+    mean = min(abs(q[1] - DEFAULT_Q_REST[1]) for q in branches) / (t_end - t_contact_end)
+    assert viol.limit.value == "joint_velocity" and viol.where == "elbow" and viol.bound == 4.0
+    assert viol.time_span_s == pytest.approx((t_contact_end, t_end), abs=1e-9)
+    assert viol.value == pytest.approx(mean, rel=1e-3)  # the sway moves the contact posture by < 0.1 %
+    assert result.trajectory is None and result.planner.stats.iterations == 0

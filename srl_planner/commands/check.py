@@ -1,5 +1,8 @@
 """``srl-plan check [PATHS...]``: plan every task and compare with its ``[expect]``.
 
+The check judges verdicts and peaks: the force-tracking simulation, which never changes a
+verdict, runs only with ``--track``.
+
 A task without an ``[expect]`` table is planned and reported as *unchecked* (not a
 failure). An invalid file (unreadable, malformed, too large a grid) is reported in
 its row and the other files are still checked. On a terminal, a progress bar with
@@ -68,6 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--golden", metavar="FILE", help="compare the feasible tasks' peaks with FILE; moved values fail"
     )
+    parser.add_argument(
+        "--track", action="store_true", help="also simulate each feasible task's force tracking (slower; as `plan`)"
+    )
     add_knots_per_second(parser)
     add_quiet(parser)
 
@@ -76,7 +82,9 @@ def _verdict_text(feasible: bool, limits) -> str:
     return "feasible" if feasible else "infeasible(" + ",".join(limits) + ")"
 
 
-def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | None = None) -> list[CheckRow]:
+def check_tasks(
+    paths, *, params=None, progress=None, knots_per_second: float | None = None, track: bool = False
+) -> list[CheckRow]:
     """Plan each task file under ``paths`` and compare with its expectation.
 
     Args:
@@ -85,6 +93,8 @@ def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | 
         progress: called as ``progress(index, total, path)`` before each task and
             ``progress(total, total, None)`` at the end.
         knots_per_second: the planner's grid density [1/s] (default: the planner's).
+        track: also simulate each feasible plan's force tracking (as ``plan`` does); the verdicts and
+            peaks never depend on it.
     """
     import time
 
@@ -114,7 +124,7 @@ def check_tasks(paths, *, params=None, progress=None, knots_per_second: float | 
                 from ..pipeline import Pipeline
 
                 pipeline = Pipeline(params, planner_options=planner_options(kps))
-            result = pipeline.plan(task)
+            result = pipeline.plan(task, track=track)
         except SrlError as exc:
             rows.append(CheckRow(str(path), task.name, "-", "invalid", (), False, str(exc), 0.0))
             continue
@@ -244,7 +254,9 @@ def run(args: argparse.Namespace) -> int:
             raise SrlError(f"{args.golden}: cannot read golden values (not JSON: {exc})") from None
         if not isinstance(golden_in, dict):
             raise SrlError(f"{args.golden}: golden values must be a JSON object of tasks")
-    rows = check_tasks(args.paths, params=params, progress=_Progress(args.quiet), knots_per_second=kps)
+    rows = check_tasks(
+        args.paths, params=params, progress=_Progress(args.quiet), knots_per_second=kps, track=args.track
+    )
     if args.write_golden:
         golden = {r.task: r.peaks for r in rows if r.match and r.peaks is not None and r.got == "feasible"}
         write_file_atomic(args.write_golden, json.dumps(golden, indent=2, sort_keys=True) + "\n")

@@ -240,8 +240,9 @@ def trajectory_limit_table(
         friction: the contact's Coulomb coefficient; ``None``: no friction row.
         sticking: (N,) bool, the knots where the contact sticks (default :func:`sticking_knots`).
 
-    Rows: torque ``|tau|`` against the bound [N·m]; velocity ``|v|`` against the nominal
-    limit [rad/s]; range ``|q - centre|`` against half the range [rad] (the margin is the
+    Rows: torque ``|tau|`` against the bound [N·m]; velocity ``|v|`` over the whole motion
+    (between knots too: :meth:`~srl_planner.planning.trajectory.Trajectory.velocity_peaks`) against
+    the nominal limit [rad/s]; range ``|q - centre|`` against half the range [rad] (the margin is the
     distance to the nearest stop); friction: the tangential force ``|f_t|`` [N] against
     ``friction * F_n`` [N] at the loaded sticking knot that breaks the cone by the most
     newtons, or, when none breaks it, at the knot that uses the largest fraction of it
@@ -251,6 +252,7 @@ def trajectory_limit_table(
 
     t = np.asarray(trajectory.t)
     rows: list[LimitPeak] = []
+    v_peak, v_time = trajectory.velocity_peaks()  # over the whole motion, not only the knots
     tol = {"relative_tolerance": SOLVER_RELATIVE_TOLERANCE, "absolute_tolerance": SOLVER_ABSOLUTE_TOLERANCE}
     for j, name in enumerate(("shoulder", "elbow")):
         limit = Limit(torque_bound_limits[j])
@@ -258,13 +260,12 @@ def trajectory_limit_table(
         tau = np.abs(trajectory.tau[:, j])
         k = int(np.argmax(tau))
         rows.append(LimitPeak(limit, name, float(tau[k]), float(torque_bound[j]), float(t[k]), "N·m", capacity, **tol))
-        v = np.abs(trajectory.v[:, j])
-        k = int(np.argmax(v))
         rows.append(
             LimitPeak(
-                Limit.JOINT_VELOCITY, name, float(v[k]), float(arm.velocity_limit[j]), float(t[k]), "rad/s", **tol
+                Limit.JOINT_VELOCITY, name, float(v_peak[j]), float(arm.velocity_limit[j]), float(v_time[j]), "rad/s",
+                **tol,
             )
-        )
+        )  # fmt: skip
         centre, half = (arm.upper[j] + arm.lower[j]) / 2, (arm.upper[j] - arm.lower[j]) / 2
         off = np.abs(trajectory.q[:, j] - centre)
         k = int(np.argmax(off))

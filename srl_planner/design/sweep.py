@@ -242,7 +242,7 @@ def evaluate_design(
             exp = task.expect is not None and bool(task.expect.feasible)
             m, w = (margins, where_of) if exp else ({}, {})
             if evaluator is Evaluator.PIPELINE:
-                ok = _pipeline_task(pipeline.plan(task), m, w)
+                ok = _pipeline_task(pipeline.plan(task, track=False), m, w)  # verdicts and peaks only
             else:
                 ok = _statics_task(task, arm, wearer, capacity, capacity_limits, m, w)
         except SrlError as exc:

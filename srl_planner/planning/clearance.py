@@ -45,7 +45,7 @@ from ..model.statics import forward_kinematics_batch
 from .config import Contact, KnotValues, TranscriptionConfig
 from .verify import CONTACT_TOLERANCE_M, WALL_WHERE
 
-__all__ = ["GRID_STEP_RAD", "Crossing", "least_crossing", "wall_verdict"]
+__all__ = ["GRID_STEP_RAD", "Crossing", "least_crossing", "transits", "wall_verdict"]
 
 GRID_STEP_RAD = math.radians(0.25)  # [rad] grid step of the joint ranges
 _DEPTH_TOLERANCE_M = 1e-6  # [m] the bisection's resolution of the crossing depth
@@ -147,7 +147,7 @@ def _posture_depth(arm: Arm, q, wall_m: float, excepted: bool) -> float:
     return max(elbow, float(forward_kinematics_batch(arm, np.atleast_2d(q))[0, 0])) - wall_m
 
 
-def _transits(config: TranscriptionConfig) -> list[tuple[int, int, bool]]:
+def transits(config: TranscriptionConfig) -> list[tuple[int, int, bool]]:
     """Free segments as (first knot, last knot, whether the segment ends in contact)."""
     out, k = [], 0
     for s in config.segments:
@@ -269,7 +269,7 @@ def _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, postures
         return float(elbow[i]), Violation(Limit.WALL_COLLISION, WALL_WHERE[0], float(elbow[i]), 0.0, t, "m"), note
     at = dict(zip(pinned.tolist(), postures, strict=True))
     worst = None
-    for start, stop, to_contact in _transits(config):
+    for start, stop, to_contact in transits(config):
         q_contact = at[stop if to_contact else start]
         wall_m = wall_forward_m - float(np.min(knots.mount[start : stop + 1, 0]))  # the wall at its farthest
         crossing = least_crossing(arm, wall_m, q_rest, q_contact, excepted_to=True)

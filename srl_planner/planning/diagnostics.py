@@ -42,6 +42,7 @@ __all__ = [
     "friction_violation",
     "reach_slack_allowed",
     "feasible_slacks",
+    "outside_annulus",
 ]
 
 SKIP_START_FACTOR = 100.0
@@ -56,7 +57,7 @@ REACH_SLACK_TOLERANCE_M = 1e-7  # [m]
 WALL_SLACK_TOLERANCE_M = 1e-6  # [m]
 
 
-def _outside_annulus(arm: Arm, knots: KnotValues) -> np.ndarray:
+def outside_annulus(arm: Arm, knots: KnotValues) -> np.ndarray:
     """Per pinned knot: how far its wall point (relative to the mount) lies outside the annulus [m]."""
     rows = np.flatnonzero(knots.contact_mask.any(axis=1))
     rel = knots.target[rows] - knots.mount[rows]
@@ -67,7 +68,7 @@ def _outside_annulus(arm: Arm, knots: KnotValues) -> np.ndarray:
 
 def reach_slack_allowed(arm: Arm, knots: KnotValues) -> bool:
     """Whether some wall point lies outside the workspace annulus (only then may the contact be missed)."""
-    rows, _, outside = _outside_annulus(arm, knots)
+    rows, _, outside = outside_annulus(arm, knots)
     return bool(rows.size and np.max(outside) > 0.0)
 
 
@@ -84,7 +85,7 @@ def feasible_slacks(
         [
             np.max(np.abs(traj.tau), axis=0) - torque_bound,
             np.max(np.maximum(traj.q - arm.upper, arm.lower - traj.q), axis=0),
-            np.max(np.abs(traj.v), axis=0) - arm.velocity_limit,
+            traj.velocity_peaks()[0] - arm.velocity_limit,
         ]
     )
     mask = knots.contact_mask
@@ -135,12 +136,12 @@ def relaxation_violations(
             else:
                 k, bound = int(np.argmax(below)), arm.lower[j]
             out.append(Violation(Limit.JOINT_RANGE, name, float(traj.q[k, j]), float(bound), float(traj.t[k]), "rad"))
+    v_peak, v_time = traj.velocity_peaks()
     for j, name in enumerate(JOINT_NAMES):
         vmax = float(arm.velocity_limit[j])
         if slack[4 + j] > SLACK_RELATIVE_TOLERANCE * vmax:
-            k = int(np.argmax(np.abs(traj.v[:, j])))
-            out.append(Violation(Limit.JOINT_VELOCITY, name, float(abs(traj.v[k, j])), vmax, float(traj.t[k]), "rad/s"))
-    rows, r, outside = _outside_annulus(arm, knots)
+            out.append(Violation(Limit.JOINT_VELOCITY, name, float(v_peak[j]), vmax, float(v_time[j]), "rad/s"))
+    rows, r, outside = outside_annulus(arm, knots)
     if slack[SLACKS.slice("reach")][0] > REACH_SLACK_TOLERANCE_M and rows.size and np.max(outside) > 0.0:
         # The wall point relative to the (swaying) mount, against the workspace annulus.
         i = int(np.argmax(outside))

@@ -6,7 +6,10 @@ design vector, the limits, the rest posture) and one column per knot
 stroke direction), all from :mod:`.config`. Decision variables per knot
 (:data:`STAGE`): ``q, v, a_prev`` (the state) then ``a, jerk`` (the
 controls; the last knot has none: its acceleration is ``a_prev``). The relaxed
-problem puts its slacks (:data:`SLACKS`) first.
+problem (:data:`RELAXED_STAGE`) carries its slacks (:data:`SLACKS`) in every knot's state, each
+knot's copy equal to the next one's: one slack over the whole horizon, as a constant state, so
+every row still touches one knot's variables and the KKT system stays banded (global slack
+variables touching every row made each IPOPT iteration 4-6 times as costly as the task's own).
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Layout", "KNOT", "STAGE", "STATE_SIZE", "SLACKS", "global_layout"]
+__all__ = [
+    "Layout", "KNOT", "STAGE", "STATE_SIZE", "SLACKS", "RELAXED_STAGE", "global_layout", "stage_layout", "state_size",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -96,3 +101,15 @@ SLACKS = Layout(
         ("wall", 1),  # [m] depth of a link point past the wall plane
     )
 )
+
+RELAXED_STAGE = Layout((("q", 2), ("v", 2), ("a_prev", 2), ("slack", SLACKS.size), ("a", 2), ("jerk", 2)))
+
+
+def stage_layout(relaxed: bool) -> Layout:
+    """A knot's decision variables: the state (``q, v, a_prev`` and, relaxed, the slacks), then ``a, jerk``."""
+    return RELAXED_STAGE if relaxed else STAGE
+
+
+def state_size(relaxed: bool) -> int:
+    """Length of a knot's state (the variables the interval's gap rows carry to the next knot)."""
+    return STATE_SIZE + (SLACKS.size if relaxed else 0)

@@ -1,10 +1,10 @@
 """The NLP's derivative functions assembled from per-knot SX derivatives (no whole-graph expansion).
 
 The transcription's NLP (:mod:`.transcription`) is a sum of per-knot pieces: knot ``k < N`` sees
-only its window ``y_k`` (its 10 stage variables and the next knot's 6 state variables, then the
-relaxed problem's 8 slacks, shared by every knot), the last knot its state (and the slacks, and
-the slacks' penalty). So every derivative the solver needs is a sum of per-knot derivatives
-scattered into the global vector or matrix (entries of the shared slacks summed):
+only its window ``y_k`` (its stage variables and the next knot's state: 10 + 6, relaxed 18 + 14
+with the slacks' copies in the state), the last knot its state (and, relaxed, the slacks'
+penalty). So every derivative the solver needs is a sum of per-knot derivatives scattered into
+the global vector or matrix (overlapping entries summed):
 
 - ``grad f = sum_k A_k grad c_k(y_k)``,
 - ``jac g``: knot ``k``'s rows hold ``d g_k / d y_k``,
@@ -24,14 +24,12 @@ import numpy as np
 
 from ..model.symbolic import SymbolicArm
 from .config import Role, TranscriptionConfig
-from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
-from .transcription import knot_functions, role_runs, slack_penalty, stage_function
+from .layout import KNOT, STATE_SIZE, global_layout, stage_layout, state_size
+from .transcription import knot_functions, last_knot, role_runs, slack_penalty, stage_function
 
 __all__ = ["ORACLE_NAMES", "build_oracle"]
 
 ORACLE_NAMES = ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
-_NZ = STAGE.size  # variables of knot k before the next knot's (10)
-_WINDOW = STAGE.size + STATE_SIZE  # y_k of a knot k < N (16)
 
 
 def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, free: bool, triu: bool):
@@ -39,20 +37,19 @@ def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
     G = global_layout(sym.design_size)
     stage, lb, ub = stage_function(config, sym, role, last, free_interval=free)
     _, cost = knot_functions(config, sym)
-    width = STATE_SIZE if last else _WINDOW
-    y = ca.SX.sym("y", width + (SLACKS.size if config.relaxed else 0))
+    nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
+    y = ca.SX.sym("y", nx if last else nz + nx)
     pk = ca.SX.sym("pk", KNOT.size)
     pg = ca.SX.sym("pg", G.size)
-    s = y[width:] if config.relaxed else ca.DM.zeros(SLACKS.size)
     if last:
-        z = ca.vertcat(y[:STATE_SIZE], y[4:6], ca.SX.zeros(2))  # the last knot's acceleration is a_prev, no jerk
-        g = stage(z, pk, pg, s)
+        z = last_knot(y)
+        g = stage(z, pk, pg)
     else:
-        z = y[:_NZ]
-        g = stage(z, y[_NZ:_WINDOW], pk, pg, s)
+        z = y[:nz]
+        g = stage(z, y[nz:], pk, pg)
     c = cost(z, pk, pg)
     if last and config.relaxed:
-        c += slack_penalty(config, G, pg, s)
+        c += slack_penalty(config, G, pg, y[STATE_SIZE:])
     sigma = ca.SX.sym("sigma")
     lam = ca.SX.sym("lam", g.shape[0])
     lag = sigma * c + ca.dot(lam, g)
@@ -60,10 +57,8 @@ def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
     hess, grad_lag = ca.hessian(lag, y)
     hr, hc = (np.array(v, dtype=np.int64) for v in hess.sparsity().get_triplet())
     hnz = hess.nonzeros()
-    if triu:  # the upper triangle in the global order: the slacks come first there
-        n_slack = y.shape[0] - width
-        rank = np.concatenate([n_slack + np.arange(width), np.arange(n_slack)])
-        keep = np.flatnonzero(rank[hr] <= rank[hc])
+    if triu:  # the upper triangle (the window's order is the global order)
+        keep = np.flatnonzero(hr <= hc)
         hr, hc, hnz = hr[keep], hc[keep], [hnz[i] for i in keep]
     jr, jc = (np.array(v, dtype=np.int64) for v in jac.sparsity().get_triplet())
     args = [y, pk, pg]
@@ -93,17 +88,16 @@ def build_oracle(
     triu = plugin == "ipopt"
     G = global_layout(sym.design_size)
     N = config.n_intervals
-    ns = SLACKS.size if config.relaxed else 0
-    nw = ns + STAGE.size * N + STATE_SIZE
+    nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
+    nw = nz * N + nx
     x = ca.MX.sym("x", nw)
     p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
     lam_f = ca.MX.sym("lam_f")
     pg = p[: G.size]
     PK = ca.reshape(p[G.size :], KNOT.size, N + 1)
-    S = x[:ns]
-    Z = ca.reshape(x[ns : ns + _NZ * N], _NZ, N)
-    xN = x[ns + _NZ * N :]
-    Y = ca.vertcat(Z, ca.horzcat(Z[:STATE_SIZE, 1:], xN), ca.repmat(S, 1, N))  # column k: the window y_k
+    Z = ca.reshape(x[: nz * N], nz, N)
+    xN = x[nz * N :]
+    Y = ca.vertcat(Z, ca.horzcat(Z[:nx, 1:], xN))  # column k: the window y_k
     roles = config.roles()
     free = config.free_intervals()
     keys = [(Role(roles[k]), bool(free[k])) for k in range(N)]  # as the transcription maps its stages
@@ -123,7 +117,7 @@ def build_oracle(
     for (a, b, role, free_k, last), (row0, m) in zip(pieces, rows_of, strict=True):
         fns, (jr, jc), (hr, hc), lb, ub = cache[(role, free_k, last)]
         n = b - a
-        yy = ca.vertcat(xN, S) if last else Y[:, a:b]
+        yy = xN if last else Y[:, a:b]
         pk, pgs = PK[:, a:b], ca.repmat(pg, 1, n)
         lam = ca.reshape(lam_g[row0 : row0 + m * n], m, n)
         mapped = {k: (fn if last else fn.map(n)) for k, fn in fns.items()}
@@ -135,9 +129,9 @@ def build_oracle(
         hg, hnz = mapped["hess"](yy, pk, pgs, ca.repmat(lam_f, 1, n), lam)
         hg_parts.append(ca.vec(hg))
         h_parts.append(ca.vec(hnz))
-        width = STATE_SIZE if last else _WINDOW
+        width = nx if last else nz + nx
         for i, k in enumerate(range(a, b)):
-            where = np.concatenate([ns + _NZ * k + np.arange(width), np.arange(ns)])  # local -> global variable
+            where = nz * k + np.arange(width)  # local -> global variable
             grad_idx.append(where)
             jac_r.append(row0 + i * m + jr)
             jac_c.append(where[jc])

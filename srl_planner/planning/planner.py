@@ -5,26 +5,36 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.limits import Limit, Violation
+from ..core.limits import Limit
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
 from . import cache, compiled, diagnostics
-from .clearance import wall_verdict
 from .config import KnotValues, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
 from .guess import initial_guess
-from .layout import KNOT, SLACKS, global_layout
+from .layout import KNOT, global_layout
 from .oracle import build_oracle
+from .outcome import PlanOutcome, PlanStats
 from .problem import PlanningProblem
-from .solve import DEFAULT_SOLVER, SolverName, SolveRun, compiled_options, run_solver, solver_options, use_compiled
+from .screens import screen_verdict
+from .solve import (
+    DEFAULT_SOLVER,
+    RELAXED_SOLVER,
+    SolverName,
+    SolveRun,
+    compiled_options,
+    run_solver,
+    solver_options,
+    use_compiled,
+)  # fmt: skip
 from .trajectory import Trajectory
-from .transcription import build_transcription, unpack, variable_bounds
+from .transcription import build_transcription, unpack, variable_bounds, with_slacks, without_slacks
 from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify
 
 __all__ = ["Planner", "PlanOutcome", "PlanStats", "DEFAULT_Q_REST", "TORQUE_TOLERANCE_NM"]
@@ -34,56 +44,6 @@ __all__ = ["Planner", "PlanOutcome", "PlanStats", "DEFAULT_Q_REST", "TORQUE_TOLE
 # 0.028 m above it, the elbow 0.184 m forward: behind the wall of every task whose wall stands more than
 # 0.40 m ahead of the pelvis (the shoulder axis is 0.12 m ahead of it).
 DEFAULT_Q_REST = (-1.15, 2.5)
-
-
-@dataclass(frozen=True)
-class PlanStats:
-    """Solver statistics of one plan.
-
-    Attributes:
-        status: the solver's return status (e.g. ``"Solve_Succeeded"``).
-        success: whether the solver reports success.
-        iterations: solver iterations.
-        solve_time_s: wall time of the solve [s].
-        solve_cpu_s: CPU time of this process during the solve [s] (steadier than wall time on a busy machine).
-        build_time_s: wall time to build (or load from the disk cache) this structure's solver [s].
-        solver: solver name.
-        cached: whether the solver was already built in this process.
-        relaxed_status: status of the relaxed (slack) re-solve, ``None`` when not run.
-    """
-
-    status: str
-    success: bool
-    iterations: int
-    solve_time_s: float
-    solve_cpu_s: float
-    build_time_s: float
-    solver: str
-    cached: bool
-    relaxed_status: str | None = None
-
-
-@dataclass(frozen=True)
-class PlanOutcome:
-    """Result of :meth:`Planner.solve`.
-
-    Attributes:
-        feasible: the solver succeeded and the verification passed. Never true for a failed solve.
-        trajectory: the plan; when infeasible, the relaxed solve's trajectory (``relaxed`` true) or ``None``.
-        relaxed: whether ``trajectory`` comes from the relaxed (slack) solve.
-        stats: solver statistics.
-        violations: the smallest relaxation that makes the task feasible, one per limit and joint.
-        verification: checks of ``trajectory`` (``None`` without a trajectory).
-        notes: further explanations.
-    """
-
-    feasible: bool
-    trajectory: Trajectory | None
-    relaxed: bool
-    stats: PlanStats
-    violations: tuple[Violation, ...] = ()
-    verification: Verification | None = None
-    notes: tuple[str, ...] = field(default=())
 
 
 @dataclass(frozen=True)
@@ -189,7 +149,7 @@ class Planner:
 
     def _built(self, config: TranscriptionConfig, solver: SolverName) -> tuple[cache.Built, bool]:
         """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
-        name = SolverName.IPOPT if config.relaxed else solver
+        name = solver
         probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
         compile_it = use_compiled(self.disk_cache)
         key = cache.cache_key(config, name.value, {**probe, "functions": compiled.signature() if compile_it else "sx"})
@@ -308,13 +268,14 @@ class Planner:
         return self._diagnose(task, guess, stats, friction, primary, run)
 
     def _unreachable(self, problem: PlanningProblem, config: TranscriptionConfig, q_rest) -> PlanOutcome | None:
-        """The verdict of a task no motion can do outside the wall (:mod:`.clearance`), before any build."""
+        """The verdict of a task no motion can do (:mod:`.screens`), before anything is built."""
         g = float(-self.arm.model.gravity.linear[2])
-        found = wall_verdict(self.arm, config, knot_values(config, problem, g), problem.wall_forward_m, q_rest)
+        found = screen_verdict(self.arm, config, knot_values(config, problem, g), problem.wall_forward_m, q_rest)
         if found is None:
             return None
-        violations, notes = found
-        stats = PlanStats("not_solved_the_wall_blocks_the_task", False, 0, 0.0, 0.0, 0.0, self.solver_name.value, False)
+        screen, violations, notes = found
+        status = f"not_solved_proven_infeasible_by_the_{screen}_screen"
+        stats = PlanStats(status, False, 0, 0.0, 0.0, 0.0, self.solver_name.value, False)
         return PlanOutcome(False, None, False, stats, violations, None, notes)
 
     def _accept(self, built, task: _Task, x, stats, friction, notes) -> PlanOutcome | None:
@@ -334,7 +295,7 @@ class Planner:
         """Steps 3-4 of the policy: the relaxed solve, and IPOPT from it when no relaxation is needed."""
         notes = ["the solver succeeded but the verification failed"] if run.success else []
         rconfig = task.config.with_relaxed(True)
-        rb, _ = self._built(rconfig, SolverName.IPOPT)
+        rb, _ = self._built(rconfig, RELAXED_SOLVER)
         rtask = dataclasses.replace(task, config=rconfig)
         # The relaxation is non-convex in the elbow branch: start from both IK branches, keep the smaller.
         starts = [guess]
@@ -349,6 +310,8 @@ class Planner:
             if best is not None and best.success and f_start[i] > diagnostics.SKIP_START_FACTOR * best.objective:
                 continue  # a start that needs far more relaxation than a solution already found
             r = self._run(rb, rtask, points[i])
+            if not r.success and rb.plugin != "ipopt":  # IPOPT from the same start where fatrop fails
+                r = self._run(self._built(rconfig, SolverName.IPOPT)[0], rtask, points[i])
             if best is None or (r.success and (not best.success or r.objective < best.objective)):
                 best = r
         stats = dataclasses.replace(stats, relaxed_status=best.status)
@@ -356,17 +319,28 @@ class Planner:
             notes.append(f"the relaxed solve also failed ({best.status}); no relaxation could be computed")
             return PlanOutcome(False, None, True, stats, (friction,) if friction else (), None, tuple(notes))
         traj = self._trajectory(rb, rtask, best.x)
-        ver = self._verify(task, traj, best.x[rb_offset(rconfig) :])
+        ver = self._verify(task, traj, without_slacks(rconfig, best.x))
         _, _, _, _, jerk, slack = unpack(rconfig, best.x)
         violations = relaxation_violations(
             self.arm, traj, slack, self.torque_bound, self.torque_limit_names, task.knots,
             task.problem.wall_forward_m, jerk, rconfig.free_intervals(),
         )  # fmt: skip
+        if not violations and ver.passed:
+            # No relaxation needed, and the relaxed solution itself passes every check (a primary solve
+            # that stalled, or one whose plan grazed a limit between its constraint points): the plan.
+            if primary is SolverName.FATROP and not run.success:
+                self._ipopt_structures.add(task.config)  # this structure goes straight to IPOPT from now on
+            notes.append("the relaxed solve needed no relaxation and its solution passes every check")
+            r_stats = dataclasses.replace(
+                stats, status=best.status, success=True, iterations=stats.iterations + best.iterations,
+                solve_time_s=stats.solve_time_s + best.wall_s, solve_cpu_s=stats.solve_cpu_s + best.cpu_s,
+            )  # fmt: skip
+            return PlanOutcome(True, traj, False, r_stats, (), ver, tuple(notes))
         if not violations and not run.success:
             # No relaxation needed, yet the solver failed: fatrop can stall where contacts pin the state,
             # IPOPT can wander from a poor start. IPOPT re-solves from the relaxed solution.
             ib, i_cached = self._built(task.config, SolverName.IPOPT)
-            ir = self._run(ib, task, best.x[rb_offset(rconfig) :])
+            ir = self._run(ib, task, without_slacks(rconfig, best.x))
             note = f"{primary.value} did not converge ({run.status}); IPOPT solved the task from the relaxed solution"
             i_stats = PlanStats(
                 ir.status, ir.success, stats.iterations + ir.iterations, stats.solve_time_s + ir.wall_s,
@@ -381,20 +355,18 @@ class Planner:
         if friction is not None:
             violations.append(friction)
         if not violations:
-            notes.append("the solver failed on a task that needs no relaxation; try more iterations or another grid")
+            why = f" (its solution: {'; '.join(ver.failures)})" if ver.failures else ""
+            notes.append(
+                f"the solver failed on a task that needs no relaxation{why}; try more iterations or a finer grid"
+            )
         return PlanOutcome(False, traj, True, stats, tuple(violations), ver, tuple(notes))
 
     def _relaxed_start(self, rb: cache.Built, rtask: _Task, start: np.ndarray) -> np.ndarray:
         """``start`` with the slacks that make it feasible for the relaxed problem (an interior start)."""
-        x = np.concatenate([np.zeros(rb_offset(rtask.config)), start])
+        x = with_slacks(rtask.config, start, 0.0)
         traj = self._trajectory(rb, rtask, x)
-        x[: rb_offset(rtask.config)] = feasible_slacks(
+        slacks = feasible_slacks(
             self.arm, traj, unpack(rtask.config, x)[4], rtask.knots, rtask.config.free_intervals(),
             self.torque_bound, rtask.problem.wall_forward_m,
         )  # fmt: skip
-        return x
-
-
-def rb_offset(config: TranscriptionConfig) -> int:
-    """Number of slack variables before the knots' variables."""
-    return SLACKS.size if config.relaxed else 0
+        return with_slacks(rtask.config, start, slacks)

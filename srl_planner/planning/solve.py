@@ -14,8 +14,10 @@ Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
    :data:`PRIMARY_IPOPT_MAX_ITERATIONS` (fatrop: :data:`FATROP_MAX_ITERATIONS`): an infeasible task
    otherwise spends its longest solve failing.
 2. A successful solve is verified (:mod:`.verify`); a verified plan is the answer.
-3. Otherwise the relaxed problem (:mod:`.diagnostics`) is solved with IPOPT, from both
-   elbow branches; its non-zero slacks are the violations.
+3. Otherwise the relaxed problem (:mod:`.diagnostics`) is solved, from both elbow branches,
+   with :data:`RELAXED_SOLVER` (fatrop: its slacks are a constant state, :mod:`.layout`, so the
+   problem keeps its stage structure), and with IPOPT from the same start where fatrop fails;
+   its non-zero slacks are the violations.
 4. When the relaxed solve needs no relaxation yet the primary solver failed, IPOPT
    re-solves the task from the relaxed solution (verified like any other plan), and a
    structure fatrop failed on goes straight to IPOPT from then on.
@@ -38,6 +40,8 @@ __all__ = [
     "DEFAULT_SOLVER",
     "FATROP_MAX_ITERATIONS",
     "PRIMARY_IPOPT_MAX_ITERATIONS",
+    "RELAXED_SOLVER",
+    "RELAXED_FATROP_MAX_ITERATIONS",
     "solver_options",
     "use_compiled",
     "compiled_options",
@@ -58,6 +62,10 @@ DEFAULT_SOLVER = SolverName.IPOPT  # for Planner and the pipeline alike: robust 
 # state (sliding strokes); it stays an option, with the fallback of step 4.
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
+# The relaxed problem (step 3): fatrop's iterations cost a fraction of IPOPT's on its banded KKT system
+# (the shipped infeasible tasks: 0.07-1.9 s against 0.07-3.8 s); IPOPT takes over where it fails.
+RELAXED_SOLVER = SolverName.FATROP
+RELAXED_FATROP_MAX_ITERATIONS = 200  # it converges in 40-120 iterations where it works
 
 
 def use_compiled(disk_cache: bool) -> bool:
@@ -75,8 +83,9 @@ def compiled_options(options: dict) -> dict:
 def solver_options(
     name: SolverName, *, relaxed: bool, equality: np.ndarray, max_iterations: int, linear_solver: str, verbose: bool
 ) -> tuple[str, dict]:
-    """(plugin, options) of ``nlpsol`` for ``name`` (the relaxed problem always uses IPOPT)."""
-    if name is SolverName.FATROP and not relaxed:
+    """(plugin, options) of ``nlpsol`` for ``name``."""
+    if name is SolverName.FATROP:
+        cap = RELAXED_FATROP_MAX_ITERATIONS if relaxed else FATROP_MAX_ITERATIONS
         return "fatrop", {
             "structure_detection": "auto",
             "equality": [bool(e) for e in equality],
@@ -86,7 +95,7 @@ def solver_options(
             "fatrop.print_level": 10 if verbose else 0,
             "fatrop.tol": 1e-8,
             "fatrop.mu_init": 1e-4,  # 1e-2 took 5 iterations on the 100-knot hold, 1e-4 3 (bench_planner.py)
-            "fatrop.max_iter": min(max_iterations, FATROP_MAX_ITERATIONS),
+            "fatrop.max_iter": min(max_iterations, cap),
         }
     return "ipopt", {
         "expand": True,

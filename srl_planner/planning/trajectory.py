@@ -65,3 +65,28 @@ class Trajectory:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+    def velocity_peaks(self) -> tuple[np.ndarray, np.ndarray]:
+        """(2,) largest ``|v|`` over the whole motion per joint [rad/s], and (2,) when [s].
+
+        Between knots the planned angles are cubic, so the velocity is the quadratic
+        ``v_k + a_k dt + j_k dt²/2`` whose jerk ``j_k = 2 (v_{k+1} - v_k - h a_k) / h²`` meets the next
+        knot's velocity; its extreme inside the interval is at ``dt = -a_k / j_k``. The knots alone
+        would miss a plan that keeps its knots at the limit and exceeds it in between.
+        """
+        t, v, a = self.t, self.v, self.a
+        h = np.diff(t)[:, None]
+        jerk = 2.0 * (v[1:] - v[:-1] - h * a[:-1]) / h**2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dt = np.where(jerk != 0.0, -a[:-1] / jerk, -1.0)
+        inside = (dt > 0.0) & (dt < h)
+        vertex = np.where(inside, np.abs(v[:-1] + a[:-1] * dt + jerk * dt**2 / 2), -np.inf)
+        at_knots = np.abs(v)
+        peaks, times = np.empty(2), np.empty(2)
+        for j in range(2):
+            k, i = int(np.argmax(at_knots[:, j])), int(np.argmax(vertex[:, j])) if len(t) > 1 else 0
+            if len(t) > 1 and vertex[i, j] > at_knots[k, j]:
+                peaks[j], times[j] = vertex[i, j], t[i] + dt[i, j]
+            else:
+                peaks[j], times[j] = at_knots[k, j], t[k]
+        return peaks, times

@@ -54,9 +54,12 @@ import numpy as np
 
 from ..model.symbolic import SymbolicArm
 from .config import Role, TranscriptionConfig
-from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout
+from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout, stage_layout, state_size
 
-__all__ = ["Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS"]
+__all__ = [
+    "Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS", "last_knot",
+    "with_slacks", "without_slacks",
+]  # fmt: skip
 
 _INF = np.inf
 SUBKNOT_FRACTIONS = (0.25, 0.5, 0.75)  # where inside each free interval the links are kept out of the wall
@@ -69,19 +72,22 @@ MAX_RANGE_SLACK_RAD = np.pi / 2
 def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, free_interval: bool = False):
     """One knot's constraint rows (the interval's gap first, then the path rows) and their constant bounds.
 
-    ``stage(z, x_next, pk, pg, s) -> rows``; the last knot: ``stage(z, pk, pg, s)`` (no interval).
+    ``stage(z, x_next, pk, pg) -> rows``; the last knot: ``stage(z, pk, pg)`` (no interval). ``z``:
+    the knot's variables (:func:`.layout.stage_layout`; the relaxed problem's slacks in its state).
     ``free_interval``: the interval after the knot is free motion (the end-effector is not on the wall
     inside it).
     """
     G = global_layout(sym.design_size)
-    z = ca.SX.sym("z", STAGE.size)
-    x_next = ca.SX.sym("x_next", STATE_SIZE)
+    relaxed = config.relaxed
+    layout = stage_layout(relaxed)
+    z = ca.SX.sym("z", layout.size)
+    x_next = ca.SX.sym("x_next", state_size(relaxed))
     pk = ca.SX.sym("pk", KNOT.size)
     pg = ca.SX.sym("pg", G.size)
-    s = ca.SX.sym("s", SLACKS.size)
-    Z, K, P, S = STAGE.split(z), KNOT.split(pk), G.split(pg), SLACKS.split(s)
+    Z, K, P = layout.split(z), KNOT.split(pk), G.split(pg)
+    s = Z["slack"] if relaxed else ca.SX.zeros(SLACKS.size)
+    S = SLACKS.split(s)
     q, v = Z["q"], Z["v"]
-    relaxed = config.relaxed
     rows, lb, ub = [], [], []
 
     def add(expr, lo, hi):
@@ -101,18 +107,27 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
         h, a, j = K["h"], Z["a"], Z["jerk"]
         q_end = q + h * v + h**2 / 2 * a + h**3 / 6 * j
         v_end = v + h * a + h**2 / 2 * j
-        add(x_next - ca.vertcat(q_end, v_end, a + h * j), 0.0, 0.0)
+        # The relaxed problem's slacks are a constant state: the next knot's copy equals this one.
+        add(x_next - ca.vertcat(q_end, v_end, a + h * j, *([s] if relaxed else [])), 0.0, 0.0)
     L = P["torque_bound"]
     tau = sym.inverse_dynamics_expr(q, v, Z["a"], K["f"], K["mdd"], P["design"])
+    # The velocity inside the interval is the quadratic v + a dt + j dt²/2: its Bernstein control
+    # points are v, v + a h / 2 and the next knot's v, and it lies in their hull, so bounding the
+    # middle one (the knots are bounded already) bounds the whole interval (conservative by at most
+    # |j| h² / 8, exact where the velocity is linear).
+    speeds = [v] if last else [v, v + h / 2 * a]
     if relaxed:
         add((tau - S["torque"]) / L, -_INF, 1.0)
         add((tau + S["torque"]) / L, -1.0, _INF)
         add(q - P["q_upper"] - S["range"], -_INF, 0.0)
         add(q - P["q_lower"] + S["range"], 0.0, _INF)
-        add(v - P["v_max"] - S["velocity"], -_INF, 0.0)
-        add(v + P["v_max"] + S["velocity"], 0.0, _INF)
+        for speed in speeds:
+            add(speed - P["v_max"] - S["velocity"], -_INF, 0.0)
+            add(speed + P["v_max"] + S["velocity"], 0.0, _INF)
     else:
         add(tau / L, -1.0, 1.0)
+        if not last:
+            add(speeds[1] / P["v_max"], -1.0, 1.0)
     points = sym.joint_positions_expr(q, P["design"])
 
     def out_of_wall(point, mount):
@@ -149,7 +164,7 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
     elif role is Role.REST_END:
         add(q - P["q_rest"], 0.0, 0.0)
         add(v, 0.0, 0.0)
-    inputs = [z, pk, pg, s] if last else [z, x_next, pk, pg, s]
+    inputs = [z, pk, pg] if last else [z, x_next, pk, pg]
     name = f"stage_{role.name.lower()}{'_free' if free_interval else ''}{'_last' if last else ''}"
     fn = ca.Function(name, inputs, [ca.vertcat(*rows)])
     return fn, np.array(lb), np.array(ub)
@@ -158,10 +173,11 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
 def _knot_functions(config: TranscriptionConfig, sym: SymbolicArm):
     """The per-knot torque and cost functions."""
     G = global_layout(sym.design_size)
-    z = ca.SX.sym("z", STAGE.size)
+    layout = stage_layout(config.relaxed)
+    z = ca.SX.sym("z", layout.size)
     pk = ca.SX.sym("pk", KNOT.size)
     pg = ca.SX.sym("pg", G.size)
-    Z, K, P = STAGE.split(z), KNOT.split(pk), G.split(pg)
+    Z, K, P = layout.split(z), KNOT.split(pk), G.split(pg)
     h, a, j = K["h"], Z["a"], Z["jerk"]
     tau = sym.inverse_dynamics_expr(Z["q"], Z["v"], a, K["f"], K["mdd"], P["design"])
     cost = h * ca.sumsqr(tau / P["torque_bound"]) + config.jerk_weight * h * (
@@ -213,23 +229,22 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
         raise ValueError("the symbolic arm does not match the transcription's arm structure")
     G = global_layout(sym.design_size)
     N = config.n_intervals
-    ns = SLACKS.size if config.relaxed else 0
-    w = ca.MX.sym("w", ns + STAGE.size * N + STATE_SIZE)
+    nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
+    w = ca.MX.sym("w", nz * N + nx)
     p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
-    S = w[:ns] if ns else ca.MX.zeros(SLACKS.size)
-    Z = ca.reshape(w[ns : ns + STAGE.size * N], STAGE.size, N)
-    xN = w[ns + STAGE.size * N :]
-    Zall = ca.horzcat(Z, ca.vertcat(xN, xN[4:6], ca.MX.zeros(2)))
+    Z = ca.reshape(w[: nz * N], nz, N)
+    xN = w[nz * N :]
+    Zall = ca.horzcat(Z, last_knot(xN))
     pg = p[: G.size]
     PK = ca.reshape(p[G.size :], KNOT.size, N + 1)
     torque, cost = _knot_functions(config, sym)
     objective = ca.sum2(cost.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)))
     if config.relaxed:
-        objective += slack_penalty(config, G, pg, S)
+        objective += slack_penalty(config, G, pg, xN[STATE_SIZE:])
     roles = config.roles()
     free = config.free_intervals()
     keys = [(Role(roles[k]), bool(free[k])) for k in range(N)]
-    Xnext = ca.horzcat(Z[:STATE_SIZE, 1:], xN)
+    Xnext = ca.horzcat(Z[:nx, 1:], xN)
     g, lbg, ubg, stages = [], [], [], {}
     for a, b in _runs(keys):  # a run of stages maps one function; its rows come out stage by stage
         role, free_k = keys[a]
@@ -237,12 +252,12 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
             stages[keys[a]] = _stage(config, sym, role, last=False, free_interval=free_k)
         fn, lb, ub = stages[keys[a]]
         n = b - a
-        out = fn.map(n)(Z[:, a:b], Xnext[:, a:b], PK[:, a:b], ca.repmat(pg, 1, n), ca.repmat(S, 1, n))
+        out = fn.map(n)(Z[:, a:b], Xnext[:, a:b], PK[:, a:b], ca.repmat(pg, 1, n))
         g.append(ca.vec(out))
         lbg.append(np.tile(lb, n))
         ubg.append(np.tile(ub, n))
     fn, lb, ub = _stage(config, sym, Role(roles[N]), last=True)
-    g.append(fn(Zall[:, N], PK[:, N], pg, S))
+    g.append(fn(Zall[:, N], PK[:, N], pg))
     lbg.append(lb)
     ubg.append(ub)
     tau = ca.Function("tau", [w, p], [torque.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)).T])
@@ -250,34 +265,62 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
     return Transcription(config, nlp, np.concatenate(lbg), np.concatenate(ubg), tau, time.perf_counter() - t0)
 
 
+def last_knot(state):
+    """The last knot's variables from its state: its acceleration is ``a_prev``, it has no jerk."""
+    zeros = ca.DM.zeros(2) if isinstance(state, ca.MX) else ca.SX.zeros(2)
+    return ca.vertcat(state, state[4:6], zeros)
+
+
 def unpack(config: TranscriptionConfig, x: np.ndarray):
-    """(q, v, a_prev, a, jerk, slacks) from a solution vector; each (N + 1, 2) but the slacks."""
-    ns = SLACKS.size if config.relaxed else 0
+    """(q, v, a_prev, a, jerk, slacks) from a solution vector; each (N + 1, 2) but the (8,) slacks."""
+    layout = stage_layout(config.relaxed)
     N = config.n_intervals
-    z = np.asarray(x[ns : ns + STAGE.size * N]).reshape(N, STAGE.size)
-    last = np.asarray(x[ns + STAGE.size * N :])  # q, v, a_prev of the last knot; its acceleration is a_prev
-    q = np.vstack([z[:, 0:2], last[0:2]])
-    v = np.vstack([z[:, 2:4], last[2:4]])
-    ap = np.vstack([z[:, 4:6], last[4:6]])
-    a = np.vstack([z[:, 6:8], last[4:6]])
-    jerk = np.vstack([z[:, 8:10], np.zeros(2)])
-    return q, v, ap, a, jerk, np.asarray(x[:ns])
+    z = np.asarray(x[: layout.size * N]).reshape(N, layout.size)
+    last = np.asarray(x[layout.size * N :])  # the last knot's state; its acceleration is a_prev
+
+    def field(name: str, last_value) -> np.ndarray:
+        return np.vstack([z[:, layout.slice(name)], last_value])
+
+    q, v, ap = (field(n, last[layout.slice(n)]) for n in ("q", "v", "a_prev"))
+    a = field("a", last[4:6])
+    jerk = field("jerk", np.zeros(2))
+    slacks = last[STATE_SIZE:] if config.relaxed else np.zeros(0)
+    return q, v, ap, a, jerk, slacks
+
+
+def without_slacks(config: TranscriptionConfig, x: np.ndarray) -> np.ndarray:
+    """The task's own variables of a relaxed solution ``x`` (the same vector when not relaxed)."""
+    if not config.relaxed:
+        return np.asarray(x)
+    q, v, ap, a, jerk, _ = unpack(config, x)
+    z = np.hstack([q, v, ap, a, jerk])[:-1]
+    return np.concatenate([z.ravel(), np.hstack([q[-1], v[-1], ap[-1]])])
+
+
+def with_slacks(config: TranscriptionConfig, x: np.ndarray, slacks: np.ndarray) -> np.ndarray:
+    """The relaxed problem's vector from the task's variables ``x`` and the (8,) ``slacks`` at every knot."""
+    N = config.n_intervals
+    x = np.asarray(x, dtype=float)
+    z = x[: STAGE.size * N].reshape(N, STAGE.size)
+    slacks = np.broadcast_to(np.asarray(slacks, dtype=float), (N, SLACKS.size))
+    rz = np.hstack([z[:, :STATE_SIZE], slacks, z[:, STATE_SIZE:]])
+    return np.concatenate([rz.ravel(), x[STAGE.size * N :], slacks[0]])
 
 
 def variable_bounds(config: TranscriptionConfig, lower, upper, v_max, reach_slack_allowed: bool = True):
     """(lbx, ubx): joint ranges and velocity limits on every knot.
 
-    The relaxed problem bounds only its slacks: non-negative, the range slack at most
-    :data:`MAX_RANGE_SLACK_RAD`, the reach slack zero unless ``reach_slack_allowed``.
+    The relaxed problem bounds only its slacks (every knot's copy): non-negative, the range slack
+    at most :data:`MAX_RANGE_SLACK_RAD`, the reach slack zero unless ``reach_slack_allowed``.
     """
     N = config.n_intervals
     if config.relaxed:
-        lo = np.full(SLACKS.size + STAGE.size * N + STATE_SIZE, -_INF)
-        hi = np.full_like(lo, _INF)
-        lo[: SLACKS.size] = 0.0
-        hi[SLACKS.slice("range")] = MAX_RANGE_SLACK_RAD
+        s_hi = np.full(SLACKS.size, _INF)
+        s_hi[SLACKS.slice("range")] = MAX_RANGE_SLACK_RAD
         if not reach_slack_allowed:
-            hi[SLACKS.slice("reach")] = 0.0
+            s_hi[SLACKS.slice("reach")] = 0.0
+        lo = with_slacks(config, np.full(STAGE.size * N + STATE_SIZE, -_INF), 0.0)
+        hi = with_slacks(config, np.full(STAGE.size * N + STATE_SIZE, _INF), s_hi)
         return lo, hi
     stage_lo = np.concatenate([lower, -np.asarray(v_max), np.full(6, -_INF)])
     stage_hi = np.concatenate([upper, v_max, np.full(6, _INF)])
