@@ -79,7 +79,7 @@ def test_velocity_limit_holds_between_knots_where_it_binds(arm):
 def test_a_relaxed_solution_that_needs_no_relaxation_and_passes_every_check_is_the_plan(arm, monkeypatch):
     """Policy step 3: the primary plan failed its check (here: rejected once, as a plan that grazes the
     wall between two constraint points is); the relaxed solve needs no slack and its plan passes: the plan."""
-    problem = PlanningProblem((Phase(R, 0.2),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5, q_rest=(-1.0, 1.7))
+    problem = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5, q_rest=(-1.0, 1.7))
     planner = Planner(arm, knots_per_second=KPS, warm_start=False)
     monkeypatch.setattr(Planner, "_accept", lambda *args: None)  # the primary's verification fails
     out = planner.solve(problem)

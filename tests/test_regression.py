@@ -244,3 +244,33 @@ def test_a_transit_too_fast_for_a_joint_is_proven_before_any_solve(library):
     assert viol.time_span_s == pytest.approx((t_contact_end, t_end), abs=1e-9)
     assert viol.value == pytest.approx(mean, rel=1e-3)  # the sway moves the contact posture by < 0.1 %
     assert result.trajectory is None and result.planner.stats.iterations == 0
+
+
+@pytest.mark.parametrize("task", FEASIBLE)
+def test_the_end_effector_arrives_at_and_leaves_the_wall_point_braking(library, task):
+    """At rest in the world on the wall point, the end-effector's depth is a_n dt²/2 to leading order: on
+    arrival (the acceleration the free interval ends with) and departure (the one it starts with) the
+    normal acceleration (Pinocchio's classical frame acceleration plus the mount's) must point away."""
+    import pinocchio as pin
+
+    result = library.results[task]
+    traj, arm = result.trajectory, library.pipeline.arm
+    wall = problem_from_task(result.task, library.pipeline.wearer).wall_forward_m
+    model, data = arm.model, arm.model.createData()
+    t, q, v, a = traj.t, traj.q, traj.v, traj.a
+    h = np.diff(t)[:, None]
+    jerk = 2 * (v[1:] - v[:-1] - h * a[:-1]) / h**2
+    a_end = a[:-1] + h * jerk  # the acceleration each interval ends with
+    on_wall = np.abs(_link_points_by_pinocchio(arm, q)[:, 1] + traj.mount_offset[:, 0] - wall) <= 1e-6
+    free = ~(on_wall[:-1] & on_wall[1:])
+    checked = 0
+    for k in np.flatnonzero(on_wall):
+        arrival = (a_end[k - 1] if k > 0 else None, k > 0 and free[k - 1])
+        for acc, adjacent in (arrival, (a[k], k < len(free) and free[k])):
+            if not adjacent:
+                continue
+            pin.forwardKinematics(model, data, q[k], v[k], acc)
+            frame = pin.getFrameClassicalAcceleration(model, data, arm.ee_frame_id, pin.LOCAL_WORLD_ALIGNED)
+            assert frame.linear[0] + traj.mount_acceleration[k, 0] <= 1e-6, f"{task}: t = {t[k]:.2f} s"
+            checked += 1
+    assert checked >= 2  # the reach's arrival and the release's departure

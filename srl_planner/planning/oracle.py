@@ -23,19 +23,20 @@ import casadi as ca
 import numpy as np
 
 from ..model.symbolic import SymbolicArm
-from .config import Role, TranscriptionConfig
+from .config import TranscriptionConfig
 from .layout import KNOT, STATE_SIZE, global_layout, stage_layout, state_size
-from .transcription import knot_functions, last_knot, role_runs, slack_penalty, stage_function
+from .transcription import StageKey, knot_functions, last_knot, role_runs, slack_penalty, stage_function, stage_keys
 
 __all__ = ["ORACLE_NAMES", "build_oracle"]
 
 ORACLE_NAMES = ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
 
 
-def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, free: bool, triu: bool):
-    """Per-knot SX functions of one role and interval kind: value, cost gradient, constraint Jacobian, Hessian."""
+def _local(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey, triu: bool):
+    """Per-knot SX functions of one stage key: value, cost gradient, constraint Jacobian, Hessian."""
     G = global_layout(sym.design_size)
-    stage, lb, ub = stage_function(config, sym, role, last, free_interval=free)
+    last = key.last
+    stage, lb, ub = stage_function(config, sym, key)
     _, cost = knot_functions(config, sym)
     nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
     y = ca.SX.sym("y", nx if last else nz + nx)
@@ -62,7 +63,7 @@ def _local(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
         hr, hc, hnz = hr[keep], hc[keep], [hnz[i] for i in keep]
     jr, jc = (np.array(v, dtype=np.int64) for v in jac.sparsity().get_triplet())
     args = [y, pk, pg]
-    tag = f"{role.name.lower()}{'_last' if last else ''}{'_free' if free else ''}"
+    tag = stage.name()[len("stage_") :]
     fns = {
         "value": ca.Function(f"value_{tag}", args, [c, g]),
         "grad": ca.Function(f"grad_f_{tag}", args, [ca.gradient(c, y)]),
@@ -98,24 +99,23 @@ def build_oracle(
     Z = ca.reshape(x[: nz * N], nz, N)
     xN = x[nz * N :]
     Y = ca.vertcat(Z, ca.horzcat(Z[:nx, 1:], xN))  # column k: the window y_k
-    roles = config.roles()
-    free = config.free_intervals()
-    keys = [(Role(roles[k]), bool(free[k])) for k in range(N)]  # as the transcription maps its stages
-    pieces = [(a, b, *keys[a], False) for a, b in role_runs(keys)] + [(N, N + 1, Role(roles[N]), False, True)]
+    keys = stage_keys(config)  # as the transcription maps its stages
+    pieces = [(a, b, keys[a]) for a, b in role_runs(keys[:N])] + [(N, N + 1, keys[N])]
     cache: dict = {}
     ng = 0
     rows_of = []  # (first row, row count) of each piece
-    for a, b, role, free_k, last in pieces:
-        if (role, free_k, last) not in cache:
-            cache[(role, free_k, last)] = _local(config, sym, role, last, free_k, triu)
-        m = cache[(role, free_k, last)][3].size
+    for a, b, key in pieces:
+        if key not in cache:
+            cache[key] = _local(config, sym, key, triu)
+        m = cache[key][3].size
         rows_of.append((ng, m))
         ng += m * (b - a)
     lam_g = ca.MX.sym("lam_g", ng)
     f_parts, g_parts, grad_parts, jac_parts, hg_parts, h_parts = [], [], [], [], [], []
     grad_idx, jac_r, jac_c, h_r, h_c, lbg, ubg = [], [], [], [], [], [], []
-    for (a, b, role, free_k, last), (row0, m) in zip(pieces, rows_of, strict=True):
-        fns, (jr, jc), (hr, hc), lb, ub = cache[(role, free_k, last)]
+    for (a, b, key), (row0, m) in zip(pieces, rows_of, strict=True):
+        last = key.last
+        fns, (jr, jc), (hr, hc), lb, ub = cache[key]
         n = b - a
         yy = xN if last else Y[:, a:b]
         pk, pgs = PK[:, a:b], ca.repmat(pg, 1, n)

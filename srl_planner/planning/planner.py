@@ -15,7 +15,7 @@ from ..core.limits import Limit
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
 from . import cache, compiled, diagnostics
-from .config import KnotValues, TranscriptionConfig, knot_values, segments_for
+from .config import KnotValues, Role, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
 from .guess import initial_guess
 from .layout import KNOT, global_layout
@@ -295,7 +295,8 @@ class Planner:
         """Steps 3-4 of the policy: the relaxed solve, and IPOPT from it when no relaxation is needed."""
         notes = ["the solver succeeded but the verification failed"] if run.success else []
         rconfig = task.config.with_relaxed(True)
-        rb, _ = self._built(rconfig, RELAXED_SOLVER)
+        sliding = Role.SLIDE in set(task.config.roles().tolist())  # fatrop stalls on strokes: IPOPT at once
+        rb, _ = self._built(rconfig, SolverName.IPOPT if sliding else RELAXED_SOLVER)
         rtask = dataclasses.replace(task, config=rconfig)
         # The relaxation is non-convex in the elbow branch: start from both IK branches, keep the smaller.
         starts = [guess]

@@ -7,12 +7,12 @@ task, and the verdict needs no solver (milliseconds instead of a relaxed solve o
 2. The workspace: the end-effector reaches a pinned wall point only if the point, seen from the
    (swaying) mount, lies in the arm's annulus ``[|l1 - l2|, l1 + l2]``. The violation: the
    distance needed, the annulus bound and the time (the same numbers the relaxed diagnosis gave).
-3. The joints' speed on each free transit (a reach from rest to the first contact, a release's
+3. The joint ranges: a pinned contact knot where neither elbow branch's posture is within them.
+4. The joints' speed on each free transit (a reach from rest to the first contact, a release's
    return from the last contact to rest): by the mean value theorem some instant of the
    transit moves joint ``j`` at least at ``|q_end - q_start| / T`` (the postures at its two
-   ends: the rest, and the contact posture of the elbow branch, which cannot change while the
-   end-effector is on a wall point inside the annulus). When that mean exceeds the joint's
-   limit on every branch within the joint ranges, the task is infeasible; the violation's value
+   ends: the rest, and a contact posture within the ranges at its contact knot). When that
+   mean exceeds the joint's limit on every such branch, the task is infeasible; the violation's value
    is that mean, a lower bound (the peak of any motion is higher: it starts and ends nearly at
    rest), over the transit's time span.
 
@@ -26,12 +26,12 @@ import numpy as np
 
 from ..core.errors import ReachError
 from ..core.limits import Limit, Violation
-from ..model.arm import JOINT_NAMES, Arm
+from ..model.arm import JOINT_NAMES, RANGE_TOLERANCE_RAD, Arm
 from .clearance import transits, wall_verdict
 from .config import KnotValues, TranscriptionConfig
 from .diagnostics import outside_annulus
 
-__all__ = ["screen_verdict", "reach_verdict", "speed_verdict"]
+__all__ = ["screen_verdict", "reach_verdict", "range_verdict", "speed_verdict"]
 
 
 def reach_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
@@ -51,46 +51,67 @@ def reach_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], t
     return (Violation(Limit.REACH, "contact", float(r[i]), float(bound), t, "m"),), (note,)
 
 
-def speed_verdict(
-    arm: Arm, config: TranscriptionConfig, knots: KnotValues, q_rest: np.ndarray
-) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
-    """The transit-speed screen (3.): the joints too slow on every in-range elbow branch, or ``None``."""
+def range_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+    """The joint-range screen: pinned contact knots where neither elbow branch is within range, or ``None``.
+
+    Per such knot the branch nearer its ranges (least total excess) is the one named; per joint the
+    violation is its worst angle past a stop over those knots (value: the angle, bound: the stop).
+    """
     pinned = np.flatnonzero(knots.contact_mask.all(axis=1))
-    trips = transits(config)
-    if pinned.size == 0 or not trips:
-        return None
     try:
         ik = [arm.inverse_kinematics(knots.target[k] - knots.mount[k]) for k in pinned]
     except ReachError:
         return None  # outside the annulus: the workspace screen's verdict
-    at = {int(k): i for i, k in enumerate(pinned)}
+    lower, upper = np.asarray(arm.lower), np.asarray(arm.upper)
+    worst: dict[int, tuple[float, float, float, float]] = {}  # joint -> (excess, angle, bound, t)
+    for k, sols in zip(pinned, ik, strict=True):
+        if any(arm.in_range(sol.q) for sol in sols):
+            continue
+        q = min((sol.q for sol in sols), key=lambda q: float(np.sum(np.maximum(np.maximum(q - upper, lower - q), 0))))
+        for j in range(2):
+            excess = max(q[j] - upper[j], lower[j] - q[j])
+            if excess > RANGE_TOLERANCE_RAD and excess > worst.get(j, (-1.0,))[0]:
+                worst[j] = (excess, float(q[j]), float(upper[j] if q[j] > upper[j] else lower[j]), float(knots.t[k]))
+    if not worst:
+        return None
+    violations = tuple(
+        Violation(Limit.JOINT_RANGE, JOINT_NAMES[j], angle, bound, t, "rad")
+        for j, (_, angle, bound, t) in sorted(worst.items())
+    )
+    return violations, ("on the contact point neither elbow branch is within the joint ranges",)
+
+
+def speed_verdict(
+    arm: Arm, config: TranscriptionConfig, knots: KnotValues, q_rest: np.ndarray
+) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+    """The transit-speed screen (3.): the transits too fast on every in-range elbow branch, or ``None``.
+
+    Each transit is judged on its own (the branch at its contact end, within range there), so a task
+    whose contacts are separated by free motion is judged soundly too.
+    """
+    pinned = set(np.flatnonzero(knots.contact_mask.all(axis=1)).tolist())
     v_max = np.asarray(arm.velocity_limit, dtype=float)
-    found = []
-    for b in (0, 1):
-        postures = np.array([sol[b].q for sol in ik])
-        if not all(arm.in_range(q) for q in postures):
-            continue
-        need = []  # (ratio, joint, mean speed, start knot, stop knot) of every joint that cannot keep up
-        for start, stop, to_contact in trips:
-            end = stop if to_contact else start
-            if end not in at:
-                return None  # the transit meets an unpinned contact (a sliding stroke): cannot decide
-            span = float(knots.t[stop] - knots.t[start])
-            mean = np.abs(postures[at[end]] - np.asarray(q_rest)) / span
-            need.extend((mean[j] / v_max[j], j, float(mean[j]), start, stop) for j in range(2) if mean[j] > v_max[j])
-        if not need:
-            return None  # this branch is fast enough on every transit (as far as the mean tells)
-        found.append((max(n[0] for n in need), b, need))
-    if not found:
-        return None  # no branch within range: the ranges are the relaxed diagnosis's to name
-    _, branch, need = min(found, key=lambda f: f[0])
-    violations, notes = [], []
-    for j in (0, 1):
-        worst = max((n for n in need if n[1] == j), default=None, key=lambda n: n[0])
-        if worst is None:
-            continue
-        _, _, mean, start, stop = worst
+    worst: dict[int, tuple[float, float, float, float]] = {}  # joint -> (ratio, mean, t0, t1)
+    for start, stop, to_contact in transits(config):
+        end = stop if to_contact else start
+        if end not in pinned:
+            continue  # the transit meets an unpinned contact (a sliding stroke): its posture is not known
+        try:
+            sols = arm.inverse_kinematics(knots.target[end] - knots.mount[end])
+        except ReachError:
+            return None  # outside the annulus: the workspace screen's verdict
         t0, t1 = float(knots.t[start]), float(knots.t[stop])
+        means = [np.abs(sol.q - np.asarray(q_rest)) / (t1 - t0) for sol in sols if arm.in_range(sol.q)]
+        if not means or any(np.all(m <= v_max) for m in means):
+            continue  # no branch within range here (the ranges' verdict), or a branch fast enough
+        best = min(means, key=lambda m: float(np.max(m / v_max)))
+        for j in np.flatnonzero(best > v_max):
+            if best[j] / v_max[j] > worst.get(int(j), (0.0,))[0]:
+                worst[int(j)] = (float(best[j] / v_max[j]), float(best[j]), t0, t1)
+    if not worst:
+        return None
+    violations, notes = [], []
+    for j, (_, mean, t0, t1) in sorted(worst.items()):
         name = JOINT_NAMES[j]
         violations.append(
             Violation(Limit.JOINT_VELOCITY, name, mean, float(v_max[j]), None, "rad/s", time_span_s=(t0, t1))
@@ -100,8 +121,6 @@ def speed_verdict(
             f" {t1 - t0:.2f} s (t = {t0:.2f}-{t1:.2f} s): {mean:.3f} rad/s on average against its"
             f" {v_max[j]:.3g} rad/s limit, so every motion is faster still at some instant"
         )
-    if len(found) == 1:
-        notes.append("the other elbow branch is outside the joint ranges")
     notes.append("the other limits were not examined: no motion of these transits is fast enough")
     return tuple(violations), tuple(notes)
 
@@ -113,6 +132,7 @@ def screen_verdict(
     for name, verdict in (
         ("wall", lambda: wall_verdict(arm, config, knots, wall_forward_m, q_rest)),
         ("workspace", lambda: reach_verdict(arm, knots)),
+        ("joint_range", lambda: range_verdict(arm, knots)),
         ("transit_speed", lambda: speed_verdict(arm, config, knots, q_rest)),
     ):
         found = verdict()

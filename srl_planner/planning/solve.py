@@ -16,8 +16,9 @@ Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
 2. A successful solve is verified (:mod:`.verify`); a verified plan is the answer.
 3. Otherwise the relaxed problem (:mod:`.diagnostics`) is solved, from both elbow branches,
    with :data:`RELAXED_SOLVER` (fatrop: its slacks are a constant state, :mod:`.layout`, so the
-   problem keeps its stage structure), and with IPOPT from the same start where fatrop fails;
-   its non-zero slacks are the violations.
+   problem keeps its stage structure), and with IPOPT from the same start where fatrop fails
+   (at once for a task with a sliding stroke, where fatrop stalls); its non-zero slacks are the
+   violations.
 4. When the relaxed solve needs no relaxation yet the primary solver failed, IPOPT
    re-solves the task from the relaxed solution (verified like any other plan), and a
    structure fatrop failed on goes straight to IPOPT from then on.

@@ -58,7 +58,7 @@ from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout, stage_layout
 
 __all__ = [
     "Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS", "last_knot",
-    "with_slacks", "without_slacks",
+    "with_slacks", "without_slacks", "StageKey", "stage_keys",
 ]  # fmt: skip
 
 _INF = np.inf
@@ -69,14 +69,33 @@ _CONTACT_ROLES = (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE)
 MAX_RANGE_SLACK_RAD = np.pi / 2
 
 
-def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool, free_interval: bool = False):
+@dataclass(frozen=True)
+class StageKey:
+    """What a knot's rows depend on: its role, whether the intervals after and before it are free, last."""
+
+    role: Role
+    free_after: bool = False
+    free_before: bool = False
+    last: bool = False
+
+
+def stage_keys(config: TranscriptionConfig) -> list[StageKey]:
+    """The :class:`StageKey` of every knot ``0..N`` (equal keys share one stage function)."""
+    roles, free, n = config.roles(), config.free_intervals(), config.n_intervals
+    return [
+        StageKey(Role(roles[k]), k < n and bool(free[k]), k > 0 and bool(free[k - 1]), k == n) for k in range(n + 1)
+    ]
+
+
+def _stage(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey):
     """One knot's constraint rows (the interval's gap first, then the path rows) and their constant bounds.
 
     ``stage(z, x_next, pk, pg) -> rows``; the last knot: ``stage(z, pk, pg)`` (no interval). ``z``:
     the knot's variables (:func:`.layout.stage_layout`; the relaxed problem's slacks in its state).
-    ``free_interval``: the interval after the knot is free motion (the end-effector is not on the wall
-    inside it).
+    ``key``: the knot's role and whether the interval after (before) it is free motion (the
+    end-effector is not on the wall inside it).
     """
+    role, last, free_interval = key.role, key.last, key.free_after
     G = global_layout(sym.design_size)
     relaxed = config.relaxed
     layout = stage_layout(relaxed)
@@ -164,8 +183,16 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, role: Role, last: bool
     elif role is Role.REST_END:
         add(q - P["q_rest"], 0.0, 0.0)
         add(v, 0.0, 0.0)
+    if role in _CONTACT_ROLES and (key.free_before or (key.free_after and not last)):
+        # Arriving at (leaving) the wall point at rest in the world, the end-effector's depth is
+        # acc_n dt²/2 to leading order: its acceleration along the normal must point away from the wall,
+        # a necessary condition the rows inside the free interval cannot see at small dt.
+        jac = ca.jacobian(ee, q)
+        for acc in ([Z["a_prev"]] if key.free_before else []) + ([Z["a"]] if key.free_after and not last else []):
+            add((ca.jacobian(jac @ v, q) @ v + jac @ acc)[0] + K["mdd"][0], -_INF, 0.0)
     inputs = [z, pk, pg] if last else [z, x_next, pk, pg]
-    name = f"stage_{role.name.lower()}{'_free' if free_interval else ''}{'_last' if last else ''}"
+    flags = ("_after" if free_interval else "") + ("_before" if key.free_before else "") + ("_last" if last else "")
+    name = f"stage_{role.name.lower()}{flags}"
     fn = ca.Function(name, inputs, [ca.vertcat(*rows)])
     return fn, np.array(lb), np.array(ub)
 
@@ -193,7 +220,7 @@ def slack_penalty(config: TranscriptionConfig, G, pg, S):
 
 
 def _runs(roles) -> list[tuple[int, int]]:
-    """Maximal runs ``[start, stop)`` of equal keys (a knot's role and interval kind) over the knots 0..N-1."""
+    """Maximal runs ``[start, stop)`` of equal keys (:class:`StageKey`) over the knots 0..N-1."""
     out, start = [], 0
     for k in range(1, len(roles) + 1):
         if k == len(roles) or roles[k] != roles[start]:
@@ -241,22 +268,19 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
     objective = ca.sum2(cost.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)))
     if config.relaxed:
         objective += slack_penalty(config, G, pg, xN[STATE_SIZE:])
-    roles = config.roles()
-    free = config.free_intervals()
-    keys = [(Role(roles[k]), bool(free[k])) for k in range(N)]
+    keys = stage_keys(config)
     Xnext = ca.horzcat(Z[:nx, 1:], xN)
     g, lbg, ubg, stages = [], [], [], {}
-    for a, b in _runs(keys):  # a run of stages maps one function; its rows come out stage by stage
-        role, free_k = keys[a]
+    for a, b in _runs(keys[:N]):  # a run of stages maps one function; its rows come out stage by stage
         if keys[a] not in stages:
-            stages[keys[a]] = _stage(config, sym, role, last=False, free_interval=free_k)
+            stages[keys[a]] = _stage(config, sym, keys[a])
         fn, lb, ub = stages[keys[a]]
         n = b - a
         out = fn.map(n)(Z[:, a:b], Xnext[:, a:b], PK[:, a:b], ca.repmat(pg, 1, n))
         g.append(ca.vec(out))
         lbg.append(np.tile(lb, n))
         ubg.append(np.tile(ub, n))
-    fn, lb, ub = _stage(config, sym, Role(roles[N]), last=True)
+    fn, lb, ub = _stage(config, sym, keys[N])
     g.append(fn(Zall[:, N], PK[:, N], pg))
     lbg.append(lb)
     ubg.append(ub)
