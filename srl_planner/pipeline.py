@@ -196,7 +196,7 @@ class Pipeline:
         outcome = self.planner.solve(problem)
         traj = outcome.trajectory
         violations: list[Violation] = list(outcome.violations)
-        notes: list[str] = []
+        notes: list[str] = list(outcome.notes)  # the planner's explanations (screens, diagnosis, fallbacks)
         allocation = None
         peaks: list[LimitPeak] = []
         log = self.planner.log or (lambda stage: None)

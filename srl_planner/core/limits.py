@@ -53,6 +53,11 @@ class Capacity(enum.StrEnum):
     ACTUATOR = "actuator"  # what the actuation chain can deliver at the joint (tighter than the nominal rating)
 
 
+def json_time(t_s: float) -> float:
+    """A time [s] for the JSON reports: rounded to 1 ns (the knots' sums carry 1e-14 s of rounding)."""
+    return round(float(t_s), 9)
+
+
 @dataclass(frozen=True)
 class Violation:
     """One broken limit.
@@ -105,9 +110,9 @@ class Violation:
             "value": float(self.value),
             "bound": float(self.bound),
             "unit": self.unit,
-            "time_s": None if self.time_s is None else float(self.time_s),
+            "time_s": None if self.time_s is None else json_time(self.time_s),
             "relaxed": self.relaxed,
-            **({} if self.time_span_s is None else {"time_span_s": [float(x) for x in self.time_span_s]}),
+            **({} if self.time_span_s is None else {"time_span_s": [json_time(x) for x in self.time_span_s]}),
         }
 
 
@@ -166,7 +171,7 @@ class LimitPeak:
             "margin": float(self.margin),
             "unit": self.unit,
             "capacity": self.capacity.value,
-            "time_s": float(self.time_s),
+            "time_s": json_time(self.time_s),
         }
 
 
