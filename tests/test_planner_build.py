@@ -215,6 +215,20 @@ def test_large_force_inside_reach_is_not_a_reach_violation():
     assert not out.feasible
     limits = {v.limit for v in out.violations}
     assert Limit.REACH not in limits and Limit.JOINT_TORQUE in limits
+    # The static torque of the contact posture is far above the bound: no primary solve, the relaxed one names it.
+    assert out.stats.status == "not_solved_static_overload" and out.stats.relaxed_status is not None
+    assert any("static torque" in n for n in out.notes)
+
+
+def test_skipping_the_primary_solve_never_loses_a_feasible_plan(monkeypatch):
+    """With the shortcut forced on (factor 0: every contact counts as overloaded), a feasible hold still
+    comes out feasible and verified: the relaxed solve needs no slack and its solution is the plan."""
+    from srl_planner.planning import screens
+
+    monkeypatch.setattr(screens, "STATIC_OVERLOAD_FACTOR", 0.0)
+    out = Planner(Arm.default(), knots_per_second=KPS).solve(PRESS_HOLD)
+    assert any("static torque" in n for n in out.notes) and any("needed no relaxation" in n for n in out.notes)
+    assert out.feasible and out.verification.passed and not out.violations
 
 
 def test_verbose_planner_prints_the_solver_log(capfd):

@@ -22,7 +22,7 @@ from .layout import KNOT, global_layout
 from .oracle import build_oracle
 from .outcome import PlanOutcome, PlanStats
 from .problem import PlanningProblem
-from .screens import screen_verdict
+from .screens import screen_verdict, static_overload
 from .solve import (
     DEFAULT_SOLVER,
     RELAXED_SOLVER,
@@ -246,12 +246,17 @@ class Planner:
         if unreachable is not None:
             return unreachable
         primary = SolverName.IPOPT if config in self._ipopt_structures else self.solver_name
-        built, cached = self._built(config, primary)
         task = self._task(problem, config, q_rest)
         guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
         friction = None
         if problem.panel_mass_kg > 0.0:
             friction = friction_violation(task.knots.t, task.knots.force_on_env, config.sticking(), problem.friction)
+        overload = static_overload(self.arm, task.knots, self.torque_bound)
+        if overload is not None:  # the primary solve could only fail: the relaxed diagnosis at once
+            run = SolveRun(guess, False, "not_solved_static_overload", 0, 0.0, 0.0, float("nan"))
+            stats = PlanStats(run.status, False, 0, 0.0, 0.0, 0.0, primary.value, False)
+            return self._diagnose(task, guess, stats, friction, primary, run, (overload,))
+        built, cached = self._built(config, primary)
         if self.log:
             self.log("solving")
         warm = self.warm_start and built.last_x is not None
@@ -291,9 +296,11 @@ class Planner:
             return PlanOutcome(False, traj, False, stats, (friction,), ver, notes)
         return None
 
-    def _diagnose(self, task: _Task, guess, stats: PlanStats, friction, primary: SolverName, run) -> PlanOutcome:
+    def _diagnose(
+        self, task: _Task, guess, stats: PlanStats, friction, primary: SolverName, run, notes: tuple[str, ...] = ()
+    ) -> PlanOutcome:
         """Steps 3-4 of the policy: the relaxed solve, and IPOPT from it when no relaxation is needed."""
-        notes = ["the solver succeeded but the verification failed"] if run.success else []
+        notes = [*notes, *(["the solver succeeded but the verification failed"] if run.success else [])]
         rconfig = task.config.with_relaxed(True)
         sliding = Role.SLIDE in set(task.config.roles().tolist())  # fatrop stalls on strokes: IPOPT at once
         rb, _ = self._built(rconfig, SolverName.IPOPT if sliding else RELAXED_SOLVER)

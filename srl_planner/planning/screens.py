@@ -16,6 +16,11 @@ task, and the verdict needs no solver (milliseconds instead of a relaxed solve o
    is that mean, a lower bound (the peak of any motion is higher: it starts and ends nearly at
    rest), over the transit's time span.
 
+Not a screen but a shortcut (:func:`static_overload`): where the static torque of every in-range
+contact posture exceeds the torque bound by :data:`STATIC_OVERLOAD_FACTOR`, the planner skips its
+primary solve (which could only fail, after its longest run) for the relaxed diagnosis, which
+names the limits, and whose solution is the plan should it need no relaxation after all.
+
 A screen that cannot decide (no branch within range, a sliding contact whose posture is not
 pinned) returns ``None`` and the planner's relaxed diagnosis speaks instead.
 """
@@ -31,7 +36,9 @@ from .clearance import transits, wall_verdict
 from .config import KnotValues, TranscriptionConfig
 from .diagnostics import outside_annulus
 
-__all__ = ["screen_verdict", "reach_verdict", "range_verdict", "speed_verdict"]
+__all__ = [
+    "screen_verdict", "reach_verdict", "range_verdict", "speed_verdict", "static_overload", "STATIC_OVERLOAD_FACTOR",
+]  # fmt: skip
 
 
 def reach_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
@@ -123,6 +130,37 @@ def speed_verdict(
         )
     notes.append("the other limits were not examined: no motion of these transits is fast enough")
     return tuple(violations), tuple(notes)
+
+
+STATIC_OVERLOAD_FACTOR = 1.1
+"""How far the static torque (gravity and the contact force, :func:`~srl_planner.model.statics.static_torques_batch`)
+of a pinned contact posture must exceed the bound, on every in-range branch, for the primary solve to be skipped
+(an assumption: the sway's accelerations move a hold's torques by a few per cent)."""
+
+
+def static_overload(arm: Arm, knots: KnotValues, torque_bound) -> str | None:
+    """Why the primary solve is skipped (a note), or ``None``: see :data:`STATIC_OVERLOAD_FACTOR`."""
+    from ..model.statics import static_torques_batch
+
+    pinned = np.flatnonzero(knots.contact_mask.all(axis=1) & (np.abs(knots.force_on_env).sum(axis=1) > 0.0))
+    if pinned.size == 0:
+        return None
+    try:
+        ik = [arm.inverse_kinematics(knots.target[k] - knots.mount[k]) for k in pinned]
+    except ReachError:
+        return None
+    bound = np.asarray(torque_bound, dtype=float)
+    ratios = []
+    for b in (0, 1):
+        q = np.array([sol[b].q for sol in ik])
+        if all(arm.in_range(qk) for qk in q):
+            ratios.append(float(np.max(np.abs(static_torques_batch(arm, q, knots.force_on_env[pinned])) / bound)))
+    if not ratios or min(ratios) <= STATIC_OVERLOAD_FACTOR:
+        return None
+    return (
+        f"the static torque of the contact posture reaches {min(ratios):.2f} times the torque bound: the relaxed"
+        " diagnosis ran without the primary solve"
+    )
 
 
 def screen_verdict(
