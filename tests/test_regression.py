@@ -274,3 +274,14 @@ def test_the_end_effector_arrives_at_and_leaves_the_wall_point_braking(library, 
             assert frame.linear[0] + traj.mount_acceleration[k, 0] <= 1e-6, f"{task}: t = {t[k]:.2f} s"
             checked += 1
     assert checked >= 2  # the reach's arrival and the release's departure
+
+
+def test_a_plan_without_the_tracking_simulation_has_the_same_verdict_and_peaks(library):
+    """`check` and `explore` plan with ``track=False``: the verdict and every peak are the tracked plan's."""
+    tracked = library.results["light_panel_hold"]
+    bare = library.pipeline.plan(tracked.task, track=False)
+    assert tracked.tracking is not None and bare.tracking is None
+    assert bare.feasible == tracked.feasible and bare.verdict.violations == tracked.verdict.violations
+    for a, b in zip(bare.peaks, tracked.peaks, strict=True):  # a warm-started re-solve: equal to round-off
+        assert (a.limit, a.where, a.unit) == (b.limit, b.where, b.unit)
+        assert a.peak == pytest.approx(b.peak, rel=1e-9, abs=1e-9)  # (a flat row's time is any of its knots)
