@@ -25,7 +25,11 @@ min_force_N, contact_lost_runs, peak_pressure_Pa, limits_exceeded_runs, ...}}, .
 times: OSQP ``update`` + ``solve`` of every re-solve, wall clock and ``solve_cpu_*`` the process's
 CPU time over the same calls (on a shared machine the wall clock also counts the waits for a
 core); ``steady_*`` leave out each run's first
-solve, which starts from the plan rather than from a previous solution; ``load_average``: the
+solve, which has no previous solution to start from (it starts from the solution map of the
+controller's switch-on solve, :mod:`srl_planner.mpc.switch_on`; ``first_solve_*`` are those
+solves); ``setup_solve_s`` (median over runs; ``setup_solve_max_s``) is that switch-on solve,
+made when each run's controller is set up, before its first tick, and not among the solve
+times; ``load_average``: the
 machine's 1-minute load at the start and the end, next to the timings).
 """
 
@@ -152,6 +156,7 @@ def _one(seed: int) -> dict:
         }
         if report is not None:
             out[name]["solves"] = [(x.solve_time_s, x.iterations, x.fallback, x.cpu_time_s) for x in report.solves]
+            out[name]["setup"] = (report.setup_solve_s, report.setup_iterations)
     return out
 
 
@@ -227,6 +232,11 @@ def main() -> None:
             "steady_solve_median_s": float(np.median([x[0] for x in steady])),
             "steady_solve_p99_s": float(np.percentile([x[0] for x in steady], 99)),
             "solve_max_s": float(times.max()),
+            "first_solve_median_s": float(np.median([r["mpc"]["solves"][0][0] for r in results])),
+            "first_solve_max_s": float(max(r["mpc"]["solves"][0][0] for r in results)),
+            "setup_solve_s": float(np.median([r["mpc"]["setup"][0] for r in results])),
+            "setup_solve_max_s": float(max(r["mpc"]["setup"][0] for r in results)),
+            "setup_iterations_median": float(np.median([r["mpc"]["setup"][1] for r in results])),
             "solves": int(times.size),
             "fallbacks": int(sum(x[2] for x in solves)),
             "model_build_s": _STATE["build_s"],

@@ -23,7 +23,9 @@ damping) and would inject those into the QP's start. At ``rate_Hz`` it re-solves
 the unplanned mount motion (measured minus planned) is extrapolated over the horizon,
 the QP of the window is written into the OSQP workspace set up once (``update`` of
 ``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
-solution shifted by the knots elapsed. Between solves the input of the current knot is
+solution shifted by the knots elapsed; a run's first solve starts from the solution map of the
+switch-on solve made at set-up, before the first tick (:mod:`~srl_planner.mpc.switch_on`).
+Between solves the input of the current knot is
 held (the model's zero-order hold). A solve that is not ``solved`` (infeasible, iteration
 cap, numerical trouble) falls back to the previous solution's inputs, shifted; before any
 solution, to the planned allocation. While the load cell reads no force (off the wall, where
@@ -60,6 +62,7 @@ from .linearise import ND, LinearisedPlan, nonlinear_residual
 from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
 from .report import MpcReport, MpcSolve
+from .switch_on import SwitchOnStart
 
 __all__ = ["MpcModel", "MpcController"]
 
@@ -133,10 +136,12 @@ class MpcController:
         self._period = 1.0 / self.options.rate_Hz
         self._area = model.chain.slave_area_m2
         self._observer = ActuatorObserver(model.lines)
-        ref = problem.force_ref[0]
-        self._observer.start(ref, np.zeros(2))  # a placeholder instance for the setup; reset() restarts it
+        # the switch-on (module switch_on): the first window's QP with the plan as the measurement
+        ref, v0 = problem.force_ref[0], model.plan.v[0]
+        self._observer.start(ref, v0)  # the lines settled on the plan; reset() restarts the observer
         line0 = self._observer.line_states() if model.lines.compliant else np.zeros(0)
-        first = problem.values(0, np.zeros(4), np.r_[line0, ref], np.zeros((problem.N + 1, ND)), ref, 0.0)
+        no_disturbance = np.zeros((problem.N + 1, ND))
+        first = problem.values(0, np.zeros(4), np.r_[line0, ref], no_disturbance, ref, model.contact.friction)
         self._solver = osqp.OSQP()
         self._solver.setup(
             first.P,
@@ -152,6 +157,7 @@ class MpcController:
             eps_rel=self.options.eps_rel,
             max_iter=self.options.max_iter,
         )
+        self._switch_on = SwitchOnStart(self._solver, first, self._plan_guess(0), problem.layout, 0)
         self.reset()
 
     def reset(self) -> None:
@@ -174,7 +180,12 @@ class MpcController:
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
         rate = self.model.params.line.controller_rate_Hz
-        return MpcReport(solves=tuple(self._solves), off_wall_s=self._off_wall_ticks / rate)
+        return MpcReport(
+            solves=tuple(self._solves),
+            off_wall_s=self._off_wall_ticks / rate,
+            setup_solve_s=self._switch_on.setup_time_s,
+            setup_iterations=self._switch_on.iterations,
+        )
 
     @property
     def force_bias_N(self) -> float:
@@ -309,8 +320,10 @@ class MpcController:
         warm = self._x is not None
         if warm:
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
-        else:  # first solve of a run
-            solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
+        else:  # first solve of a run: the switch-on's solution map at this window's data, else the plan
+            predicted = self._switch_on.predict(values) if start == self._switch_on.start else None
+            x0, y0 = predicted if predicted is not None else (self._plan_guess(start), np.zeros(layout.n_row))
+            solver.warm_start(x=x0, y=y0)
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if warm and not self._solved(result):

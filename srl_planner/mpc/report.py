@@ -35,10 +35,16 @@ class MpcReport:
         fallbacks: how many solves fell back to the previous plan's shifted input.
         fallback_times_s: when [s].
         off_wall_s: time [s] the load cell read no force, the plan's torques applied instead.
+        setup_solve_s: wall time [s] of the switch-on solve at the controller's set-up, before the
+            first tick (:mod:`~srl_planner.mpc.switch_on`: OSQP's solve of the first window at the
+            plan and the factorisation of its solution map); not one of ``solves``.
+        setup_iterations: OSQP's iterations of that solve.
     """
 
     solves: tuple[MpcSolve, ...]
     off_wall_s: float = 0.0
+    setup_solve_s: float = 0.0
+    setup_iterations: int = 0
 
     @property
     def fallbacks(self) -> int:
@@ -51,7 +57,10 @@ class MpcReport:
         return tuple(s.t_s for s in self.solves if s.fallback)
 
     def to_json(self) -> dict:
-        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", "solve_cpu_*", ...}``."""
+        """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", "solve_cpu_*", ...}``.
+
+        ``setup_solve_s`` and ``setup_iterations``: the switch-on solve, apart from the solves.
+        """
         times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
         iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
         cpu = np.array([s.cpu_time_s for s in self.solves]) if self.solves else np.zeros(1)
@@ -65,4 +74,6 @@ class MpcReport:
             "solve_cpu_median_s": float(np.median(cpu)),
             "solve_cpu_p99_s": float(np.percentile(cpu, 99)),
             "off_wall_s": self.off_wall_s,
+            "setup_solve_s": self.setup_solve_s,
+            "setup_iterations": self.setup_iterations,
         }
