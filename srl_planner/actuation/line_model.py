@@ -14,7 +14,8 @@ output (slave cylinder), SI units:
 * input: clutch force command ``F_cmd`` [N] (current × :attr:`LineModel.current_gain_N_per_A`),
   through the magnetic build-up lag ``tau dF_c/dt = F_cmd - F_c``.
 
-Free-body equations (``v = dx/dt``)::
+Free-body equations (``v = dx/dt``; the line's in matrix form from
+:mod:`~srl_planner.actuation.line_equations`, their one home)::
 
     m1 dv1/dt = F_c - k1 (x1 - x2) - b1 v1
     m2 dv2/dt = k1 (x1 - x2) - k2 (x2 - x3) - b2 v2
@@ -64,6 +65,7 @@ import numpy as np
 
 from ..core.errors import InputError
 from ..core.params import HydraulicParams, LineParams, SrlParams
+from . import line_equations
 from .line_load import LoadCase, LoadImpedance, check_number
 
 __all__ = [
@@ -256,27 +258,16 @@ class LineModel:
         Inputs: :class:`Input`. Outputs: every :class:`Signal` in declaration order.
         """
         p = self.line
-        m1, k1, b1, m2, k2, b2, tau = (
-            p.m1_kg,
-            p.k1_N_m,
-            p.b1_Ns_m,
-            p.m2_kg,
-            p.k2_N_m,
-            p.b2_Ns_m,
-            p.clutch_time_constant_s,
-        )
+        k1, k2 = p.k1_N_m, p.k2_N_m  # the signals' springs (the equations: line_equations)
         area = self.slave_area_m2
         outputs = tuple(Signal)
-        if self.load is None:
-            states = ("x1", "x2", "v1", "v2", "F_c")
-            A = np.zeros((5, 5))
+        line, line_inputs = line_equations.absolute_matrices(p)  # the line's own states; inputs F_cmd, x3
+        if self.load is None:  # blocked: x3 = x_env
+            states = line_equations.ABSOLUTE
+            A = line.copy()
             B = np.zeros((5, 3))
-            A[0, 2] = A[1, 3] = 1.0
-            A[2] = [-k1 / m1, k1 / m1, -b1 / m1, 0.0, 1.0 / m1]
-            A[3] = [k1 / m2, -(k1 + k2) / m2, 0.0, -b2 / m2, 0.0]
-            B[3, Input.ENV_DISPLACEMENT] = k2 / m2
-            A[4, 4] = -1.0 / tau
-            B[4, Input.CLUTCH_FORCE_COMMAND] = 1.0 / tau
+            B[:, Input.CLUTCH_FORCE_COMMAND] = line_inputs[:, 0]
+            B[:, Input.ENV_DISPLACEMENT] = line_inputs[:, 1]
             C = np.zeros((len(outputs), 5))
             D = np.zeros((len(outputs), 3))
             rows = {
@@ -292,16 +283,16 @@ class LineModel:
             L = self.load
             m3, b3, k3, mb = L.m3_kg, L.b3_Ns_m, L.k3_N_m, L.mass_before_load_cell_kg
             states = ("x1", "x2", "x3", "v1", "v2", "v3", "F_c")
+            own = [states.index(name) for name in line_equations.ABSOLUTE]  # the line's states among these
             A = np.zeros((7, 7))
             B = np.zeros((7, 3))
-            A[0, 3] = A[1, 4] = A[2, 5] = 1.0
-            A[3] = [-k1 / m1, k1 / m1, 0.0, -b1 / m1, 0.0, 0.0, 1.0 / m1]
-            A[4] = [k1 / m2, -(k1 + k2) / m2, k2 / m2, 0.0, -b2 / m2, 0.0, 0.0]
+            A[np.ix_(own, own)] = line
+            A[own, 2] = line_inputs[:, 1]  # the output x3 is a state
+            B[own, Input.CLUTCH_FORCE_COMMAND] = line_inputs[:, 0]
+            A[2, 5] = 1.0  # x3' = v3
             A[5] = [0.0, k2 / m3, -(k2 + k3) / m3, 0.0, 0.0, -b3 / m3, 0.0]
             B[5, Input.ENV_DISPLACEMENT] = k3 / m3
             B[5, Input.ENV_VELOCITY] = b3 / m3
-            A[6, 6] = -1.0 / tau
-            B[6, Input.CLUTCH_FORCE_COMMAND] = 1.0 / tau
             C = np.zeros((len(outputs), 7))
             D = np.zeros((len(outputs), 3))
             k2_row = np.array([0, k2, -k2, 0, 0, 0, 0], dtype=float)

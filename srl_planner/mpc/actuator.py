@@ -28,9 +28,12 @@ cylinder drives one joint), ``M_l = m1 + m2``, ``b_l = b1 + b2``:
   linear, so the differences of a joint's two cylinders (``+`` minus ``-``: ``D = B / r``) obey
   them with ``D F_c`` as the force and ``D x3 = 2 r q``; the MPC keeps these 8 differential
   states (the common mode of a joint's two lines moves no joint), the arm alone (no armature)
-  driven by ``tau = r k2 D e2``. These are the plant's line equations
-  (:meth:`~srl_planner.simulation.plant.CoupledArm.linear_matrix`) in stretch coordinates, the
-  MPC's prediction checked against the plant in ``tests/test_mpc_lines.py``.
+  driven by ``tau = r k2 D e2``. These are the plant's line equations in stretch coordinates,
+  both from their one home (:mod:`~srl_planner.actuation.line_equations`:
+  :func:`~srl_planner.actuation.line_equations.stretch_matrix` here,
+  :func:`~srl_planner.actuation.line_equations.absolute_matrices` in
+  :meth:`~srl_planner.simulation.plant.CoupledArm.linear_matrix`); the MPC's prediction is
+  checked against the plant in ``tests/test_mpc_lines.py``.
 * ``IDEAL``: the actuator of ``PlantOptions(ideal_lines=True)``: massless, undamped lines that
   apply the command at once (``F_c = F_cmd``, ``tau = B F_cmd``).
 
@@ -46,12 +49,13 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import expm
 
+from ..actuation import line_equations
 from ..actuation.hydraulics import HydraulicChain
 from ..core.errors import InputError
 from ..core.params import LineParams, SrlParams
 from ..model.arm import Arm
 
-__all__ = ["LineFidelity", "LineActuator", "ArmWithLines", "ActuatorObserver", "line_matrix"]
+__all__ = ["LineFidelity", "LineActuator", "ArmWithLines", "ActuatorObserver"]
 
 
 class LineFidelity(enum.StrEnum):
@@ -214,9 +218,8 @@ class ActuatorObserver:
     def start(self, force_N: np.ndarray, v_rad_s: np.ndarray) -> None:
         """Every line in static equilibrium at cylinder forces ``force_N`` (4,) [N], joints at ``v`` [rad/s]."""
         force = np.array(force_N, dtype=float)
-        line = self.lines.line
         x3_dot = self._B.T @ np.asarray(v_rad_s, dtype=float)
-        self._state = np.vstack([force, force / line.k1_N_m, force / line.k2_N_m, x3_dot, x3_dot])
+        self._state = np.vstack([force, *line_equations.settled_stretches_m(self.lines.line, force), x3_dot, x3_dot])
 
     def advance(self, dt_s: float, command_N: np.ndarray, v_rad_s: np.ndarray) -> None:
         """Run the model ``dt_s`` [s] with ``command_N`` (4,) [N] held and the joints at ``v_rad_s``."""
@@ -232,34 +235,16 @@ class ActuatorObserver:
 
     def line_torque_Nm(self) -> np.ndarray:
         """(2,) the lines' torque on the joints [N·m]: ``B k2 e2`` (``COMPLIANT``)."""
-        return self.lines.line.k2_N_m * self._B @ self._state[2]
+        return self._B @ (line_equations.output_force_row(self.lines.line) @ self._state)
 
     def _step(self, dt_s: float) -> np.ndarray:
         """(5, 7) map ``[F_c, e1, e2, w1, w2, F_cmd, x3'] -> [F_c, e1, e2, w1, w2]`` over ``dt_s``, inputs held."""
         key = round(dt_s * 1e9)  # [ns]: the ticks' spacing, without its rounding noise
         step = self._steps.get(key)
         if step is None:
-            line = self.lines.line
-            rate = 1.0 / line.clutch_time_constant_s
             block = np.zeros((7, 7))
-            block[0, [0, 5]] = -rate, rate  # tau_c F_c' = F_cmd - F_c
-            if self.lines.compliant:
-                block[:5, :] += line_matrix(line)
+            rows = slice(0, 5) if self.lines.compliant else slice(0, 1)  # the lag alone for rigid lines
+            block[rows] = line_equations.stretch_matrix(self.lines.line, lag=True)[rows]
             step = expm(block * dt_s)[:5]
             self._steps[key] = step
         return step
-
-
-def line_matrix(line: LineParams) -> np.ndarray:
-    """(5, 7): ``d/dt [F_c, e1, e2, w1, w2]`` of one line per ``[F_c, e1, e2, w1, w2, F_cmd, x3']``, the lag left out.
-
-    The module docstring's equations (Table 1's ``m1, m2, k1, k2, b1, b2``); the same for the
-    differences of two cylinders.
-    """
-    m1, m2, k1, k2, b1, b2 = line.m1_kg, line.m2_kg, line.k1_N_m, line.k2_N_m, line.b1_Ns_m, line.b2_Ns_m
-    A = np.zeros((5, 7))
-    A[1, [3, 4]] = 1.0, -1.0  # e1' = w1 - w2
-    A[2, [4, 6]] = 1.0, -1.0  # e2' = w2 - x3'
-    A[3, [0, 1, 3]] = 1.0 / m1, -k1 / m1, -b1 / m1
-    A[4, [1, 2, 4]] = k1 / m2, -k2 / m2, -b2 / m2
-    return A

@@ -37,21 +37,14 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import expm
 
+from ..actuation.line_equations import output_force_row, stretch_matrix
 from ..core.errors import InputError
 from ..model.arm import Arm
-from .actuator import ArmWithLines, LineActuator, line_matrix
+from .actuator import ArmWithLines, LineActuator
 from .options import ContactModel
 
-__all__ = [
-    "KnotLinearisation",
-    "LinearisedPlan",
-    "linearise_knot",
-    "discretise",
-    "nonlinear_residual",
-    "state_size",
-    "NX",
-    "ND",
-]
+__all__ = ["KnotLinearisation", "LinearisedPlan", "linearise_knot", "discretise", "nonlinear_residual", "state_size"]
+__all__ += ["NX", "ND"]
 
 NX = 4  # arm state: q (2), v (2)
 ND = 9  # disturbance: mount offset (2), velocity (2), acceleration (2), normal-force bias (1),
@@ -223,7 +216,7 @@ def _hold_block(
         # the lines' differential states (D e1, D e2, D w1, D w2, 2 each) from the one line's matrix
         D = lines.difference
         radius = np.diag(np.abs(B).max(axis=1))
-        line = line_matrix(lines.line)
+        line = stretch_matrix(lines.line)
         x3_dot = D @ B.T  # (D x3)' per joint velocity
         rows = [slice(n + 2 * i, n + 2 * i + 2) for i in range(4)]
         for r in range(1, 5):
@@ -233,7 +226,7 @@ def _hold_block(
                 block[row, rows[c - 1]] += line[r, c] * np.eye(2)
             block[row, 2:4] += line[r, 6] * x3_dot
             block[row, one] += line[r, 6] * x3_dot @ np.asarray(v_ref, dtype=float)
-        block[:n, rows[1]] = lin.B @ radius * lines.line.k2_N_m  # tau = r k2 D e2
+        block[:n, rows[1]] = lin.B @ radius * output_force_row(lines.line)[2]  # tau = r k2 D e2
     elif not lines.ideal:
         block[:n, lag] = lin.B @ B
     return block * dt_s

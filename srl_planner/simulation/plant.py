@@ -5,10 +5,11 @@ cylinder ``i`` in the order shoulder+, shoulder-, elbow+, elbow- the Table 1 lin
 ``x1, x2`` [m], ``v1, v2`` [m/s], ``F_c`` [N] (clutch force after the magnetic lag), all
 reflected to the slave cylinder's output, positive in the direction the cylinder pulls.
 
-**Lines** (paper Fig. 6, Table 1; :mod:`~srl_planner.actuation.line_model` for the one-line
-form). Cylinder ``i`` of joint ``j`` with sign ``s_i`` (+1 for ``+``, -1 for ``-``) has its output
-rigidly on the joint pulley: ``x3_i = s_i r_j q_j`` with ``r_j`` = stroke / range (21.9 mm
-shoulder, 14.0 mm elbow; ``SrlParams.joint_pulley_radius_m``)::
+**Lines** (paper Fig. 6, Table 1; the equations' matrices from
+:mod:`~srl_planner.actuation.line_equations`, their one home). Cylinder ``i`` of joint ``j``
+with sign ``s_i`` (+1 for ``+``, -1 for ``-``) has its output rigidly on the joint pulley:
+``x3_i = s_i r_j q_j`` with ``r_j`` = stroke / range (21.9 mm shoulder, 14.0 mm elbow;
+``SrlParams.joint_pulley_radius_m``)::
 
     m1 v1' = F_c - k1 (x1 - x2) - b1 v1
     m2 v2' = k1 (x1 - x2) - k2 (x2 - x3) - b2 v2
@@ -47,6 +48,7 @@ import numpy as np
 import pinocchio as pin
 from scipy import linalg
 
+from ..actuation import line_equations
 from ..actuation.hydraulics import HydraulicChain
 from ..core.errors import InputError
 from ..core.params import SrlParams
@@ -147,11 +149,13 @@ class CoupledArm:
         self.K2 = np.zeros((4, n))
         self.P = np.zeros((4, n))
         if not self.ideal:
+            pressure = line_equations.master_force_row(p) @ line_equations.TO_STRETCH / self.slave_area_m2
+            output = line_equations.output_force_row(p) @ line_equations.TO_STRETCH  # per [x1, x2, v1, v2, F_c, x3]
             for i in range(4):
                 j, s, r, o = JOINT_OF[i], SIGN[i], self.radius[JOINT_OF[i]], 4 + 5 * i
-                self.P[i, o], self.P[i, o + 1] = p.k1_N_m / self.slave_area_m2, -p.k1_N_m / self.slave_area_m2
-                if self.options.attached[i]:
-                    self.K2[i, o + 1], self.K2[i, j] = p.k2_N_m, -p.k2_N_m * s * r
+                self.P[i, o : o + 5] = pressure[:5]
+                if self.options.attached[i]:  # x3 = s r q_j
+                    self.K2[i, o : o + 5], self.K2[i, j] = output[:5], output[5] * s * r
         self.T = self.B @ self.K2
         # Pad position from the shoulder column of the Jacobian: for a revolute joint about -y at the
         # origin, J_1 = (-y) x p, i.e. forward = dup/dq1 and up = -dforward/dq1 (checked here).
@@ -194,31 +198,21 @@ class CoupledArm:
             A[j, 2 + j] = 1.0
             A[2 + j] = Minv[a] @ rows[free]
         if not self.ideal:
+            line, output = line_equations.absolute_matrices(p)  # the line's own states; its output x3
             for i in range(4):
                 j, s, r, o = JOINT_OF[i], SIGN[i], self.radius[JOINT_OF[i]], 4 + 5 * i
-                A[o, o + 2] = A[o + 1, o + 3] = 1.0
-                A[o + 2, [o, o + 1, o + 2, o + 4]] = [
-                    -p.k1_N_m / p.m1_kg,
-                    p.k1_N_m / p.m1_kg,
-                    -p.b1_Ns_m / p.m1_kg,
-                    1.0 / p.m1_kg,
-                ]
-                A[o + 3, [o, o + 1, o + 3]] = [
-                    p.k1_N_m / p.m2_kg,
-                    -(p.k1_N_m + p.k2_N_m) / p.m2_kg,
-                    -p.b2_Ns_m / p.m2_kg,
-                ]
-                if self.options.attached[i]:
-                    A[o + 3, j] = p.k2_N_m * s * r / p.m2_kg
-                A[o + 4, o + 4] = -1.0 / p.clutch_time_constant_s
+                A[o : o + 5, o : o + 5] = line
+                if self.options.attached[i]:  # x3 = s r q_j
+                    A[o : o + 5, j] += output[:, 1] * s * r
         return A
 
     def input_matrix(self) -> np.ndarray:
         """``[E_F, E_N]`` (n, 6): clutch commands into the lags, remainder into the accelerations."""
         E = np.zeros((self.n, 6))
         if not self.ideal:
+            command = line_equations.absolute_matrices(self.line)[1][:, 0]  # into the clutch lag
             for i in range(4):
-                E[4 + 5 * i + 4, i] = 1.0 / self.line.clutch_time_constant_s
+                E[4 + 5 * i : 9 + 5 * i, i] = command
         for j in self.free:
             E[2 + j, 4 + j] = 1.0
         return E
@@ -248,15 +242,14 @@ class CoupledArm:
         z = np.zeros(self.n)
         z[0:2], z[2:4] = q, v
         if not self.ideal:
-            p = self.line
+            e1, e2 = line_equations.settled_stretches_m(self.line, np.asarray(force_N, dtype=float))
             for i in range(4):
                 j, s, r, o = JOINT_OF[i], SIGN[i], self.radius[JOINT_OF[i]], 4 + 5 * i
-                f = float(force_N[i])
                 x3 = s * r * q[j] if self.options.attached[i] else 0.0
-                z[o + 1] = x3 + f / p.k2_N_m
-                z[o] = z[o + 1] + f / p.k1_N_m
+                z[o + 1] = x3 + e2[i]
+                z[o] = z[o + 1] + e1[i]
                 z[o + 2] = z[o + 3] = s * r * v[j] if self.options.attached[i] else 0.0
-                z[o + 4] = f
+                z[o + 4] = force_N[i]
         return z
 
     def line_force_N(self, z: np.ndarray, command_N: np.ndarray) -> np.ndarray:
