@@ -88,7 +88,12 @@ def _prepare(args) -> dict:
     plant = CoupledArm(arm, contact=contact, wall_forward_m=wall, options=PlantOptions(ideal_lines=args.ideal_lines))
     reference = ContactReference.from_trajectory(knots, plant.dt_s)
     setup = TrackingSetup(arm, arm.params, plant, reference, None, gains)
-    options = MpcOptions(horizon_s=args.horizon_s, knots=args.knots, rate_Hz=args.rate_Hz)
+    options = MpcOptions(
+        horizon_s=args.horizon_s,
+        knots=args.knots,
+        rate_Hz=args.rate_Hz,
+        force_bias_time_constant_s=args.force_bias_time_constant_s,
+    )
     began = time.perf_counter()
     fidelity = LineFidelity.IDEAL if args.ideal_lines else LineFidelity(args.line_model)
     model = mpc_model_for(setup, trajectory, options, fidelity)
@@ -169,6 +174,12 @@ def main() -> None:
     parser.add_argument("--horizon-s", type=float, default=0.2)
     parser.add_argument("--knots", type=int, default=20)
     parser.add_argument("--rate-Hz", type=float, default=100.0)
+    parser.add_argument(
+        "--force-bias-time-constant-s",
+        type=float,
+        default=MpcOptions().force_bias_time_constant_s,
+        help="the MPC's force-bias low-pass [s] (0: no bias estimate)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ideal-lines", action="store_true", help="lines that apply the force command at once")
     parser.add_argument("--drilling", action="store_true", help="add the task's drilling vibration")
@@ -227,6 +238,7 @@ def main() -> None:
             "osqp_iterations_p99": float(np.percentile([x[1] for x in solves], 99)),
             "line_model": _STATE["model"].lines.fidelity.value,
             "rate_Hz": options.rate_Hz,
+            "force_bias_time_constant_s": options.force_bias_time_constant_s,
             "solve_cpu_median_s": float(np.median([x[3] for x in solves])),
             "solve_cpu_p99_s": float(np.percentile([x[3] for x in solves], 99)),
             "steady_solve_median_s": float(np.median([x[0] for x in steady])),
