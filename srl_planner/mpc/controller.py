@@ -322,8 +322,10 @@ class MpcController:
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
         else:  # first solve of a run: the switch-on's solution map at this window's data, else the plan
             predicted = self._switch_on.predict(values) if start == self._switch_on.start else None
-            x0, y0 = predicted if predicted is not None else (self._plan_guess(start), np.zeros(layout.n_row))
-            solver.warm_start(x=x0, y=y0)
+            if predicted is None:  # from the plan, at the initial step size (not the switch-on's adapted one)
+                solver.update_settings(rho=_RHO_START)
+                predicted = self._plan_guess(start), np.zeros(layout.n_row)
+            solver.warm_start(x=predicted[0], y=predicted[1])
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if warm and not self._solved(result):
