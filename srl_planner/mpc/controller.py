@@ -25,12 +25,12 @@ the QP of the window is written into the OSQP workspace set up once (``update`` 
 ``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
 solution shifted by the knots elapsed; a run's first solve starts from the solution map of the
 switch-on solve made at set-up, before the first tick (:mod:`~srl_planner.mpc.switch_on`).
-Between solves the input of the current knot is
-held (the model's zero-order hold). A solve that is not ``solved`` (infeasible, iteration
-cap, numerical trouble) falls back to the previous solution's inputs, shifted; before any
-solution, to the planned allocation. While the load cell reads no force (off the wall, where
-the model's wall would pull) the plan's torques are applied through the allocation and the
-force-bias estimate is held; the MPC re-solves at the first tick back in contact.
+Between solves the input of the current knot is held (the model's zero-order hold). A solve
+that is not ``solved`` (infeasible, iteration cap, numerical trouble) falls back to the previous
+solution's inputs, shifted; before any solution, to the planned allocation. While the load
+cell reads no force (off the wall, where the model's wall would pull) the plan's torques are
+applied through the allocation and the force-bias estimate is held; the MPC re-solves at the
+first tick back in contact.
 
 **The applied input is the QP's input.** The QP's decision variables are the four cylinder
 forces, and its hard limits (preload and rating/clutch cap per cylinder, motor budget, joint
