@@ -22,15 +22,14 @@ hide the unplanned motion's).
 Prints one JSON line: ``{"mpc": {knots, horizon_s, rate_Hz, solve_median_s, solve_p99_s,
 osqp_iterations_median, ...}, "comparison": {controller: {band_N, band_width_median_N, rms_N,
 min_force_N, contact_lost_runs, peak_pressure_Pa, limits_exceeded_runs, ...}}, ...}`` (solve
-times: OSQP ``update`` + ``solve`` of every re-solve, wall clock and ``solve_cpu_*`` the process's
-CPU time over the same calls (on a shared machine the wall clock also counts the waits for a
-core); ``steady_*`` leave out each run's first
-solve, which has no previous solution to start from (it starts from the solution map of the
-controller's switch-on solve, :mod:`srl_planner.mpc.switch_on`; ``first_solve_*`` are those
-solves); ``setup_solve_s`` (median over runs; ``setup_solve_max_s``) is that switch-on solve,
-made when each run's controller is set up, before its first tick, and not among the solve
-times; ``load_average``: the
-machine's 1-minute load at the start and the end, next to the timings).
+times: OSQP ``update`` + ``solve`` of every re-solve, wall clock and ``solve_cpu_*`` the CPU time
+of the thread that makes the calls (on a shared machine the wall clock also counts the waits for a
+core); ``steady_*`` leave out each run's first solve, which has no previous solution to start from
+(it starts from the solution map of the controller's switch-on solve,
+:mod:`srl_planner.mpc.switch_on`; ``first_solve_*`` are those solves); ``setup_solve_s`` (median
+over runs; ``setup_solve_max_s``) is that switch-on solve, made when each run's controller is set
+up, before its first tick, and not among the solve times; ``load_average``: the machine's 1-minute
+load at the start and the end, next to the timings).
 """
 
 from __future__ import annotations

@@ -314,7 +314,7 @@ class MpcController:
         disturbance = self._with_residual(start, dx0, self._disturbance(dm, dmd, dma))
         values = problem.values(start, dx0, actuator, disturbance, command_before, model.contact.friction)
         solver = self._solver
-        began, began_cpu = time.perf_counter(), time.process_time()
+        began, began_cpu = time.perf_counter(), time.thread_time()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
         layout = problem.layout
         warm = self._x is not None
@@ -336,7 +336,7 @@ class MpcController:
             solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
             result = solver.solve(raise_error=False)
             iterations += int(result.info.iter)
-        elapsed, elapsed_cpu = time.perf_counter() - began, time.process_time() - began_cpu
+        elapsed, elapsed_cpu = time.perf_counter() - began, time.thread_time() - began_cpu
         ok = self._solved(result)
         if ok:
             self._x, self._y = np.array(result.x), np.array(result.y)

@@ -13,9 +13,10 @@ __all__ = ["MpcReport", "MpcSolve"]
 class MpcSolve:
     """One re-solve: time [s], OSQP status, iterations, solve time [s], whether it fell back.
 
-    ``solve_time_s`` is wall time (OSQP ``update`` + ``solve``); ``cpu_time_s`` the process's CPU
-    time over the same calls, which on a shared machine leaves out the time the process waited
-    for a core.
+    ``solve_time_s`` is wall time (OSQP ``update`` + ``solve``); ``cpu_time_s`` the CPU time of the
+    calling thread (OSQP runs in it) over the same calls, which on a shared machine leaves out the
+    time the thread waited for a core, and the process's other threads (numpy's BLAS threads,
+    which the process's CPU time would count).
     """
 
     t_s: float
