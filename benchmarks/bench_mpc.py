@@ -16,7 +16,7 @@ force command at once (and the MPC with the ideal model).
 Each run is a window of the hold (``--run-s``, default 0.3 s, starting ``--start-s`` into the
 hold) so 1000 runs fit in a few minutes on 2 shared cores; the wall is placed so the plan is an
 equilibrium at the window's start (every run starts settled), and the first ``--settle-s`` of
-each run is left out of the band. Drilling is off unless ``--drilling`` (its 40 Hz band would
+each run is left out of the band. Drilling is off unless ``--drilling`` (its 30 Hz band would
 hide the unplanned motion's).
 
 Prints one JSON line: ``{"mpc": {knots, horizon_s, rate_Hz, solve_median_s, solve_p99_s,
