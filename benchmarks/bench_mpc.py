@@ -16,17 +16,20 @@ force command at once (and the MPC with the ideal model).
 Each run is a window of the hold (``--run-s``, default 0.3 s, starting ``--start-s`` into the
 hold) so 1000 runs fit in a few minutes on 2 shared cores; the wall is placed so the plan is an
 equilibrium at the window's start (every run starts settled), and the first ``--settle-s`` of
-each run is left out of the band. Drilling is off unless ``--drilling`` (its 40 Hz band would
+each run is left out of the band. Drilling is off unless ``--drilling`` (its 30 Hz band would
 hide the unplanned motion's).
 
 Prints one JSON line: ``{"mpc": {knots, horizon_s, rate_Hz, solve_median_s, solve_p99_s,
 osqp_iterations_median, ...}, "comparison": {controller: {band_N, band_width_median_N, rms_N,
 min_force_N, contact_lost_runs, peak_pressure_Pa, limits_exceeded_runs, ...}}, ...}`` (solve
-times: OSQP ``update`` + ``solve`` of every re-solve, wall clock and ``solve_cpu_*`` the process's
-CPU time over the same calls (on a shared machine the wall clock also counts the waits for a
-core); ``steady_*`` leave out each run's first
-solve, which starts from the plan rather than from a previous solution; ``load_average``: the
-machine's 1-minute load at the start and the end, next to the timings).
+times: OSQP ``update`` + ``solve`` of every re-solve, wall clock and ``solve_cpu_*`` the CPU time
+of the thread that makes the calls (on a shared machine the wall clock also counts the waits for a
+core); ``steady_*`` leave out each run's first solve, which has no previous solution to start from
+(it starts from the solution map of the controller's switch-on solve,
+:mod:`srl_planner.mpc.switch_on`; ``first_solve_*`` are those solves); ``setup_solve_s`` (median
+over runs; ``setup_solve_max_s``) is that switch-on solve, made when each run's controller is set
+up, before its first tick, and not among the solve times; ``load_average``: the machine's 1-minute
+load at the start and the end, next to the timings).
 """
 
 from __future__ import annotations
@@ -84,7 +87,12 @@ def _prepare(args) -> dict:
     plant = CoupledArm(arm, contact=contact, wall_forward_m=wall, options=PlantOptions(ideal_lines=args.ideal_lines))
     reference = ContactReference.from_trajectory(knots, plant.dt_s)
     setup = TrackingSetup(arm, arm.params, plant, reference, None, gains)
-    options = MpcOptions(horizon_s=args.horizon_s, knots=args.knots, rate_Hz=args.rate_Hz)
+    options = MpcOptions(
+        horizon_s=args.horizon_s,
+        knots=args.knots,
+        rate_Hz=args.rate_Hz,
+        force_bias_time_constant_s=args.force_bias_time_constant_s,
+    )
     began = time.perf_counter()
     fidelity = LineFidelity.IDEAL if args.ideal_lines else LineFidelity(args.line_model)
     model = mpc_model_for(setup, trajectory, options, fidelity)
@@ -152,6 +160,7 @@ def _one(seed: int) -> dict:
         }
         if report is not None:
             out[name]["solves"] = [(x.solve_time_s, x.iterations, x.fallback, x.cpu_time_s) for x in report.solves]
+            out[name]["setup"] = (report.setup_solve_s, report.setup_iterations)
     return out
 
 
@@ -164,6 +173,12 @@ def main() -> None:
     parser.add_argument("--horizon-s", type=float, default=0.2)
     parser.add_argument("--knots", type=int, default=20)
     parser.add_argument("--rate-Hz", type=float, default=100.0)
+    parser.add_argument(
+        "--force-bias-time-constant-s",
+        type=float,
+        default=MpcOptions().force_bias_time_constant_s,
+        help="the MPC's force-bias low-pass [s] (0: no bias estimate)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--ideal-lines", action="store_true", help="lines that apply the force command at once")
     parser.add_argument("--drilling", action="store_true", help="add the task's drilling vibration")
@@ -222,11 +237,17 @@ def main() -> None:
             "osqp_iterations_p99": float(np.percentile([x[1] for x in solves], 99)),
             "line_model": _STATE["model"].lines.fidelity.value,
             "rate_Hz": options.rate_Hz,
+            "force_bias_time_constant_s": options.force_bias_time_constant_s,
             "solve_cpu_median_s": float(np.median([x[3] for x in solves])),
             "solve_cpu_p99_s": float(np.percentile([x[3] for x in solves], 99)),
             "steady_solve_median_s": float(np.median([x[0] for x in steady])),
             "steady_solve_p99_s": float(np.percentile([x[0] for x in steady], 99)),
             "solve_max_s": float(times.max()),
+            "first_solve_median_s": float(np.median([r["mpc"]["solves"][0][0] for r in results])),
+            "first_solve_max_s": float(max(r["mpc"]["solves"][0][0] for r in results)),
+            "setup_solve_s": float(np.median([r["mpc"]["setup"][0] for r in results])),
+            "setup_solve_max_s": float(max(r["mpc"]["setup"][0] for r in results)),
+            "setup_iterations_median": float(np.median([r["mpc"]["setup"][1] for r in results])),
             "solves": int(times.size),
             "fallbacks": int(sum(x[2] for x in solves)),
             "model_build_s": _STATE["build_s"],

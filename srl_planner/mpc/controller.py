@@ -23,12 +23,14 @@ damping) and would inject those into the QP's start. At ``rate_Hz`` it re-solves
 the unplanned mount motion (measured minus planned) is extrapolated over the horizon,
 the QP of the window is written into the OSQP workspace set up once (``update`` of
 ``q``, ``l``, ``u``, ``Px``, ``Ax``; same sparsity), warm-started from the previous
-solution shifted by the knots elapsed. Between solves the input of the current knot is
-held (the model's zero-order hold). A solve that is not ``solved`` (infeasible, iteration
-cap, numerical trouble) falls back to the previous solution's inputs, shifted; before any
-solution, to the planned allocation. While the load cell reads no force (off the wall, where
-the model's wall would pull) the plan's torques are applied through the allocation and the
-force-bias estimate is held; the MPC re-solves at the first tick back in contact.
+solution shifted by the knots elapsed; a run's first solve starts from the solution map of the
+switch-on solve made at set-up, before the first tick (:mod:`~srl_planner.mpc.switch_on`).
+Between solves the input of the current knot is held (the model's zero-order hold). A solve
+that is not ``solved`` (infeasible, iteration cap, numerical trouble) falls back to the previous
+solution's inputs, shifted; before any solution, to the planned allocation. While the load
+cell reads no force (off the wall, where the model's wall would pull) the plan's torques are
+applied through the allocation and the force-bias estimate is held; the MPC re-solves at the
+first tick back in contact.
 
 **The applied input is the QP's input.** The QP's decision variables are the four cylinder
 forces, and its hard limits (preload and rating/clutch cap per cylinder, motor budget, joint
@@ -60,6 +62,7 @@ from .linearise import ND, LinearisedPlan, nonlinear_residual
 from .options import ContactModel, MpcOptions
 from .problem import MpcProblem
 from .report import MpcReport, MpcSolve
+from .switch_on import SwitchOnStart
 
 __all__ = ["MpcModel", "MpcController"]
 
@@ -133,10 +136,12 @@ class MpcController:
         self._period = 1.0 / self.options.rate_Hz
         self._area = model.chain.slave_area_m2
         self._observer = ActuatorObserver(model.lines)
-        ref = problem.force_ref[0]
-        self._observer.start(ref, np.zeros(2))  # a placeholder instance for the setup; reset() restarts it
+        # the switch-on (module switch_on): the first window's QP with the plan as the measurement
+        ref, v0 = problem.force_ref[0], model.plan.v[0]
+        self._observer.start(ref, v0)  # the lines settled on the plan; reset() restarts the observer
         line0 = self._observer.line_states() if model.lines.compliant else np.zeros(0)
-        first = problem.values(0, np.zeros(4), np.r_[line0, ref], np.zeros((problem.N + 1, ND)), ref, 0.0)
+        no_disturbance = np.zeros((problem.N + 1, ND))
+        first = problem.values(0, np.zeros(4), np.r_[line0, ref], no_disturbance, ref, model.contact.friction)
         self._solver = osqp.OSQP()
         self._solver.setup(
             first.P,
@@ -152,6 +157,7 @@ class MpcController:
             eps_rel=self.options.eps_rel,
             max_iter=self.options.max_iter,
         )
+        self._switch_on = SwitchOnStart(self._solver, first, self._plan_guess(0), problem.layout, 0)
         self.reset()
 
     def reset(self) -> None:
@@ -174,7 +180,12 @@ class MpcController:
     def report(self) -> MpcReport:
         """The re-solves of this run so far."""
         rate = self.model.params.line.controller_rate_Hz
-        return MpcReport(solves=tuple(self._solves), off_wall_s=self._off_wall_ticks / rate)
+        return MpcReport(
+            solves=tuple(self._solves),
+            off_wall_s=self._off_wall_ticks / rate,
+            setup_solve_s=self._switch_on.setup_time_s,
+            setup_iterations=self._switch_on.iterations,
+        )
 
     @property
     def force_bias_N(self) -> float:
@@ -303,14 +314,18 @@ class MpcController:
         disturbance = self._with_residual(start, dx0, self._disturbance(dm, dmd, dma))
         values = problem.values(start, dx0, actuator, disturbance, command_before, model.contact.friction)
         solver = self._solver
-        began, began_cpu = time.perf_counter(), time.process_time()
+        began, began_cpu = time.perf_counter(), time.thread_time()
         solver.update(q=values.q, l=values.l, u=values.u, Px=values.P.data, Ax=values.A.data)
         layout = problem.layout
         warm = self._x is not None
         if warm:
             solver.warm_start(x=layout.shift_variables(self._x, steps), y=layout.shift_rows(self._y, steps))
-        else:  # first solve of a run
-            solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
+        else:  # first solve of a run: the switch-on's solution map at this window's data, else the plan
+            predicted = self._switch_on.predict(values) if start == self._switch_on.start else None
+            if predicted is None:  # from the plan, at the initial step size (not the switch-on's adapted one)
+                solver.update_settings(rho=_RHO_START)
+                predicted = self._plan_guess(start), np.zeros(layout.n_row)
+            solver.warm_start(x=predicted[0], y=predicted[1])
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
         if warm and not self._solved(result):
@@ -321,7 +336,7 @@ class MpcController:
             solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
             result = solver.solve(raise_error=False)
             iterations += int(result.info.iter)
-        elapsed, elapsed_cpu = time.perf_counter() - began, time.process_time() - began_cpu
+        elapsed, elapsed_cpu = time.perf_counter() - began, time.thread_time() - began_cpu
         ok = self._solved(result)
         if ok:
             self._x, self._y = np.array(result.x), np.array(result.y)
