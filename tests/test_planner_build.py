@@ -215,9 +215,9 @@ def test_large_force_inside_reach_is_not_a_reach_violation():
     assert not out.feasible
     limits = {v.limit for v in out.violations}
     assert Limit.REACH not in limits and Limit.JOINT_TORQUE in limits
-    # The static torque of the contact posture is far above the bound: no primary solve, the relaxed one names it.
+    # Holding the contact posture takes far more than the bound: no primary solve, the relaxed one names it.
     assert out.stats.status == "not_solved_static_overload" and out.stats.relaxed_status is not None
-    assert any("static torque" in n for n in out.notes)
+    assert any("holding the contact posture" in n for n in out.notes)
 
 
 def test_skipping_the_primary_solve_never_loses_a_feasible_plan(monkeypatch):
@@ -227,7 +227,8 @@ def test_skipping_the_primary_solve_never_loses_a_feasible_plan(monkeypatch):
 
     monkeypatch.setattr(screens, "STATIC_OVERLOAD_FACTOR", 0.0)
     out = Planner(Arm.default(), knots_per_second=KPS).solve(PRESS_HOLD)
-    assert any("static torque" in n for n in out.notes) and any("needed no relaxation" in n for n in out.notes)
+    notes = " ".join(out.notes)
+    assert "holding the contact posture" in notes and "needed no relaxation" in notes
     assert out.feasible and out.verification.passed and not out.violations
 
 
@@ -272,3 +273,33 @@ def test_checked_files_refuse_another_key_and_a_flipped_byte(tmp_path):
     with pytest.raises(ValueError, match="checksum"):
         read_payload(path, "fmt-1", "k")
     assert [p.name for p in path.parent.iterdir()] == ["entry.json"]  # no temporary file left behind
+
+
+def test_a_hold_that_starts_on_the_wall_point_while_the_mount_sways_verifies():
+    """On the wall point at t = 0 the joints move with the sway (J v = -m'): only the end-effector's world
+    velocity is zero there, so the check of the start at rest does not apply."""
+    from srl_planner.planning import MountMotion
+
+    problem = PlanningProblem(
+        (Phase(H, 1.0, 20.0),), 0.55, 0.1, 0.5, initial_force_N=20.0, mount_motion=MountMotion(0.02, 0.0, 1.0)
+    )
+    out = Planner(Arm.default(), knots_per_second=30.0).solve(problem)
+    assert out.feasible and out.verification.passed
+    assert np.max(np.abs(out.trajectory.v[0])) > 0.1  # the joints do move at the start
+
+
+def test_the_workspace_screen_reads_only_the_pinned_knots():
+    """A stroke's sliding knots hold the forward coordinate only (their stored height is the stroke's start):
+    the annulus test, the reach slack and the workspace screen read the knots pinned in both coordinates."""
+    from srl_planner.planning import MountMotion
+    from srl_planner.planning.config import knot_values
+    from srl_planner.planning.diagnostics import outside_annulus
+
+    arm = Arm.default()
+    phases = (Phase(R, 0.7), Phase(P, 0.3, 5.0), Phase(PhaseKind.STROKE, 1.0, 5.0, to_up_m=0.0))
+    problem = PlanningProblem(phases, 0.6, 0.4, 0.5, mount_motion=MountMotion(0.0, 0.1, 0.5))
+    planner = Planner(arm, knots_per_second=KPS)
+    knots = knot_values(planner.config_for(problem), problem, 9.81)
+    rows, _, _ = outside_annulus(arm, knots)
+    sliding = knots.contact_mask.any(axis=1) & ~knots.contact_mask.all(axis=1)
+    assert sliding.any() and not sliding[rows].any() and knots.contact_mask[rows].all()

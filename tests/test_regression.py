@@ -285,3 +285,20 @@ def test_a_plan_without_the_tracking_simulation_has_the_same_verdict_and_peaks(l
     for a, b in zip(bare.peaks, tracked.peaks, strict=True):  # a warm-started re-solve: equal to round-off
         assert (a.limit, a.where, a.unit) == (b.limit, b.where, b.unit)
         assert a.peak == pytest.approx(b.peak, rel=1e-9, abs=1e-9)  # (a flat row's time is any of its knots)
+
+
+def test_the_holding_torque_of_the_shortcut_is_the_planned_torque(library):
+    """panel_hold_drilling: on the pinned loaded knots, the torque the static-overload shortcut computes
+    (Pinocchio RNEA at the inverse-kinematics posture, with the joint motion that cancels the mount's
+    sway) equals the planner's solution, which reaches it by its own transcription."""
+    from srl_planner.planning.config import knot_values
+    from srl_planner.planning.screens import _holding_torques
+
+    result = library.results["panel_hold_drilling"]
+    problem = problem_from_task(result.task, library.pipeline.wearer)
+    knots = knot_values(library.pipeline.planner.config_for(problem), problem, G_M_S2)
+    rows = np.flatnonzero(knots.contact_mask.all(axis=1) & (np.abs(knots.force_on_env).sum(axis=1) > 0))
+    assert rows.size > 100
+    traj = result.trajectory
+    holding = _holding_torques(library.pipeline.arm, traj.q[rows], knots, rows)
+    np.testing.assert_allclose(holding, traj.tau[rows], atol=1e-5)

@@ -58,8 +58,12 @@ WALL_SLACK_TOLERANCE_M = 1e-6  # [m]
 
 
 def outside_annulus(arm: Arm, knots: KnotValues) -> np.ndarray:
-    """Per pinned knot: how far its wall point (relative to the mount) lies outside the annulus [m]."""
-    rows = np.flatnonzero(knots.contact_mask.any(axis=1))
+    """Per pinned knot: how far its wall point (relative to the mount) lies outside the annulus [m].
+
+    Pinned: both coordinates held (a sliding knot holds only the forward one; its stored target
+    height is the stroke's start, not where it slides).
+    """
+    rows = np.flatnonzero(knots.contact_mask.all(axis=1))
     rel = knots.target[rows] - knots.mount[rows]
     r = np.hypot(rel[:, 0], rel[:, 1])
     inner, outer = arm.reach_m
@@ -85,7 +89,7 @@ def feasible_slacks(
         [
             np.max(np.abs(traj.tau), axis=0) - torque_bound,
             np.max(np.maximum(traj.q - arm.upper, arm.lower - traj.q), axis=0),
-            traj.velocity_peaks()[0] - arm.velocity_limit,
+            velocity_rows_peak(traj) - arm.velocity_limit,
         ]
     )
     mask = knots.contact_mask
@@ -94,6 +98,13 @@ def feasible_slacks(
     depth = float(np.max(link_depths(arm, traj, jerk, knots, free_interval, wall_forward_m)[1]))
     slack = np.maximum(np.concatenate([need, [reach, depth]]), 0.0) * 1.01 + 1e-6
     return slack
+
+
+def velocity_rows_peak(traj: Trajectory) -> np.ndarray:
+    """(2,) largest ``|v|`` the velocity rows see: the knots and each interval's middle Bernstein point."""
+    h = np.diff(traj.t)[:, None]
+    middle = np.abs(traj.v[:-1] + h / 2 * traj.a[:-1]).max(axis=0, initial=0.0)
+    return np.maximum(np.abs(traj.v).max(axis=0), middle)
 
 
 def relaxation_violations(

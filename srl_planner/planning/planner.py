@@ -312,14 +312,19 @@ class Planner:
             if all(np.max(np.abs(alt - g)) > 1e-6 for g in starts):
                 starts.append(alt)
         best = None
+        relaxed_iterations, relaxed_wall, relaxed_cpu = 0, 0.0, 0.0  # every relaxed run, for the stats
         points = [self._relaxed_start(rb, rtask, start) for start in starts]
         f_start = [float(rb.solver.get_function("nlp_f")(x=x, p=rtask.p)["f"]) for x in points]
         for i in np.argsort(f_start, kind="stable"):
             if best is not None and best.success and f_start[i] > diagnostics.SKIP_START_FACTOR * best.objective:
                 continue  # a start that needs far more relaxation than a solution already found
-            r = self._run(rb, rtask, points[i])
-            if not r.success and rb.plugin != "ipopt":  # IPOPT from the same start where fatrop fails
-                r = self._run(self._built(rconfig, SolverName.IPOPT)[0], rtask, points[i])
+            runs = [self._run(rb, rtask, points[i])]
+            if not runs[0].success and rb.plugin != "ipopt":  # IPOPT from the same start where fatrop fails
+                runs.append(self._run(self._built(rconfig, SolverName.IPOPT)[0], rtask, points[i]))
+            r = runs[-1]
+            relaxed_iterations += sum(x.iterations for x in runs)
+            relaxed_wall += sum(x.wall_s for x in runs)
+            relaxed_cpu += sum(x.cpu_s for x in runs)
             if best is None or (r.success and (not best.success or r.objective < best.objective)):
                 best = r
         stats = dataclasses.replace(stats, relaxed_status=best.status)
@@ -336,12 +341,13 @@ class Planner:
         if not violations and ver.passed:
             # No relaxation needed, and the relaxed solution itself passes every check (a primary solve
             # that stalled, or one whose plan grazed a limit between its constraint points): the plan.
-            if primary is SolverName.FATROP and not run.success:
-                self._ipopt_structures.add(task.config)  # this structure goes straight to IPOPT from now on
+            if primary is SolverName.FATROP and not run.success and run.iterations > 0:
+                self._ipopt_structures.add(task.config)  # fatrop ran and failed: straight to IPOPT from now on
             notes.append("the relaxed solve needed no relaxation and its solution passes every check")
             r_stats = dataclasses.replace(
-                stats, status=best.status, success=True, iterations=stats.iterations + best.iterations,
-                solve_time_s=stats.solve_time_s + best.wall_s, solve_cpu_s=stats.solve_cpu_s + best.cpu_s,
+                stats, status=best.status, success=True, iterations=stats.iterations + relaxed_iterations,
+                solve_time_s=stats.solve_time_s + relaxed_wall, solve_cpu_s=stats.solve_cpu_s + relaxed_cpu,
+                build_time_s=stats.build_time_s + rb.build_time_s, solver=f"{rb.plugin} (relaxed)",
             )  # fmt: skip
             return PlanOutcome(True, traj, False, r_stats, (), ver, tuple(notes))
         if not violations and not run.success:
@@ -370,7 +376,11 @@ class Planner:
         return PlanOutcome(False, traj, True, stats, tuple(violations), ver, tuple(notes))
 
     def _relaxed_start(self, rb: cache.Built, rtask: _Task, start: np.ndarray) -> np.ndarray:
-        """``start`` with the slacks that make it feasible for the relaxed problem (an interior start)."""
+        """``start`` with the slacks that make its limit rows feasible for the relaxed problem.
+
+        No slack relaxes the contact-transition rows (the end-effector's normal acceleration), which
+        the guess may break; both solvers start from infeasible points.
+        """
         x = with_slacks(rtask.config, start, 0.0)
         traj = self._trajectory(rb, rtask, x)
         slacks = feasible_slacks(

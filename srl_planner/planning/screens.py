@@ -32,6 +32,7 @@ import numpy as np
 from ..core.errors import ReachError
 from ..core.limits import Limit, Violation
 from ..model.arm import JOINT_NAMES, RANGE_TOLERANCE_RAD, Arm
+from ..model.statics import jacobian_batch
 from .clearance import transits, wall_verdict
 from .config import KnotValues, TranscriptionConfig
 from .diagnostics import outside_annulus
@@ -125,7 +126,7 @@ def speed_verdict(
         )
         notes.append(
             f"the {name} must turn {mean * (t1 - t0):.3f} rad between the rest and the contact posture in"
-            f" {t1 - t0:.2f} s (t = {t0:.2f}-{t1:.2f} s): {mean:.3f} rad/s on average against its"
+            f" {t1 - t0:.3f} s (t = {t0:.3f}-{t1:.3f} s): {mean:.3f} rad/s on average against its"
             f" {v_max[j]:.3g} rad/s limit, so every motion is faster still at some instant"
         )
     notes.append("the other limits were not examined: no motion of these transits is fast enough")
@@ -133,15 +134,33 @@ def speed_verdict(
 
 
 STATIC_OVERLOAD_FACTOR = 1.1
-"""How far the static torque (gravity and the contact force, :func:`~srl_planner.model.statics.static_torques_batch`)
-of a pinned contact posture must exceed the bound, on every in-range branch, for the primary solve to be skipped
-(an assumption: the sway's accelerations move a hold's torques by a few per cent)."""
+"""How far the torque of holding the contact posture must exceed the bound, on every in-range branch, for
+the primary solve to be skipped (an assumption; a shortcut, not a proof: the relaxed solve that runs
+instead returns the plan when it needs no slack)."""
+
+
+def _holding_torques(arm: Arm, q: np.ndarray, knots: KnotValues, rows: np.ndarray) -> np.ndarray:
+    """(K, 2) joint torques [N·m] holding the end-effector still on the wall point while the mount moves.
+
+    Inverse dynamics at the contact postures ``q`` with the joint velocity and acceleration that cancel
+    the mount's (``J v = -m'``, ``J a = -m'' - J' v``), the wall force and the mount's acceleration
+    (Pinocchio's RNEA, :func:`~srl_planner.model.dynamics.rnea_with_base_acceleration`).
+    """
+    from ..model.dynamics import rnea_with_base_acceleration
+
+    J = jacobian_batch(arm, q)
+    v = np.linalg.solve(J, -knots.mount_velocity[rows][..., None])[..., 0]
+    eps = 1e-7  # [s] J' v by a forward difference of J along v
+    jdot_v = np.einsum("kij,kj->ki", (jacobian_batch(arm, q + eps * v) - J) / eps, v)
+    a = np.linalg.solve(J, (-knots.mount_acceleration[rows] - jdot_v)[..., None])[..., 0]
+    return np.array([
+        rnea_with_base_acceleration(arm, q[i], v[i], a[i], knots.force_on_env[k], knots.mount_acceleration[k])
+        for i, k in enumerate(rows)
+    ])  # fmt: skip
 
 
 def static_overload(arm: Arm, knots: KnotValues, torque_bound) -> str | None:
     """Why the primary solve is skipped (a note), or ``None``: see :data:`STATIC_OVERLOAD_FACTOR`."""
-    from ..model.statics import static_torques_batch
-
     pinned = np.flatnonzero(knots.contact_mask.all(axis=1) & (np.abs(knots.force_on_env).sum(axis=1) > 0.0))
     if pinned.size == 0:
         return None
@@ -153,12 +172,15 @@ def static_overload(arm: Arm, knots: KnotValues, torque_bound) -> str | None:
     ratios = []
     for b in (0, 1):
         q = np.array([sol[b].q for sol in ik])
-        if all(arm.in_range(qk) for qk in q):
-            ratios.append(float(np.max(np.abs(static_torques_batch(arm, q, knots.force_on_env[pinned])) / bound)))
+        if not all(arm.in_range(qk) for qk in q):
+            continue
+        if np.min(np.abs(np.linalg.det(jacobian_batch(arm, q)))) < 1e-6:
+            return None  # at the annulus' edge the holding motion is not determined
+        ratios.append(float(np.max(np.abs(_holding_torques(arm, q, knots, pinned)) / bound)))
     if not ratios or min(ratios) <= STATIC_OVERLOAD_FACTOR:
         return None
     return (
-        f"the static torque of the contact posture reaches {min(ratios):.2f} times the torque bound: the relaxed"
+        f"holding the contact posture takes {min(ratios):.2f} times the torque bound: the relaxed"
         " diagnosis ran without the primary solve"
     )
 

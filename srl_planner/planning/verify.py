@@ -175,10 +175,9 @@ def verify(
     gaps = [
         np.abs(q[1:] - q[:-1] - h * v[:-1] - h**2 / 2 * a[:-1] - h**3 / 6 * jerk[:-1]),
         np.abs(v[1:] - v[:-1] - h * a[:-1] - h**2 / 2 * jerk[:-1]),
-        np.abs(v[0]),
     ]
-    if not config.starts_in_contact:
-        gaps.append(np.abs(q[0] - q_rest))
+    if not config.starts_in_contact:  # at rest; a start on the wall point moves with the mount's sway
+        gaps += [np.abs(v[0]), np.abs(q[0] - q_rest)]
     gap = max(float(np.max(x)) for x in gaps)
     if not gap <= CONTACT_TOLERANCE_M:
         failures.append(
