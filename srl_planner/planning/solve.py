@@ -8,20 +8,25 @@ Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
    from the cache in milliseconds. Otherwise (no compiler, or no disk cache to keep the compiled
    code in) CasADi's interpreted functions of the expanded graph: no compile cost, a slower solve.
    Both give the same iterates (``tests/test_planner_build.py``).
+Before any of it, a task that a necessary condition proves infeasible gets its verdict with no
+solve (:mod:`.screens`).
+
 1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one) solves the
    task, warm-started from the last solution of the same structure when there is one;
    a failed warm start is retried once from the initial guess. The primary solve stops at
    :data:`PRIMARY_IPOPT_MAX_ITERATIONS` (fatrop: :data:`FATROP_MAX_ITERATIONS`): an infeasible task
-   otherwise spends its longest solve failing.
+   otherwise spends its longest solve failing. Where holding the contact posture takes far more
+   than the torque bound (:func:`.screens.static_overload`), step 3 comes at once.
 2. A successful solve is verified (:mod:`.verify`); a verified plan is the answer.
 3. Otherwise the relaxed problem (:mod:`.diagnostics`) is solved, from both elbow branches,
    with :data:`RELAXED_SOLVER` (fatrop: its slacks are a constant state, :mod:`.layout`, so the
    problem keeps its stage structure), and with IPOPT from the same start where fatrop fails
    (at once for a task with a sliding stroke, where fatrop stalls); its non-zero slacks are the
    violations.
-4. When the relaxed solve needs no relaxation yet the primary solver failed, IPOPT
-   re-solves the task from the relaxed solution (verified like any other plan), and a
-   structure fatrop failed on goes straight to IPOPT from then on.
+4. When the relaxed solve needs no relaxation, its solution is the plan if it passes every
+   check; otherwise, when the primary solver failed, IPOPT re-solves the task from the relaxed
+   solution (verified like any other plan). A structure fatrop ran and failed on goes straight to
+   IPOPT from then on.
 
 Both solvers stop at a tolerance of 1e-8 (IPOPT's constraint violation 1e-9), which keeps
 the planned torques within 1e-8 N·m of Pinocchio's RNEA on every shipped task.
