@@ -18,7 +18,10 @@ Torques are the inverse dynamics at each knot,
 ``tau_k = rnea(q_k, v_k, a_k; gravity - a_mount(t_k)) + J(q_k)^T f_k``
 (:class:`~srl_planner.model.symbolic.SymbolicArm`, the arm's design vector a
 parameter), ``|tau| <= tau_max``; joint ranges and velocity limits are
-variable bounds. Contact knots keep the end-effector on its wall point in the
+variable bounds at the knots, and the velocity limit also holds inside every interval (its
+middle Bernstein point, ``|v_k + h a_k / 2| <= v_max``). At a contact knot next to free motion the
+end-effector's normal acceleration points away from the wall (it arrives at, and leaves, the wall
+point at rest in the world). Contact knots keep the end-effector on its wall point in the
 world (position and velocity; :mod:`.config` for the roles).
 
 Links out of the wall, over the whole motion: every point of both links stays
