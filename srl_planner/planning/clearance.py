@@ -45,7 +45,9 @@ from ..model.statics import forward_kinematics_batch
 from .config import Contact, KnotValues, TranscriptionConfig
 from .verify import CONTACT_TOLERANCE_M, WALL_WHERE
 
-__all__ = ["GRID_STEP_RAD", "Crossing", "least_crossing", "transits", "wall_verdict"]
+__all__ = [
+    "GRID_STEP_RAD", "Crossing", "ContactPostures", "contact_postures", "least_crossing", "transits", "wall_verdict",
+]  # fmt: skip
 
 GRID_STEP_RAD = math.radians(0.25)  # [rad] grid step of the joint ranges
 _DEPTH_TOLERANCE_M = 1e-6  # [m] the bisection's resolution of the crossing depth
@@ -64,6 +66,39 @@ class Crossing:
     depth_m: float
     where: str
     q: np.ndarray
+
+
+@dataclass(frozen=True)
+class ContactPostures:
+    """Both elbow branches' postures at the pinned contact knots (both coordinates held).
+
+    Attributes:
+        pinned: (K,) the knots' indices.
+        q: (2, K, 2) [rad] per branch (0, 1) and knot: the inverse kinematics of the wall point seen
+            from the mount; ``None`` when a wall point lies outside the workspace annulus.
+        in_range: (2, K) whether each posture is within the joint ranges (``None`` with ``q``).
+    """
+
+    pinned: np.ndarray
+    q: np.ndarray | None
+    in_range: np.ndarray | None
+
+    def index(self, knot: int) -> int | None:
+        """Where knot ``knot`` sits among the pinned ones, ``None`` when it is not pinned."""
+        found = np.flatnonzero(self.pinned == knot)
+        return int(found[0]) if found.size else None
+
+
+def contact_postures(arm: Arm, knots: KnotValues) -> ContactPostures:
+    """The :class:`ContactPostures` of ``knots`` (computed once a plan; every screen reads them)."""
+    pinned = np.flatnonzero(knots.contact_mask.all(axis=1))
+    try:
+        sols = [arm.inverse_kinematics(knots.target[k] - knots.mount[k]) for k in pinned]
+    except ReachError:  # outside the annulus: the workspace screen's verdict
+        return ContactPostures(pinned, None, None)
+    q = np.array([[s[b].q for s in sols] for b in (0, 1)]).reshape(2, len(pinned), 2)
+    in_range = np.array([[arm.in_range(qk) for qk in q[b]] for b in (0, 1)], dtype=bool).reshape(2, len(pinned))
+    return ContactPostures(pinned, q, in_range)
 
 
 @dataclass(frozen=True)
@@ -158,8 +193,9 @@ def transits(config: TranscriptionConfig) -> list[tuple[int, int, bool]]:
 
 
 def wall_verdict(
-    arm: Arm, config: TranscriptionConfig, knots: KnotValues, wall_forward_m: float, q_rest: np.ndarray
-) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+    arm: Arm, config: TranscriptionConfig, knots: KnotValues, wall_forward_m: float, q_rest: np.ndarray,
+    postures: ContactPostures,
+) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:  # fmt: skip
     """The verdict of a task no motion can do without a link in the wall, or ``None``.
 
     In order:
@@ -179,15 +215,10 @@ def wall_verdict(
     Returns:
         the violations and notes saying what blocks the task; or ``None``.
     """
-    pinned = np.flatnonzero(knots.contact_mask.all(axis=1))
+    pinned = postures.pinned
     if pinned.size == 0:
         return None
-    try:
-        branches = [
-            np.array([arm.inverse_kinematics(knots.target[k] - knots.mount[k])[b].q for k in pinned]) for b in (0, 1)
-        ]
-    except ReachError:  # outside the annulus: the reach limit, not this check
-        branches = None
+    branches = None if postures.q is None else list(postures.q)  # None: outside the annulus, not this check
     rest = _rest_in_wall(arm, config, knots, wall_forward_m, q_rest)
     if rest is not None:
         ranges = _range_violations(arm, knots, pinned, branches) if branches is not None else ()
@@ -198,9 +229,9 @@ def wall_verdict(
     if branches is None:
         return None
     found = []
-    for postures in branches:
-        if all(arm.in_range(q) for q in postures):
-            result = _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, postures)
+    for q_branch, in_range in zip(branches, postures.in_range, strict=True):
+        if in_range.all():
+            result = _branch_verdict(arm, config, knots, wall_forward_m, q_rest, pinned, q_branch)
             if result is None:
                 return None  # this branch keeps the links out of the wall
             found.append(result)

@@ -15,6 +15,7 @@ from ..core.limits import Limit
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
 from . import cache, compiled, diagnostics
+from .clearance import ContactPostures, contact_postures
 from .config import KnotValues, Role, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
 from .guess import initial_guess
@@ -242,16 +243,17 @@ class Planner:
                 f"[{self.arm.lower[1]:.4f}, {self.arm.upper[1]:.4f}] rad"
             )
         config = self.config_for(problem)
-        unreachable = self._unreachable(problem, config, q_rest)
+        task = self._task(problem, config, q_rest)
+        postures = contact_postures(self.arm, task.knots)  # read by every screen and the overload shortcut
+        unreachable = self._unreachable(task, postures)
         if unreachable is not None:
             return unreachable
         primary = SolverName.IPOPT if config in self._ipopt_structures else self.solver_name
-        task = self._task(problem, config, q_rest)
         guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
         friction = None
         if problem.panel_mass_kg > 0.0:
             friction = friction_violation(task.knots.t, task.knots.force_on_env, config.sticking(), problem.friction)
-        overload = static_overload(self.arm, task.knots, self.torque_bound)
+        overload = static_overload(self.arm, task.knots, self.torque_bound, postures)
         if overload is not None:  # the primary solve could only fail: the relaxed diagnosis at once
             run = SolveRun(guess, False, "not_solved_static_overload", 0, 0.0, 0.0, float("nan"))
             stats = PlanStats(run.status, False, 0, 0.0, 0.0, 0.0, primary.value, False)
@@ -272,10 +274,11 @@ class Planner:
                 return outcome
         return self._diagnose(task, guess, stats, friction, primary, run)
 
-    def _unreachable(self, problem: PlanningProblem, config: TranscriptionConfig, q_rest) -> PlanOutcome | None:
+    def _unreachable(self, task: _Task, postures: ContactPostures) -> PlanOutcome | None:
         """The verdict of a task no motion can do (:mod:`.screens`), before anything is built."""
-        g = float(-self.arm.model.gravity.linear[2])
-        found = screen_verdict(self.arm, config, knot_values(config, problem, g), problem.wall_forward_m, q_rest)
+        found = screen_verdict(
+            self.arm, task.config, task.knots, task.problem.wall_forward_m, task.q_rest, postures
+        )
         if found is None:
             return None
         screen, violations, notes = found

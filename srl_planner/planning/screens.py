@@ -29,20 +29,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.errors import ReachError
 from ..core.limits import Limit, Violation
 from ..model.arm import JOINT_NAMES, RANGE_TOLERANCE_RAD, Arm
 from ..model.statics import jacobian_batch
-from .clearance import transits, wall_verdict
+from .clearance import ContactPostures, transits, wall_verdict
 from .config import KnotValues, TranscriptionConfig
 from .diagnostics import outside_annulus
+
+Found = tuple[tuple[Violation, ...], tuple[str, ...]]  # a screen's violations and notes
 
 __all__ = [
     "screen_verdict", "reach_verdict", "range_verdict", "speed_verdict", "static_overload", "STATIC_OVERLOAD_FACTOR",
 ]  # fmt: skip
 
 
-def reach_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+def reach_verdict(arm: Arm, knots: KnotValues) -> Found | None:
     """The workspace screen (2.): the wall point farthest outside the annulus, or ``None``."""
     rows, r, outside = outside_annulus(arm, knots)
     if rows.size == 0 or not np.max(outside) > 0.0:
@@ -59,23 +60,20 @@ def reach_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], t
     return (Violation(Limit.REACH, "contact", float(r[i]), float(bound), t, "m"),), (note,)
 
 
-def range_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+def range_verdict(arm: Arm, knots: KnotValues, postures: ContactPostures) -> Found | None:
     """The joint-range screen: pinned contact knots where neither elbow branch is within range, or ``None``.
 
     Per such knot the branch nearer its ranges (least total excess) is the one named; per joint the
     violation is its worst angle past a stop over those knots (value: the angle, bound: the stop).
     """
-    pinned = np.flatnonzero(knots.contact_mask.all(axis=1))
-    try:
-        ik = [arm.inverse_kinematics(knots.target[k] - knots.mount[k]) for k in pinned]
-    except ReachError:
+    if postures.q is None:
         return None  # outside the annulus: the workspace screen's verdict
     lower, upper = np.asarray(arm.lower), np.asarray(arm.upper)
     worst: dict[int, tuple[float, float, float, float]] = {}  # joint -> (excess, angle, bound, t)
-    for k, sols in zip(pinned, ik, strict=True):
-        if any(arm.in_range(sol.q) for sol in sols):
+    for i, k in enumerate(postures.pinned):
+        if postures.in_range[:, i].any():
             continue
-        q = min((sol.q for sol in sols), key=lambda q: float(np.sum(np.maximum(np.maximum(q - upper, lower - q), 0))))
+        q = min(postures.q[:, i], key=lambda q: float(np.sum(np.maximum(np.maximum(q - upper, lower - q), 0))))
         for j in range(2):
             excess = max(q[j] - upper[j], lower[j] - q[j])
             if excess > RANGE_TOLERANCE_RAD and excess > worst.get(j, (-1.0,))[0]:
@@ -90,26 +88,23 @@ def range_verdict(arm: Arm, knots: KnotValues) -> tuple[tuple[Violation, ...], t
 
 
 def speed_verdict(
-    arm: Arm, config: TranscriptionConfig, knots: KnotValues, q_rest: np.ndarray
-) -> tuple[tuple[Violation, ...], tuple[str, ...]] | None:
+    arm: Arm, config: TranscriptionConfig, knots: KnotValues, q_rest: np.ndarray, postures: ContactPostures
+) -> Found | None:
     """The transit-speed screen (3.): the transits too fast on every in-range elbow branch, or ``None``.
 
     Each transit is judged on its own (the branch at its contact end, within range there), so a task
     whose contacts are separated by free motion is judged soundly too.
     """
-    pinned = set(np.flatnonzero(knots.contact_mask.all(axis=1)).tolist())
+    if postures.q is None:
+        return None  # outside the annulus: the workspace screen's verdict
     v_max = np.asarray(arm.velocity_limit, dtype=float)
     worst: dict[int, tuple[float, float, float, float]] = {}  # joint -> (ratio, mean, t0, t1)
     for start, stop, to_contact in transits(config):
-        end = stop if to_contact else start
-        if end not in pinned:
+        i = postures.index(stop if to_contact else start)
+        if i is None:
             continue  # the transit meets an unpinned contact (a sliding stroke): its posture is not known
-        try:
-            sols = arm.inverse_kinematics(knots.target[end] - knots.mount[end])
-        except ReachError:
-            return None  # outside the annulus: the workspace screen's verdict
         t0, t1 = float(knots.t[start]), float(knots.t[stop])
-        means = [np.abs(sol.q - np.asarray(q_rest)) / (t1 - t0) for sol in sols if arm.in_range(sol.q)]
+        means = [np.abs(postures.q[b, i] - np.asarray(q_rest)) / (t1 - t0) for b in (0, 1) if postures.in_range[b, i]]
         if not means or any(np.all(m <= v_max) for m in means):
             continue  # no branch within range here (the ranges' verdict), or a branch fast enough
         best = min(means, key=lambda m: float(np.max(m / v_max)))
@@ -159,24 +154,21 @@ def _holding_torques(arm: Arm, q: np.ndarray, knots: KnotValues, rows: np.ndarra
     ])  # fmt: skip
 
 
-def static_overload(arm: Arm, knots: KnotValues, torque_bound) -> str | None:
+def static_overload(arm: Arm, knots: KnotValues, torque_bound, postures: ContactPostures) -> str | None:
     """Why the primary solve is skipped (a note), or ``None``: see :data:`STATIC_OVERLOAD_FACTOR`."""
-    pinned = np.flatnonzero(knots.contact_mask.all(axis=1) & (np.abs(knots.force_on_env).sum(axis=1) > 0.0))
-    if pinned.size == 0:
+    loaded = np.abs(knots.force_on_env[postures.pinned]).sum(axis=1) > 0.0
+    if not loaded.any() or postures.q is None:
         return None
-    try:
-        ik = [arm.inverse_kinematics(knots.target[k] - knots.mount[k]) for k in pinned]
-    except ReachError:
-        return None
+    rows = postures.pinned[loaded]
     bound = np.asarray(torque_bound, dtype=float)
     ratios = []
     for b in (0, 1):
-        q = np.array([sol[b].q for sol in ik])
-        if not all(arm.in_range(qk) for qk in q):
+        q = postures.q[b, loaded]
+        if not postures.in_range[b, loaded].all():
             continue
         if np.min(np.abs(np.linalg.det(jacobian_batch(arm, q)))) < 1e-6:
             return None  # at the annulus' edge the holding motion is not determined
-        ratios.append(float(np.max(np.abs(_holding_torques(arm, q, knots, pinned)) / bound)))
+        ratios.append(float(np.max(np.abs(_holding_torques(arm, q, knots, rows)) / bound)))
     if not ratios or min(ratios) <= STATIC_OVERLOAD_FACTOR:
         return None
     return (
@@ -186,14 +178,18 @@ def static_overload(arm: Arm, knots: KnotValues, torque_bound) -> str | None:
 
 
 def screen_verdict(
-    arm: Arm, config: TranscriptionConfig, knots: KnotValues, wall_forward_m: float, q_rest: np.ndarray
-) -> tuple[str, tuple[Violation, ...], tuple[str, ...]] | None:
-    """(screen name, violations, notes) of the first screen that proves the task infeasible, or ``None``."""
+    arm: Arm, config: TranscriptionConfig, knots: KnotValues, wall_forward_m: float, q_rest: np.ndarray,
+    postures: ContactPostures,
+) -> tuple[str, tuple[Violation, ...], tuple[str, ...]] | None:  # fmt: skip
+    """(screen name, violations, notes) of the first screen that proves the task infeasible, or ``None``.
+
+    ``postures``: :func:`.clearance.contact_postures` of ``knots``, computed once for every screen.
+    """
     for name, verdict in (
-        ("wall", lambda: wall_verdict(arm, config, knots, wall_forward_m, q_rest)),
+        ("wall", lambda: wall_verdict(arm, config, knots, wall_forward_m, q_rest, postures)),
         ("workspace", lambda: reach_verdict(arm, knots)),
-        ("joint_range", lambda: range_verdict(arm, knots)),
-        ("transit_speed", lambda: speed_verdict(arm, config, knots, q_rest)),
+        ("joint_range", lambda: range_verdict(arm, knots, postures)),
+        ("transit_speed", lambda: speed_verdict(arm, config, knots, q_rest, postures)),
     ):
         found = verdict()
         if found is not None:
