@@ -13,9 +13,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from .core.errors import SrlError
+
+# A command's parallel work runs as processes (the force-tracking runs, the design sweep), so each
+# process keeps to one BLAS thread unless the user chose a number (read when numpy loads, later).
+if not any(os.environ.get(name) for name in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")):
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 __all__ = ["main", "COMMANDS"]
 

@@ -137,8 +137,20 @@ def test_compiled_solver_finds_the_interpreted_solution_and_loads_from_disk(monk
     cache.MEMORY.clear()
     again = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(PRESS_HOLD)
     (loaded,) = cache.MEMORY.values()
-    assert loaded.from_disk and loaded.library == built.library
+    assert loaded.from_disk and loaded.library == built.library and loaded.restored  # not set up again
     np.testing.assert_allclose(again.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    # The cache folder moved: the stored set-up names the old library path, so the solver is set up again.
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for path in tmp_path.glob("*.*"):
+        (moved / path.name).write_bytes(path.read_bytes())
+    monkeypatch.setenv("SRL_CACHE", str(moved))
+    cache.MEMORY.clear()
+    elsewhere = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(PRESS_HOLD)
+    (relocated,) = cache.MEMORY.values()
+    assert relocated.from_disk and not relocated.restored and relocated.library.parent == moved
+    np.testing.assert_allclose(elsewhere.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
     raw = bytearray(built.library.read_bytes())
     raw[len(raw) // 2] ^= 0x5A
     built.library.unlink()  # a new file: this process still runs the library it loaded

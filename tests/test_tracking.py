@@ -357,6 +357,22 @@ def test_margins_agree_with_the_eigenvalues_and_the_tuned_loops_keep_6_dB(panel_
         assert margins.phase_margin_deg >= 45.0
 
 
+def test_runs_side_by_side_are_the_runs_one_after_the_other(panel, panel_setup, monkeypatch):
+    """The three controllers in forked processes give the in-process runs to the last bit, read-only."""
+    _, _, motion, _ = panel
+    env = panel_setup.environment(mount_motion=motion, drilling=DrillingVibration())
+    monkeypatch.setenv("SRL_WORKERS", "3")
+    side_by_side = panel_setup.runs(tuple(Controller), env)
+    monkeypatch.setenv("SRL_WORKERS", "1")
+    one_by_one = panel_setup.runs(tuple(Controller), env)
+    for a, b in zip(side_by_side, one_by_one, strict=True):
+        assert a.controller == b.controller and a.diverged == b.diverged
+        assert a.reference is panel_setup.reference and b.reference is panel_setup.reference
+        for name in ("force_N", "q", "v", "pressure_Pa", "tau_demand_Nm", "allocated_N", "command_N"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.array_equal(x, y, equal_nan=True) and not x.flags.writeable, name
+
+
 def test_integrator_converges(panel, panel_setup):
     """Halving the integration step changes the band by less than 0.03 N with drilling (0.005 N sway only)."""
     arm, result, motion, task = panel

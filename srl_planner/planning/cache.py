@@ -14,7 +14,10 @@ On disk (on unless ``$SRL_CACHE`` is ``off``): one file per key in the cache fol
 then the payload (the constraint bounds, the torque function's CasADi
 serialisation, and either the solver's serialisation or, for a compiled solver
 (:mod:`.compiled`), the name and SHA-256 of its shared library ``<key>.so``
-beside it and the solver's options). A file whose header, key or checksum does
+beside it, the solver's options, and the solver's serialisation after its set-up, which
+refers to the library by its path: loading it skips the set-up, 0.05 s instead of 0.9 s
+for fatrop on the 730-interval panel hold, whose set-up grows with the square of the
+horizon; where the library has moved, the solver is set up again from it). A file whose header, key or checksum does
 not match, whose library's checksum does not match, or that fails to load, is
 rebuilt and overwritten, never trusted. Files are written to a temporary name
 and renamed, so concurrent processes never read half a file. Any failure to
@@ -22,7 +25,7 @@ read or write the folder falls back to building in memory.
 
 Sizes and times (``benchmarks/bench_planner.py``): an expanded SX solver's
 serialisation is 20-230 MB and loads no faster than it builds; a compiled
-solver is a 0.3-1 MB library that loads in milliseconds.
+solver is a 0.3-1.3 MB library and its set-up solver's 1-6 MB serialisation, loaded in 0.01-0.06 s.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ __all__ = [
     "Built", "enabled_by_default", "cache_dir", "cache_key", "library_path", "load_built", "store_built", "MEMORY",
 ]  # fmt: skip
 
-FORMAT = "srl_planner-built-2"
+FORMAT = "srl_planner-built-3"
 _SOURCES = (
     "config.py", "layout.py", "transcription.py", "oracle.py", "compiled.py", "solve.py", "../model/symbolic.py",
 )  # fmt: skip
@@ -62,6 +65,7 @@ class Built:
         library: the compiled functions' shared library the solver runs on, ``None`` when interpreted.
         options: the solver's ``nlpsol`` options (needed to load a compiled solver again).
         last_x: the last successful solution (warm start of the next solve of this structure).
+        restored: loaded from its serialisation, without setting the solver up again.
     """
 
     solver: ca.Function
@@ -74,6 +78,7 @@ class Built:
     library: Path | None = None
     options: dict = field(default_factory=dict, repr=False)
     last_x: np.ndarray | None = field(default=None, repr=False)
+    restored: bool = False
 
 
 MEMORY: dict[str, Built] = {}  # this process's built solvers by key
@@ -124,13 +129,19 @@ def _sha256_file(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _solver(data: dict, name: str) -> tuple[ca.Function, Path | None]:
+def _solver(data: dict, name: str) -> tuple[ca.Function, Path | None, bool]:
+    """(solver, its library or ``None``, whether it was restored from its serialisation)."""
     if "library" not in data:
-        return ca.Function.deserialize(data["solver"]), None
+        return ca.Function.deserialize(data["solver"]), None, True
     lib = cache_dir() / data["library"]
     if _sha256_file(lib) != data["library_sha256"]:
         raise ValueError("library checksum mismatch")
-    return ca.nlpsol(name, data["plugin"], str(lib), data["options"]), lib
+    if data.get("library_path") == str(lib) and "solver" in data:  # the set-up solver on this very library
+        try:
+            return ca.Function.deserialize(data["solver"]), lib, True
+        except RuntimeError:
+            pass  # set it up again from the library
+    return ca.nlpsol(name, data["plugin"], str(lib), data["options"]), lib, False
 
 
 def load_built(key: str) -> Built | None:
@@ -141,7 +152,7 @@ def load_built(key: str) -> Built | None:
         if payload is None:
             return None
         data = json.loads(payload)
-        solver, library = _solver(data, str(data.get("name", "plan")))
+        solver, library, restored = _solver(data, str(data.get("name", "plan")))
         built = Built(
             solver=solver,
             plugin=str(data["plugin"]),
@@ -151,6 +162,7 @@ def load_built(key: str) -> Built | None:
             from_disk=True,
             library=library,
             options=dict(data.get("options", {})),
+            restored=restored,
         )
     except Exception:  # noqa: BLE001 - any defect of a cache file means: rebuild it
         for stale in (path, library_path(key)):
@@ -174,8 +186,8 @@ def store_built(key: str, built: Built) -> bool:
         }
         if built.library is not None:
             data.update(library=built.library.name, library_sha256=_sha256_file(built.library), options=built.options)
-        else:
-            data["solver"] = built.solver.serialize()
+            data["library_path"] = str(built.library)  # the set-up solver loads its functions from this path
+        data["solver"] = built.solver.serialize()
         write_payload(_path(key), FORMAT, key, json.dumps(data).encode())
     except (OSError, RuntimeError):
         return False

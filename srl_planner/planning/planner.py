@@ -276,9 +276,7 @@ class Planner:
 
     def _unreachable(self, task: _Task, postures: ContactPostures) -> PlanOutcome | None:
         """The verdict of a task no motion can do (:mod:`.screens`), before anything is built."""
-        found = screen_verdict(
-            self.arm, task.config, task.knots, task.problem.wall_forward_m, task.q_rest, postures
-        )
+        found = screen_verdict(self.arm, task.config, task.knots, task.problem.wall_forward_m, task.q_rest, postures)
         if found is None:
             return None
         screen, violations, notes = found

@@ -28,8 +28,10 @@ solve (:mod:`.screens`).
    solution (verified like any other plan). A structure fatrop ran and failed on goes straight to
    IPOPT from then on.
 
-Both solvers stop at a tolerance of 1e-8 (IPOPT's constraint violation 1e-9), which keeps
-the planned torques within 1e-8 N·m of Pinocchio's RNEA on every shipped task.
+IPOPT stops at a tolerance of 1e-8 (constraint violation 1e-9), fatrop's primary solve at
+:data:`FATROP_TOL` (1e-12; its relaxed solve at 1e-8): either keeps the planned torques within
+1e-8 N·m of Pinocchio's RNEA on every shipped task, and a re-solve of a task agrees with the first
+to 1e-9 in every peak.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ __all__ = [
     "SolverName",
     "DEFAULT_SOLVER",
     "FATROP_MAX_ITERATIONS",
+    "FATROP_TOL",
     "PRIMARY_IPOPT_MAX_ITERATIONS",
     "RELAXED_SOLVER",
     "RELAXED_FATROP_MAX_ITERATIONS",
@@ -63,9 +66,11 @@ class SolverName(enum.StrEnum):
     FATROP = "fatrop"
 
 
-DEFAULT_SOLVER = SolverName.IPOPT  # for Planner and the pipeline alike: robust on every shipped task
-# fatrop is faster where it converges (benchmarks/bench_planner.py) but stalls where contacts pin the
-# state (sliding strokes); it stays an option, with the fallback of step 4.
+DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (policy above)
+# fatrop solves the shipped feasible tasks in 15-21 iterations, 4 times faster than IPOPT on the 730-interval
+# panel hold (0.09 s against 0.38 s); where it fails (it stalls where contacts pin the state, e.g. sliding
+# strokes), IPOPT takes over (steps 3-4) and keeps that structure.
+FATROP_TOL = 1e-12  # the primary solve: re-solves agree to 1e-9 in every peak, as IPOPT's at its 1e-8 (1e-8: 3e-6)
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 # The relaxed problem (step 3): fatrop's iterations cost a fraction of IPOPT's on its banded KKT system
@@ -99,7 +104,7 @@ def solver_options(
             "print_time": False,
             "calc_lam_p": False,  # the parameters' multipliers are never used
             "fatrop.print_level": 10 if verbose else 0,
-            "fatrop.tol": 1e-8,
+            "fatrop.tol": 1e-8 if relaxed else FATROP_TOL,
             "fatrop.mu_init": 1e-4,  # 1e-2 took 5 iterations on the 100-knot hold, 1e-4 3 (bench_planner.py)
             "fatrop.max_iter": min(max_iterations, cap),
         }

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -42,6 +42,7 @@ from ..actuation.hydraulics import HydraulicChain
 from ..actuation.line_model import LineModel
 from ..core.controllers import ExtraController
 from ..core.errors import InputError
+from ..core.forked import fork_map
 from ..core.params import SrlParams
 from ..model.arm import Arm
 from ..model.geometry import MountMotion
@@ -65,6 +66,7 @@ __all__ = [
 ]
 
 GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the bench)
+_RUN_ARRAYS = tuple(f.name for f in fields(Run) if f.name not in ("controller", "reference", "diverged"))
 
 
 @functools.lru_cache(maxsize=8)
@@ -277,6 +279,23 @@ class TrackingSetup:
         c = controller if hasattr(controller, "joint_torque_demand") else self.controller(controller)
         return simulate(self.plant, c, self.reference, env)
 
+    def runs(self, controllers, env: np.ndarray) -> list[Run]:
+        """:meth:`run` of each controller, side by side in forked processes (:func:`~srl_planner.core.forked.fork_map`).
+
+        The same runs to the last bit as one after the other; a child sends its run back
+        without the reference (this setup's, put back here).
+        """
+
+        def detached(controller) -> Run:
+            return replace(self.run(controller, env), reference=None)
+
+        out = []
+        for run in fork_map(detached, controllers):
+            for name in _RUN_ARRAYS:
+                getattr(run, name).setflags(write=False)
+            out.append(replace(run, reference=self.reference))
+        return out
+
     def environment(self, *, mount_motion=None, trajectory=None, drilling=None, sway: bool = True) -> np.ndarray:
         """Environment rows for this plant's sub-steps."""
         return environment(
@@ -344,14 +363,14 @@ def tracking_report(
             "seed": unplanned_motion.seed,
             "source": "assumption: band-limited random pelvis motion on top of the planned sway (srl_planner.mpc)",
         }
+    controllers = tuple(Controller(c) for c in controllers)
     results = []
-    for c in controllers:
-        c = Controller(c)
+    for c, run in zip(controllers, setup.runs(controllers, env), strict=True):
         tuned = setup.gains.get(c)
         results.append(
             ControllerResult(
                 name=c.value,
-                run=setup.run(c, env),
+                run=run,
                 gains=None if tuned is None else tuned[1],
                 bench_gains=None if tuned is None else tuned[0],
                 margins=None if tuned is None else tuned[2],

@@ -1,0 +1,134 @@
+"""Independent calls run side by side in forked processes, results in order.
+
+:func:`fork_map` computes ``[fn(item) for item in items]`` with the calls after the first in
+child processes forked from this one, and the first in this process meanwhile. A forked child
+starts with this process's memory (built plants, loaded solvers, tuned gains), so nothing is
+rebuilt and neither ``fn`` nor the items need to be picklable; only the results travel back,
+pickled through a pipe. Each call is the same code on the same data in either place, so the
+results are the same to the last bit as in-process (tested).
+
+It runs in-process instead where forking is not possible or not worth it: no ``os.fork``
+(Windows), a daemonic process (a pool worker), one CPU available, one item, or
+``$SRL_WORKERS`` set to 1. A child that dies without a result (killed, out of memory) has its
+call run again here; an exception raised in a child is raised here.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import sys
+from collections.abc import Callable, Iterable
+
+from .errors import InputError
+
+__all__ = ["WORKERS_ENV", "available_workers", "fork_map"]
+
+WORKERS_ENV = "SRL_WORKERS"  # processes a command may use at once (default: the CPUs available)
+
+
+def available_workers() -> int:
+    """Processes that may run at once: ``$SRL_WORKERS`` if set, else the CPUs this process may use.
+
+    Raises:
+        InputError: ``$SRL_WORKERS`` is not an integer >= 1.
+    """
+    text = os.environ.get(WORKERS_ENV)
+    if text is not None and text.strip():
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise InputError(f"${WORKERS_ENV} = {text!r} must be an integer >= 1 (processes at once)")
+        return value
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _can_fork() -> bool:
+    if not hasattr(os, "fork"):
+        return False
+    import multiprocessing
+
+    return not multiprocessing.current_process().daemon
+
+
+def fork_map(fn: Callable, items: Iterable) -> list:
+    """``[fn(item) for item in items]``, the calls after the first in forked children (module docstring).
+
+    At most :func:`available_workers` processes run at once, this one included.
+    """
+    items = list(items)
+    workers = min(available_workers(), len(items))
+    if workers <= 1 or not _can_fork():
+        return [fn(item) for item in items]
+    results: list = [None] * len(items)
+    pending = list(range(1, len(items)))
+    running: dict[int, tuple[int, int]] = {}  # pid -> (item index, read end of its pipe)
+    try:
+        for _ in range(workers - 1):
+            _start(fn, items, pending.pop(0), running)
+        results[0] = fn(items[0])
+        while running:
+            pid, (index, fd) = next(iter(running.items()))
+            results[index] = _collect(fn, items[index], pid, fd)
+            del running[pid]
+            if pending:
+                _start(fn, items, pending.pop(0), running)
+    finally:
+        for pid, (_, fd) in running.items():  # an exception here: stop the children still running
+            _stop(pid, fd)
+    return results
+
+
+def _start(fn: Callable, items: list, index: int, running: dict) -> None:
+    read_fd, write_fd = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: compute, send, and leave without running this process's exit handlers
+        os.close(read_fd)
+        status = 0
+        try:
+            try:
+                payload = pickle.dumps((True, fn(items[index])), protocol=pickle.HIGHEST_PROTOCOL)
+            except BaseException as exc:  # noqa: BLE001 - sent to the parent, raised there
+                payload = pickle.dumps((False, exc), protocol=pickle.HIGHEST_PROTOCOL)
+            with os.fdopen(write_fd, "wb") as out:
+                out.write(payload)
+        except BaseException:  # noqa: BLE001 - nothing sent: the parent runs the call itself
+            status = 1
+        finally:
+            os._exit(status)
+    os.close(write_fd)
+    running[pid] = (index, read_fd)
+
+
+def _collect(fn: Callable, item, pid: int, fd: int):
+    with os.fdopen(fd, "rb") as pipe:
+        payload = pipe.read()
+    os.waitpid(pid, 0)
+    try:
+        ok, value = pickle.loads(payload)
+    except Exception:  # noqa: BLE001 - the child died before sending its result: compute it here
+        return fn(item)
+    if not ok:
+        raise value
+    return value
+
+
+def _stop(pid: int, fd: int) -> None:
+    import signal
+
+    try:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    except OSError:
+        pass
+    try:
+        os.close(fd)
+    except OSError:
+        pass

@@ -1,0 +1,85 @@
+"""Independent calls in forked processes (srl_planner.core.forked): the in-process results, in order."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from srl_planner.core.errors import InputError
+from srl_planner.core.forked import WORKERS_ENV, available_workers, fork_map
+
+PARENT = os.getpid()
+
+
+def _square_and_pid(x: int) -> tuple[int, int]:
+    return x * x, os.getpid()
+
+
+def test_results_come_back_in_order_from_children(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "3")
+    out = fork_map(_square_and_pid, range(7))
+    assert [v for v, _ in out] == [x * x for x in range(7)]
+    pids = {pid for _, pid in out}
+    if hasattr(os, "fork"):
+        assert out[0][1] == PARENT and len(pids) > 1  # the first here, the others in children
+    monkeypatch.setenv(WORKERS_ENV, "1")
+    assert {pid for _, pid in fork_map(_square_and_pid, range(4))} == {PARENT}
+
+
+def test_a_child_sends_the_same_bits_as_in_process(monkeypatch):
+    """Closures over unpicklable state work (the child has this process's memory); arrays are bitwise equal."""
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((40, 40))
+    state = {"A": A, "f": lambda v: np.tanh(A @ v)}  # a lambda: not picklable, never sent
+
+    def work(seed: int) -> np.ndarray:
+        v = np.random.default_rng(seed).standard_normal(40)
+        for _ in range(50):
+            v = state["f"](v) + 0.1 * v
+        return v
+
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    forked = fork_map(work, range(5))
+    monkeypatch.setenv(WORKERS_ENV, "1")
+    here = fork_map(work, range(5))
+    for a, b in zip(forked, here, strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_an_exception_in_a_child_is_raised_here(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+
+    def fail_on_two(x: int) -> int:
+        if x == 2:
+            raise ValueError(f"item {x} is bad")
+        return x
+
+    with pytest.raises(ValueError, match="item 2 is bad"):
+        fork_map(fail_on_two, range(4))
+
+
+def test_a_child_that_dies_without_a_result_has_its_call_run_here(monkeypatch):
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork: every call runs in-process")
+    monkeypatch.setenv(WORKERS_ENV, "2")
+
+    def die_in_a_child(x: int) -> tuple[int, int]:
+        if os.getpid() != PARENT:
+            os._exit(7)  # killed before it sends anything
+        return x + 1, os.getpid()
+
+    assert fork_map(die_in_a_child, range(3)) == [(1, PARENT), (2, PARENT), (3, PARENT)]
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5"])
+def test_a_bad_worker_count_is_refused_naming_the_variable(monkeypatch, value):
+    monkeypatch.setenv(WORKERS_ENV, value)
+    with pytest.raises(InputError, match=f"SRL_WORKERS = '{value}' must be an integer >= 1"):
+        available_workers()
+
+
+def test_the_default_is_the_cpus_available(monkeypatch):
+    monkeypatch.delenv(WORKERS_ENV, raising=False)
+    assert available_workers() >= 1
