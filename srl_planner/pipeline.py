@@ -32,7 +32,7 @@ from .planning.trajectory import Trajectory
 from .task_bounds import check_task_for_design, check_task_size
 from .tasks import Task, load_task
 from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
-from .wearer.tracking import DrillingVibration, TrackingReport, tracking_report
+from .wearer.tracking import DrillingVibration, TrackingReport, prefetch_bench_gains, tracking_report
 
 __all__ = ["Pipeline", "PlanResult", "plan_task", "problem_from_task", "trajectory_peaks"]
 
@@ -193,7 +193,15 @@ class Pipeline:
         check_task_size(task, self.planner.knots_per_second)  # bounded work, before anything is built
         check_task_for_design(task, self.params)
         problem = problem_from_task(task, self.wearer)
-        outcome = self.planner.solve(problem)
+        tracks = track and any(p.kind is not PhaseKind.REACH for p in task.phases)
+        # The bench gains the tracking starts from depend on the line alone: tuned (when not on disk)
+        # while the planner works, e.g. while the C compiler builds a new structure.
+        prefetch = prefetch_bench_gains(self.params) if tracks else None
+        try:
+            outcome = self.planner.solve(problem)
+        finally:
+            if prefetch is not None:
+                prefetch.join()
         traj = outcome.trajectory
         violations: list[Violation] = list(outcome.violations)
         notes: list[str] = list(outcome.notes)  # the planner's explanations (screens, diagnosis, fallbacks)
@@ -216,7 +224,7 @@ class Pipeline:
         if feasible:
             # The wearer's load and the force tracking are reported for plans that hold every limit.
             load = trajectory_wearer_load(self.wearer, traj, support=self.support)
-            if track and any(p.kind is not PhaseKind.REACH for p in task.phases):
+            if tracks:
                 log("tracking")
                 drilling = DrillingVibration() if task.wearer.drilling else None
                 report = tracking_report(

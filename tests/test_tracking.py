@@ -130,6 +130,41 @@ def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
     assert gain_cache.load(stored.name.split(".")[0]) is not None  # and the file rewritten whole
 
 
+def test_a_prefetch_tunes_each_bench_loop_once_and_its_user_waits_for_it(arm, monkeypatch):
+    """The background tuning and the tracking asking for the same gains meanwhile share one tuning per loop."""
+    import threading
+    import time
+
+    from srl_planner.actuation import pi_tuning
+
+    calls = []
+
+    class Tuned:
+        def __init__(self, controller):
+            self.gains = PIGains(1.0 + (controller is Controller.PRESSURE_PI), 10.0)
+
+    def slow_tune(bench, controller, *args, **kwargs):
+        calls.append((controller, threading.current_thread().name))
+        time.sleep(0.2)  # [s] long enough for the caller below to ask while the prefetch tunes
+        return Tuned(controller)
+
+    monkeypatch.setattr(pi_tuning, "tune_pi", slow_tune)
+    tracking._bench_gains_cached.cache_clear()
+    params = arm.params.with_overrides({"line.b2_Ns_m": 97.0})
+    try:
+        thread = tracking.prefetch_bench_gains(params)
+        bench = LineModel.from_params(params)
+        time.sleep(0.05)  # [s] the prefetch is tuning the load-cell loop
+        assert tracking._bench_gains(bench, Controller.FORCE_PI) == PIGains(1.0, 10.0)  # waits, not tunes
+        thread.join(timeout=5.0)
+        assert not thread.is_alive()
+        assert tracking._bench_gains(bench, Controller.PRESSURE_PI) == PIGains(2.0, 10.0)
+        assert sorted(c for c, _ in calls) == sorted([Controller.FORCE_PI, Controller.PRESSURE_PI])  # once each
+        assert calls[0] == (Controller.FORCE_PI, "srl-bench-gains")  # the prefetch's, waited for
+    finally:
+        tracking._bench_gains_cached.cache_clear()
+
+
 def test_a_changed_design_never_reuses_stored_gains(arm, q_panel, tmp_path, monkeypatch):
     """A line parameter or a stiffer wall changes the key: the tuner runs (here stubbed) instead of reading a file."""
     monkeypatch.setenv("SRL_CACHE", str(tmp_path))

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -61,6 +62,7 @@ __all__ = [
     "TrackingReport",
     "TrackingSetup",
     "arm_gains",
+    "prefetch_bench_gains",
     "tracking_report",
     "DrillingVibration",
 ]
@@ -69,16 +71,45 @@ GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the b
 _RUN_ARRAYS = tuple(f.name for f in fields(Run) if f.name not in ("controller", "reference", "diverged"))
 
 
-@functools.lru_cache(maxsize=8)
+_BENCH_LOCK = threading.Lock()  # one tuning of a bench loop at a time (a prefetch and its user)
+
+
 def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
     """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
+    with _BENCH_LOCK:
+        return _bench_gains_cached(bench, Controller(controller))
+
+
+@functools.lru_cache(maxsize=8)
+def _bench_gains_cached(bench: LineModel, controller: Controller) -> PIGains:
     from ..actuation.pi_tuning import tune_pi
 
     return gain_cache.cached(
-        ("bench", repr(bench), Controller(controller).value),
+        ("bench", repr(bench), controller.value),
         lambda: {"gains": _gains_json(tune_pi(bench, controller).gains)},
         lambda value: _gains_of(value["gains"]),
     )
+
+
+def prefetch_bench_gains(params: SrlParams) -> threading.Thread:
+    """Start the bench tuning of both PI loops of ``params`` in a background thread; join it before forking.
+
+    What the tracking of a new design needs first (about 2 s of tuning), done while the caller
+    works: the C compiler's run for a new structure leaves the interpreter free. A failure in
+    the thread is left for the tracking to meet again (and report) when it asks for the gains.
+    """
+    bench = LineModel.from_params(params)
+
+    def tune() -> None:
+        for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
+            try:
+                _bench_gains(bench, controller)
+            except Exception:  # noqa: BLE001 - raised again where the gains are used
+                return
+
+    thread = threading.Thread(target=tune, name="srl-bench-gains", daemon=True)
+    thread.start()
+    return thread
 
 
 def _gains_json(gains: PIGains) -> list[float]:
