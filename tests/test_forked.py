@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from srl_planner.core.errors import InputError
 from srl_planner.core.forked import WORKERS_ENV, available_workers, fork_map
 
 PARENT = os.getpid()
+FORKS = hasattr(os, "fork") and sys.platform.startswith("linux")  # where fork_map forks
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:
@@ -22,7 +24,7 @@ def test_results_come_back_in_order_from_children(monkeypatch):
     out = fork_map(_square_and_pid, range(7))
     assert [v for v, _ in out] == [x * x for x in range(7)]
     pids = {pid for _, pid in out}
-    if hasattr(os, "fork"):
+    if FORKS:
         assert out[0][1] == PARENT and len(pids) > 1  # the first here, the others in children
     monkeypatch.setenv(WORKERS_ENV, "1")
     assert {pid for _, pid in fork_map(_square_and_pid, range(4))} == {PARENT}
@@ -61,8 +63,8 @@ def test_an_exception_in_a_child_is_raised_here(monkeypatch):
 
 
 def test_a_child_that_dies_without_a_result_has_its_call_run_here(monkeypatch):
-    if not hasattr(os, "fork"):
-        pytest.skip("no fork: every call runs in-process")
+    if not FORKS:
+        pytest.skip("no fork here: every call runs in-process")
     monkeypatch.setenv(WORKERS_ENV, "2")
 
     def die_in_a_child(x: int) -> tuple[int, int]:

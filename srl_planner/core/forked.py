@@ -7,9 +7,9 @@ rebuilt and neither ``fn`` nor the items need to be picklable; only the results 
 pickled through a pipe. Each call is the same code on the same data in either place, so the
 results are the same to the last bit as in-process (tested).
 
-It runs in-process instead where forking is not possible or not worth it: no ``os.fork``
-(Windows), a daemonic process (a pool worker), one CPU available, one item, or
-``$SRL_WORKERS`` set to 1. A child that dies without a result (killed, out of memory) has its
+It runs in-process instead where forking is not possible or not worth it: not Linux (Windows has
+no ``os.fork``; on macOS a fork without exec is unsafe), a daemonic process (a pool worker), one CPU
+available, one item, or ``$SRL_WORKERS`` set to 1. A child that dies without a result (killed, out of memory) has its
 call run again here; an exception raised in a child is raised here.
 """
 
@@ -49,7 +49,7 @@ def available_workers() -> int:
 
 
 def _can_fork() -> bool:
-    if not hasattr(os, "fork"):
+    if not (hasattr(os, "fork") and sys.platform.startswith("linux")):  # macOS: fork without exec is unsafe
         return False
     import multiprocessing
 
