@@ -105,7 +105,7 @@ def solver_options(
             "calc_lam_p": False,  # the parameters' multipliers are never used
             "fatrop.print_level": 10 if verbose else 0,
             "fatrop.tol": 1e-8 if relaxed else FATROP_TOL,
-            "fatrop.mu_init": 1e-4,  # 1e-2 took 5 iterations on the 100-knot hold, 1e-4 3 (bench_planner.py)
+            "fatrop.mu_init": 1e-5,  # at the 1e-12 tolerance: the reach in 19 iterations (1e-4: 28), panel hold 16 (19)
             "fatrop.max_iter": min(max_iterations, cap),
         }
     return "ipopt", {
