@@ -83,3 +83,67 @@ def test_a_bad_worker_count_is_refused_naming_the_variable(monkeypatch, value):
 def test_the_default_is_the_cpus_available(monkeypatch):
     monkeypatch.delenv(WORKERS_ENV, raising=False)
     assert available_workers() >= 1
+
+
+def test_a_child_that_raised_is_not_killed_or_closed_again_once_reaped(monkeypatch):
+    """After a child's exception is raised here, its (reaped) pid gets no signal and its fd no second close."""
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork: every call runs in-process")
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    reaped, late_kills, closed = set(), [], []
+    real_waitpid, real_kill, real_close = os.waitpid, os.kill, os.close
+
+    def waitpid(pid, options):
+        out = real_waitpid(pid, options)
+        reaped.add(pid)
+        return out
+
+    def kill(pid, sig):
+        if pid in reaped:
+            late_kills.append(pid)  # this pid may belong to another process by now
+        return real_kill(pid, sig)
+
+    def close(fd):
+        closed.append(fd)
+        return real_close(fd)
+
+    def fail_on_one(x: int) -> int:
+        if x == 1:
+            raise ValueError("item 1 is bad")
+        return x
+
+    monkeypatch.setattr(os, "waitpid", waitpid)
+    monkeypatch.setattr(os, "kill", kill)
+    monkeypatch.setattr(os, "close", close)
+    with pytest.raises(ValueError, match="item 1 is bad"):
+        fork_map(fail_on_one, range(2))
+    monkeypatch.undo()
+    assert late_kills == []
+    assert len(closed) == len(set(closed)), closed  # the pipe's read end was closed by the reader already
+
+
+def test_what_a_child_prints_is_not_lost(tmp_path):
+    """A child's buffered stdout reaches the stream (os._exit does not flush it)."""
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork: every call runs in-process")
+    import subprocess
+    import sys
+
+    code = (
+        "from srl_planner.core.forked import fork_map\n"
+        "def f(x):\n"
+        "    print(f'item {x}')\n"
+        "    return x\n"
+        "fork_map(f, range(3))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    env[WORKERS_ENV] = "3"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert sorted(out.split()) == sorted("item 0 item 1 item 2".split()), out
+
+
+def test_a_result_that_cannot_be_pickled_is_computed_here(monkeypatch):
+    """As in-process: only a picklable result travels back; another is computed in this process."""
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    out = fork_map(lambda x: lambda: (x, os.getpid()), range(3))  # a lambda: not picklable
+    assert [f()[0] for f in out] == [0, 1, 2]

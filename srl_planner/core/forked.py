@@ -9,8 +9,9 @@ results are the same to the last bit as in-process (tested).
 
 It runs in-process instead where forking is not possible or not worth it: no ``os.fork``
 (Windows), a daemonic process (a pool worker), one CPU available, one item, or
-``$SRL_WORKERS`` set to 1. A child that dies without a result (killed, out of memory) has its
-call run again here; an exception raised in a child is raised here.
+``$SRL_WORKERS`` set to 1. A child that dies without a result (killed, out of memory) or
+whose result cannot be pickled has its call run again here; an exception raised in a child
+is raised here. What a child prints is flushed before it leaves.
 """
 
 from __future__ import annotations
@@ -74,8 +75,8 @@ def fork_map(fn: Callable, items: Iterable) -> list:
         results[0] = fn(items[0])
         while running:
             pid, (index, fd) = next(iter(running.items()))
+            del running[pid]  # _collect reaps it and closes its pipe, whatever happens
             results[index] = _collect(fn, items[index], pid, fd)
-            del running[pid]
             if pending:
                 _start(fn, items, pending.pop(0), running)
     finally:
@@ -86,30 +87,45 @@ def fork_map(fn: Callable, items: Iterable) -> list:
 
 def _start(fn: Callable, items: list, index: int, running: dict) -> None:
     read_fd, write_fd = os.pipe()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    _flush()
     pid = os.fork()
     if pid == 0:  # the child: compute, send, and leave without running this process's exit handlers
         os.close(read_fd)
         status = 0
         try:
             try:
-                payload = pickle.dumps((True, fn(items[index])), protocol=pickle.HIGHEST_PROTOCOL)
+                sent = (True, fn(items[index]))
             except BaseException as exc:  # noqa: BLE001 - sent to the parent, raised there
-                payload = pickle.dumps((False, exc), protocol=pickle.HIGHEST_PROTOCOL)
+                sent = (False, exc)
+            # A result that cannot be pickled is not sent: the parent runs the call itself.
+            payload = pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL)
             with os.fdopen(write_fd, "wb") as out:
                 out.write(payload)
         except BaseException:  # noqa: BLE001 - nothing sent: the parent runs the call itself
             status = 1
         finally:
+            _flush()  # what the call printed: os._exit does not flush it
             os._exit(status)
     os.close(write_fd)
     running[pid] = (index, read_fd)
 
 
+def _flush() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):  # a closed or broken stream: nothing to keep
+            pass
+
+
 def _collect(fn: Callable, item, pid: int, fd: int):
-    with os.fdopen(fd, "rb") as pipe:
-        payload = pipe.read()
+    try:
+        with os.fdopen(fd, "rb") as pipe:
+            payload = pipe.read()
+    except BaseException:  # interrupted while reading: stop the child (its pipe is closed)
+        _stop(pid, None)
+        raise
     os.waitpid(pid, 0)
     try:
         ok, value = pickle.loads(payload)
@@ -120,7 +136,7 @@ def _collect(fn: Callable, item, pid: int, fd: int):
     return value
 
 
-def _stop(pid: int, fd: int) -> None:
+def _stop(pid: int, fd: int | None) -> None:
     import signal
 
     try:
@@ -128,7 +144,8 @@ def _stop(pid: int, fd: int) -> None:
         os.waitpid(pid, 0)
     except OSError:
         pass
-    try:
-        os.close(fd)
-    except OSError:
-        pass
+    if fd is not None:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
