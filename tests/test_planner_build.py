@@ -150,6 +150,10 @@ def test_compiled_solver_finds_the_interpreted_solution_and_loads_from_disk(monk
     (relocated,) = cache.MEMORY.values()
     assert relocated.from_disk and not relocated.restored and relocated.library.parent == moved
     np.testing.assert_allclose(elsewhere.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    cache.MEMORY.clear()  # its set-up was stored again, naming the new path: restored from now on
+    Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(PRESS_HOLD)
+    (healed,) = cache.MEMORY.values()
+    assert healed.from_disk and healed.restored and healed.library.parent == moved
     monkeypatch.setenv("SRL_CACHE", str(tmp_path))
     raw = bytearray(built.library.read_bytes())
     raw[len(raw) // 2] ^= 0x5A

@@ -168,8 +168,8 @@ class Planner:
             plugin, opts = solver_options(name, relaxed=config.relaxed, equality=roles_eq, **probe)
             solver = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, tr.nlp, opts)
             built = cache.Built(solver, plugin, tr.lbg, tr.ubg, tr.tau)
-        if self.disk_cache and not built.from_disk:
-            cache.store_built(key, built)
+        if self.disk_cache and not (built.from_disk and built.restored):
+            cache.store_built(key, built)  # also a solver set up again from its library (a moved folder)
         built.build_time_s = time.perf_counter() - t0
         cache.MEMORY[key] = built
         return built, False
