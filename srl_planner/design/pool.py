@@ -35,6 +35,15 @@ class _Progress:
             self.bar.close()
 
 
+def _one_process_each() -> None:
+    """A pool worker is one of the sweep's processes: it forks no more of its own (:mod:`srl_planner.core.forked`)."""
+    import os
+
+    from ..core.forked import WORKERS_ENV
+
+    os.environ[WORKERS_ENV] = "1"
+
+
 def run_sweep(
     designs: list[dict],
     task_paths,
@@ -97,7 +106,7 @@ def run_sweep(
     from concurrent.futures import as_completed as cf_completed
 
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_one_process_each) as pool:
         futures = {pool.submit(evaluate_design, d, paths, evaluator): i for i, d in enumerate(designs)}
         for fut in cf_completed(futures):
             rows[futures[fut]] = fut.result()
