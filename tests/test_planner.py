@@ -252,6 +252,33 @@ def test_fatrop_failure_handed_to_ipopt_only_when_verified(arm):
         assert not out.stats.success
 
 
+def test_where_fatrop_fails_ipopt_solves_from_the_same_start_and_keeps_the_structure(arm, monkeypatch):
+    """fatrop stopped after 3 iterations: IPOPT's own plan from the initial guess, and IPOPT at once next time."""
+    from srl_planner.planning import solve
+
+    monkeypatch.setattr(solve, "FATROP_MAX_ITERATIONS", 3)
+    problem = PlanningProblem((Phase(R, 0.8),), wall_forward_m=0.58, contact_up_m=0.12, friction=0.5)
+    planner = Planner(arm, knots_per_second=KPS, solver="fatrop", warm_start=False)
+    out = planner.solve(problem)
+    assert out.feasible and out.stats.solver == "ipopt" and out.verification.passed
+    assert out.stats.iterations > 3 and "fatrop did not converge" in " ".join(out.notes)
+    ipopt = Planner(arm, knots_per_second=KPS, solver="ipopt", warm_start=False).solve(problem)
+    np.testing.assert_allclose(out.trajectory.q, ipopt.trajectory.q, rtol=0, atol=1e-12)  # the same solve
+    again = planner.solve(problem)
+    assert again.stats.solver == "ipopt" and again.stats.iterations == ipopt.stats.iterations  # no fatrop first
+    assert not again.notes
+
+
+def test_a_stroke_goes_to_ipopt_at_once(arm):
+    """A sliding stroke, where fatrop stalls: the default planner's plan is IPOPT's, with no fatrop attempt."""
+    phases = (Phase(R, 1.0), Phase(P, 0.5, 15.0), Phase(S, 1.0, 15.0, to_up_m=0.35), Phase(RE, 1.0))
+    problem = PlanningProblem(phases, wall_forward_m=0.6, contact_up_m=0.05, friction=0.3)
+    out = Planner(arm, knots_per_second=KPS, warm_start=False).solve(problem)
+    ipopt = Planner(arm, knots_per_second=KPS, solver="ipopt", warm_start=False).solve(problem)
+    assert out.feasible and out.stats.solver == "ipopt" and out.stats.iterations == ipopt.stats.iterations
+    np.testing.assert_allclose(out.trajectory.tau, ipopt.trajectory.tau, rtol=0, atol=1e-12)
+
+
 def test_solver_cached_per_structure_and_fatrop_agrees(arm, planner):
     a = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.6, contact_up_m=0.1, friction=0.5)
     b = PlanningProblem((Phase(R, 1.0),), wall_forward_m=0.55, contact_up_m=0.2, friction=0.5)

@@ -248,7 +248,8 @@ class Planner:
         unreachable = self._unreachable(task, postures)
         if unreachable is not None:
             return unreachable
-        primary = SolverName.IPOPT if config in self._ipopt_structures else self.solver_name
+        sliding = Role.SLIDE in set(config.roles().tolist())  # fatrop stalls on strokes: IPOPT at once
+        primary = SolverName.IPOPT if sliding or config in self._ipopt_structures else self.solver_name
         guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
         friction = None
         if problem.panel_mass_kg > 0.0:
@@ -267,12 +268,24 @@ class Planner:
         if warm and not run.success:  # a previous task's solution can be a poor start: retry from the guess
             run = self._run(built, task, guess)
             iters, wall, cpu = iters + run.iterations, wall + run.wall_s, cpu + run.cpu_s
+        notes: tuple[str, ...] = ()
+        if not run.success and primary is SolverName.FATROP and run.iterations > 0:
+            # fatrop ran and did not converge: IPOPT from the same start (step 1 of the policy)
+            notes = (f"fatrop did not converge ({run.status}); IPOPT solved the task from the same start",)
+            built, cached = self._built(config, SolverName.IPOPT)
+            failed, run = run, self._run(built, task, guess)
+            iters, wall, cpu = iters + run.iterations, wall + run.wall_s, cpu + run.cpu_s
+            primary = SolverName.IPOPT
+            if run.success:
+                self._ipopt_structures.add(config)  # this structure goes straight to IPOPT from now on
+            else:
+                notes = (f"fatrop did not converge ({failed.status}), nor did IPOPT from the same start",)
         stats = PlanStats(run.status, run.success, iters, wall, cpu, built.build_time_s, primary.value, cached)
         if run.success:
-            outcome = self._accept(built, task, run.x, stats, friction, ())
+            outcome = self._accept(built, task, run.x, stats, friction, notes)
             if outcome is not None:
                 return outcome
-        return self._diagnose(task, guess, stats, friction, primary, run)
+        return self._diagnose(task, guess, stats, friction, primary, run, notes)
 
     def _unreachable(self, task: _Task, postures: ContactPostures) -> PlanOutcome | None:
         """The verdict of a task no motion can do (:mod:`.screens`), before anything is built."""

@@ -11,9 +11,12 @@ Policy (the one statement of it; :meth:`~.planner.Planner.solve` follows it):
 Before any of it, a task that a necessary condition proves infeasible gets its verdict with no
 solve (:mod:`.screens`).
 
-1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one) solves the
-   task, warm-started from the last solution of the same structure when there is one;
-   a failed warm start is retried once from the initial guess. The primary solve stops at
+1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one; IPOPT for a task
+   with a sliding stroke, where fatrop stalls) solves the task, warm-started from the last
+   solution of the same structure when there is one; a failed warm start is retried once from
+   the initial guess. Where fatrop ran and did not converge (it can stall where contacts pin the
+   state, e.g. on fine grids), IPOPT solves the task from the same initial guess, and that
+   structure goes to IPOPT from then on in this process. The primary solve stops at
    :data:`PRIMARY_IPOPT_MAX_ITERATIONS` (fatrop: :data:`FATROP_MAX_ITERATIONS`): an infeasible task
    otherwise spends its longest solve failing. Where holding the contact posture takes far more
    than the torque bound (:func:`.screens.static_overload`), step 3 comes at once.
@@ -67,9 +70,8 @@ class SolverName(enum.StrEnum):
 
 
 DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (policy above)
-# fatrop solves the shipped feasible tasks in 15-21 iterations, 4 times faster than IPOPT on the 730-interval
-# panel hold (0.09 s against 0.38 s); where it fails (it stalls where contacts pin the state, e.g. sliding
-# strokes), IPOPT takes over (steps 3-4) and keeps that structure.
+# fatrop solves the shipped feasible tasks in 16-19 iterations, 4 times faster than IPOPT on the 730-interval
+# panel hold (0.09 s against 0.38 s); where it fails, IPOPT takes over (step 1) and keeps that structure.
 FATROP_TOL = 1e-12  # the primary solve: re-solves agree to 1e-9 in every peak, as IPOPT's at its 1e-8 (1e-8: 3e-6)
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
