@@ -18,10 +18,7 @@ import sys
 
 from .core.errors import SrlError
 
-# A command's parallel work runs as processes (the force-tracking runs, the design sweep), so each
-# process keeps to one BLAS thread unless the user chose a number (read when numpy loads, later).
-if not any(os.environ.get(name) for name in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")):
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 __all__ = ["main", "COMMANDS"]
 
@@ -66,12 +63,19 @@ def one_line(text: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run ``srl-plan``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    # A command's parallel work runs as processes (the force-tracking runs, the design sweep), so each
+    # process keeps to one BLAS thread unless the user chose a number (read when numpy loads, below).
+    if "numpy" not in sys.modules and not any(os.environ.get(name) for name in _THREAD_VARIABLES):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = _build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     module = importlib.import_module(COMMANDS[args.command][0])
     prefix = f"srl-plan {args.command}"
     try:
+        from .core.forked import available_workers
+
+        available_workers()  # a bad $SRL_WORKERS is refused before any work
         return int(module.run(args))
     except SrlError as exc:
         print(f"{prefix}: error: {one_line(str(exc))}", file=sys.stderr)

@@ -209,3 +209,14 @@ def test_a_misspelt_key_is_named_with_the_closest_valid_key(case):
     with pytest.raises(TaskError) as info:
         parse_task(tomllib.loads(text), file="t.toml")
     assert str(info.value) == f"t.toml: {shown}: unknown key; did you mean {key!r}?"
+
+
+@pytest.mark.parametrize("value", ["0", "two"])
+def test_a_bad_worker_count_is_refused_before_any_work(monkeypatch, value):
+    """``$SRL_WORKERS`` is checked before the task is even read: one line naming it, exit 2."""
+    monkeypatch.setenv("SRL_WORKERS", value)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["plan", "no-such-task.toml"])
+    assert code == 2
+    assert err.getvalue().count("\n") == 1 and f"$SRL_WORKERS = '{value}' must be an integer >= 1" in err.getvalue()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -149,3 +150,46 @@ def test_a_result_that_cannot_be_pickled_is_computed_here(monkeypatch):
     monkeypatch.setenv(WORKERS_ENV, "2")
     out = fork_map(lambda x: lambda: (x, os.getpid()), range(3))  # a lambda: not picklable
     assert [f()[0] for f in out] == [0, 1, 2]
+
+
+def test_children_do_not_outlive_a_killed_parent(tmp_path):
+    """SIGTERM to the parent while its children work: the kernel stops them too (no orphan keeps running)."""
+    import signal
+    import subprocess
+    import time
+
+    if not FORKS:
+        pytest.skip("no fork here: every call runs in-process")
+    script = tmp_path / "parent.py"
+    pid_file = tmp_path / "child.pid"
+    script.write_text(
+        "import os, time\n"
+        "from srl_planner.core.forked import fork_map\n"
+        "def work(i):\n"
+        f"    if i == 1: open({str(pid_file)!r}, 'w').write(str(os.getpid()))\n"
+        "    time.sleep(60)\n"
+        "fork_map(work, range(2))\n"
+    )
+    parent = subprocess.Popen([sys.executable, str(script)], env={**os.environ, WORKERS_ENV: "2"})
+    try:
+        deadline = time.monotonic() + 30.0
+        while not (pid_file.exists() and pid_file.read_text()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        child = int(pid_file.read_text())
+        parent.send_signal(signal.SIGTERM)
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                break
+            if Path(f"/proc/{child}/stat").exists() and Path(f"/proc/{child}/stat").read_text().split()[2] == "Z":
+                break  # a zombie waiting for init to reap it: no longer running
+            time.sleep(0.05)
+        else:
+            os.kill(child, signal.SIGKILL)
+            pytest.fail("the child kept running after its parent was killed")
+    finally:
+        if parent.poll() is None:
+            parent.kill()

@@ -61,10 +61,13 @@ def _can_fork() -> bool:
 def fork_map(fn: Callable, items: Iterable) -> list:
     """``[fn(item) for item in items]``, the calls after the first in forked children (module docstring).
 
-    At most :func:`available_workers` processes run at once, this one included.
+    At most :func:`available_workers` processes run at once, this one included, except that up to
+    twice that many calls all run at once: calls of equal length then share the CPUs evenly (three
+    on two CPUs take the time of 1.5 calls, not of 2).
     """
     items = list(items)
-    workers = min(available_workers(), len(items))
+    cpus = available_workers()
+    workers = len(items) if cpus > 1 and len(items) <= 2 * cpus else min(cpus, len(items))
     if workers <= 1 or not _can_fork():
         return [fn(item) for item in items]
     results: list = [None] * len(items)
@@ -89,9 +92,11 @@ def fork_map(fn: Callable, items: Iterable) -> list:
 def _start(fn: Callable, items: list, index: int, running: dict) -> None:
     read_fd, write_fd = os.pipe()
     _flush()
+    parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # the child: compute, send, and leave without running this process's exit handlers
         os.close(read_fd)
+        _die_with(parent)
         status = 0
         try:
             try:
@@ -109,6 +114,19 @@ def _start(fn: Callable, items: list, index: int, running: dict) -> None:
             os._exit(status)
     os.close(write_fd)
     running[pid] = (index, read_fd)
+
+
+def _die_with(parent: int) -> None:
+    """Have the kernel stop this child when its parent dies (Linux ``PR_SET_PDEATHSIG``), e.g. on SIGTERM."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the request: leave now
+        os._exit(1)
 
 
 def _flush() -> None:

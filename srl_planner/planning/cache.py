@@ -138,7 +138,9 @@ def _solver(data: dict, name: str) -> tuple[ca.Function, Path | None, bool]:
         raise ValueError("library checksum mismatch")
     if data.get("library_path") == str(lib) and "solver" in data:  # the set-up solver on this very library
         try:
-            return ca.Function.deserialize(data["solver"]), lib, True
+            solver = ca.Function.deserialize(data["solver"])
+            if not solver.is_null():  # an empty serialisation gives a null function, no error
+                return solver, lib, True
         except RuntimeError:
             pass  # set it up again from the library
     return ca.nlpsol(name, data["plugin"], str(lib), data["options"]), lib, False

@@ -34,7 +34,7 @@ solve (:mod:`.screens`).
 IPOPT stops at a tolerance of 1e-8 (constraint violation 1e-9), fatrop's primary solve at
 :data:`FATROP_TOL` (1e-12; its relaxed solve at 1e-8): either keeps the planned torques within
 1e-8 N·m of Pinocchio's RNEA on every shipped task, and a re-solve of a task agrees with the first
-to 1e-9 in every peak.
+to 1e-9 (relative) in every peak.
 """
 
 from __future__ import annotations
@@ -72,7 +72,7 @@ class SolverName(enum.StrEnum):
 DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (policy above)
 # fatrop solves the shipped feasible tasks in 16-19 iterations, 4 times faster than IPOPT on the 730-interval
 # panel hold (0.09 s against 0.38 s); where it fails, IPOPT takes over (step 1) and keeps that structure.
-FATROP_TOL = 1e-12  # the primary solve: re-solves agree to 1e-9 in every peak, as IPOPT's at its 1e-8 (1e-8: 3e-6)
+FATROP_TOL = 1e-12  # the primary solve: re-solves agree to 1e-9 relative in every peak (at 1e-8: 3e-6)
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 # The relaxed problem (step 3): fatrop's iterations cost a fraction of IPOPT's on its banded KKT system
