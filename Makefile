@@ -15,10 +15,12 @@ $(VENV)/bin/python:
 
 $(RUNTIME_STAMP): pyproject.toml | $(VENV)/bin/python
 	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m compileall -q srl_planner > /dev/null  # bytecode once, as an installed package has
 	touch $(RUNTIME_STAMP)
 
 $(STAMP): pyproject.toml | $(VENV)/bin/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m compileall -q srl_planner > /dev/null
 	touch $(STAMP) $(RUNTIME_STAMP)
 
 demo: $(RUNTIME_STAMP)

@@ -82,13 +82,12 @@ def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
 
 @functools.lru_cache(maxsize=8)
 def _bench_gains_cached(bench: LineModel, controller: Controller) -> PIGains:
-    from ..actuation.pi_tuning import tune_pi
+    def tune() -> dict:
+        from ..actuation.pi_tuning import tune_pi  # scipy.optimize and python-control: only to tune (0.25 s)
 
-    return gain_cache.cached(
-        ("bench", repr(bench), controller.value),
-        lambda: {"gains": _gains_json(tune_pi(bench, controller).gains)},
-        lambda value: _gains_of(value["gains"]),
-    )
+        return {"gains": _gains_json(tune_pi(bench, controller).gains)}
+
+    return gain_cache.cached(("bench", repr(bench), controller.value), tune, lambda value: _gains_of(value["gains"]))
 
 
 def prefetch_bench_gains(params: SrlParams) -> threading.Thread:
