@@ -277,14 +277,20 @@ def test_the_end_effector_arrives_at_and_leaves_the_wall_point_braking(library, 
 
 
 def test_a_plan_without_the_tracking_simulation_has_the_same_verdict_and_peaks(library):
-    """`check` and `explore` plan with ``track=False``: the verdict and every peak are the tracked plan's."""
+    """`check` and `explore` plan with ``track=False``: the verdict and every peak are the tracked plan's.
+
+    The library's plan of this task started from the initial guess (no other library task has its
+    structure); so does this one (no warm start), so they are the same solve and agree to the last bit.
+    """
+    from srl_planner.pipeline import Pipeline
+
     tracked = library.results["light_panel_hold"]
-    bare = library.pipeline.plan(tracked.task, track=False)
+    bare = Pipeline(planner_options={"warm_start": False}).plan(tracked.task, track=False)  # the built solver
     assert tracked.tracking is not None and bare.tracking is None
-    assert bare.feasible == tracked.feasible and bare.verdict.violations == tracked.verdict.violations
-    for a, b in zip(bare.peaks, tracked.peaks, strict=True):  # a warm-started re-solve: equal to round-off
-        assert (a.limit, a.where, a.unit) == (b.limit, b.where, b.unit)
-        assert a.peak == pytest.approx(b.peak, rel=1e-9, abs=1e-9)  # (a flat row's time is any of its knots)
+    assert bare.feasible == tracked.feasible and bare.verdict == tracked.verdict
+    assert np.array_equal(bare.trajectory.tau, tracked.trajectory.tau)
+    for a, b in zip(bare.peaks, tracked.peaks, strict=True):
+        assert (a.limit, a.where, a.unit, a.peak) == (b.limit, b.where, b.unit, b.peak)
 
 
 def test_the_holding_torque_of_the_shortcut_is_the_planned_torque(library):

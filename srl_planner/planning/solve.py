@@ -32,9 +32,11 @@ solve (:mod:`.screens`).
    IPOPT from then on.
 
 IPOPT stops at a tolerance of 1e-8 (constraint violation 1e-9), fatrop's primary solve at
-:data:`FATROP_TOL` (1e-12; its relaxed solve at 1e-8): either keeps the planned torques within
-1e-8 N·m of Pinocchio's RNEA on every shipped task, and a re-solve of a task agrees with the first
-to 1e-9 (relative) in every peak.
+:data:`FATROP_TOL` (1e-10; its relaxed solve at 1e-8): either keeps the planned torques within
+1e-8 N·m of Pinocchio's RNEA on every shipped task (1e-14 N·m measured). A warm-started re-solve
+of a task lands within the tolerance of the first: every peak within 1e-7 (relative) with fatrop
+(9e-8 on the panel holds; 3e-6 at fatrop's 1e-8, which also left the contact knots' torques 5e-5
+N·m off the exact holding torque), within 1e-9 with IPOPT.
 """
 
 from __future__ import annotations
@@ -72,7 +74,7 @@ class SolverName(enum.StrEnum):
 DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (policy above)
 # fatrop solves the shipped feasible tasks in 16-19 iterations, 4 times faster than IPOPT on the 730-interval
 # panel hold (0.09 s against 0.38 s); where it fails, IPOPT takes over (step 1) and keeps that structure.
-FATROP_TOL = 1e-12  # the primary solve: re-solves agree to 1e-9 relative in every peak (at 1e-8: 3e-6)
+FATROP_TOL = 1e-10  # the primary solve: the 100-knot reach in 18 iterations, the hold in 4 (1e-12: 19, 6)
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 # The relaxed problem (step 3): fatrop's iterations cost a fraction of IPOPT's on its banded KKT system
@@ -107,7 +109,7 @@ def solver_options(
             "calc_lam_p": False,  # the parameters' multipliers are never used
             "fatrop.print_level": 10 if verbose else 0,
             "fatrop.tol": 1e-8 if relaxed else FATROP_TOL,
-            "fatrop.mu_init": 1e-5,  # at the 1e-12 tolerance: the reach in 19 iterations (1e-4: 28), panel hold 16 (19)
+            "fatrop.mu_init": 1e-5,  # at the 1e-10 tolerance: the reach in 18 iterations (1e-4: 22), the hold 4 (5)
             "fatrop.max_iter": min(max_iterations, cap),
         }
     return "ipopt", {
