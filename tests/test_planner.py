@@ -269,6 +269,29 @@ def test_where_fatrop_fails_ipopt_solves_from_the_same_start_and_keeps_the_struc
     assert not again.notes
 
 
+def test_a_structure_fatrop_failed_on_goes_to_ipopt_at_once_in_the_next_process(arm, monkeypatch, tmp_path):
+    """With the disk cache, the failure is remembered beside the built solvers: a new planner tries no fatrop."""
+    from srl_planner.planning import cache, solve
+
+    monkeypatch.setattr(solve, "FATROP_MAX_ITERATIONS", 3)
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    monkeypatch.setenv("SRL_NO_COMPILE", "1")  # the interpreted functions: no compiler run in the test
+    monkeypatch.setattr(cache, "MEMORY", {})
+    problem = PlanningProblem((Phase(R, 0.8),), wall_forward_m=0.58, contact_up_m=0.12, friction=0.5)
+    first = Planner(arm, knots_per_second=KPS, warm_start=False, disk_cache=True).solve(problem)
+    assert first.stats.solver == "ipopt" and "fatrop did not converge" in " ".join(first.notes)
+    (marker,) = tmp_path.glob("*.failed")
+    cache.MEMORY.clear()  # a new process: nothing in memory, the marker on disk
+    second = Planner(arm, knots_per_second=KPS, warm_start=False, disk_cache=True).solve(problem)
+    assert second.stats.solver == "ipopt" and not second.notes
+    assert second.stats.iterations < first.stats.iterations  # IPOPT's iterations only
+    np.testing.assert_array_equal(second.trajectory.q, first.trajectory.q)
+    marker.write_bytes(b"damaged")  # a damaged marker counts as absent (and is removed)
+    cache.MEMORY.clear()
+    third = Planner(arm, knots_per_second=KPS, warm_start=False, disk_cache=True).solve(problem)
+    assert "fatrop did not converge" in " ".join(third.notes)
+
+
 def test_a_stroke_goes_to_ipopt_at_once(arm):
     """A sliding stroke, where fatrop stalls: the default planner's plan is IPOPT's, with no fatrop attempt."""
     phases = (Phase(R, 1.0), Phase(P, 0.5, 15.0), Phase(S, 1.0, 15.0, to_up_m=0.35), Phase(RE, 1.0))

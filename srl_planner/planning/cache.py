@@ -43,6 +43,7 @@ from ..core.checked_file import read_payload, write_payload
 
 __all__ = [
     "Built", "enabled_by_default", "cache_dir", "cache_key", "library_path", "load_built", "store_built", "MEMORY",
+    "mark_failed", "has_failed",
 ]  # fmt: skip
 
 FORMAT = "srl_planner-built-3"
@@ -194,3 +195,28 @@ def store_built(key: str, built: Built) -> bool:
     except (OSError, RuntimeError):
         return False
     return True
+
+
+_FAILED = "srl_planner-failed-1"  # the format of a marker: this solver ran on this structure and did not converge
+
+
+def mark_failed(key: str) -> bool:
+    """Remember on disk that the solver of ``key`` ran and did not converge (policy step 1); ``False``: not written."""
+    try:
+        write_payload(cache_dir() / f"{key}.failed", _FAILED, key, b"{}")
+    except OSError:
+        return False
+    return True
+
+
+def has_failed(key: str) -> bool:
+    """Whether :func:`mark_failed` was called for ``key`` (a damaged marker is removed and counts as absent)."""
+    path = cache_dir() / f"{key}.failed"
+    try:
+        return read_payload(path, _FAILED, key) is not None
+    except Exception:  # noqa: BLE001 - a defect of a marker means: no marker
+        try:
+            path.unlink()
+        except OSError:
+            pass
+        return False

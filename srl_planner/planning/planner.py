@@ -148,12 +148,29 @@ class Planner:
         """The structure ``problem`` is solved on (equal keys share one built solver)."""
         return self.config_for(problem)
 
+    def _key(self, config: TranscriptionConfig, solver: SolverName) -> str:
+        """The cache key of ``config``'s solver ``solver`` with this planner's options."""
+        probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
+        functions = compiled.signature() if use_compiled(self.disk_cache) else "sx"
+        return cache.cache_key(config, solver.value, {**probe, "functions": functions})
+
+    def _fatrop_failed(self, config: TranscriptionConfig) -> bool:
+        """Whether fatrop ran on ``config`` and did not converge, in this process or (disk cache) an earlier one."""
+        if config in self._ipopt_structures:
+            return True
+        return self.disk_cache and cache.has_failed(self._key(config, SolverName.FATROP))
+
+    def _remember_fatrop_failed(self, config: TranscriptionConfig) -> None:
+        self._ipopt_structures.add(config)
+        if self.disk_cache:
+            cache.mark_failed(self._key(config, SolverName.FATROP))
+
     def _built(self, config: TranscriptionConfig, solver: SolverName) -> tuple[cache.Built, bool]:
         """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
         name = solver
         probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
         compile_it = use_compiled(self.disk_cache)
-        key = cache.cache_key(config, name.value, {**probe, "functions": compiled.signature() if compile_it else "sx"})
+        key = self._key(config, name)
         if key in cache.MEMORY:
             return cache.MEMORY[key], True
         if self.log:
@@ -249,7 +266,9 @@ class Planner:
         if unreachable is not None:
             return unreachable
         sliding = Role.SLIDE in set(config.roles().tolist())  # fatrop stalls on strokes: IPOPT at once
-        primary = SolverName.IPOPT if sliding or config in self._ipopt_structures else self.solver_name
+        primary = self.solver_name
+        if sliding or (primary is SolverName.FATROP and self._fatrop_failed(config)):
+            primary = SolverName.IPOPT
         guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
         friction = None
         if problem.panel_mass_kg > 0.0:
@@ -277,7 +296,7 @@ class Planner:
             iters, wall, cpu = iters + run.iterations, wall + run.wall_s, cpu + run.cpu_s
             primary = SolverName.IPOPT
             if run.success:
-                self._ipopt_structures.add(config)  # this structure goes straight to IPOPT from now on
+                self._remember_fatrop_failed(config)  # this structure goes straight to IPOPT from now on
             else:
                 notes = (f"fatrop did not converge ({failed.status}), nor did IPOPT from the same start",)
         stats = PlanStats(run.status, run.success, iters, wall, cpu, built.build_time_s, primary.value, cached)
@@ -356,7 +375,7 @@ class Planner:
             # No relaxation needed, and the relaxed solution itself passes every check (a primary solve
             # that stalled, or one whose plan grazed a limit between its constraint points): the plan.
             if primary is SolverName.FATROP and not run.success and run.iterations > 0:
-                self._ipopt_structures.add(task.config)  # fatrop ran and failed: straight to IPOPT from now on
+                self._remember_fatrop_failed(task.config)  # fatrop ran and failed: straight to IPOPT from now on
             notes.append("the relaxed solve needed no relaxation and its solution passes every check")
             r_stats = dataclasses.replace(
                 stats, status=best.status, success=True, iterations=stats.iterations + relaxed_iterations,
@@ -378,7 +397,7 @@ class Planner:
                 outcome = self._accept(ib, task, ir.x, i_stats, friction, (note,))
                 if outcome is not None:
                     if primary is SolverName.FATROP:
-                        self._ipopt_structures.add(task.config)  # this structure goes straight to IPOPT from now on
+                        self._remember_fatrop_failed(task.config)  # straight to IPOPT from now on
                     return outcome
         if friction is not None:
             violations.append(friction)

@@ -16,7 +16,8 @@ solve (:mod:`.screens`).
    solution of the same structure when there is one; a failed warm start is retried once from
    the initial guess. Where fatrop ran and did not converge (it can stall where contacts pin the
    state, e.g. on fine grids), IPOPT solves the task from the same initial guess, and that
-   structure goes to IPOPT from then on in this process. The primary solve stops at
+   structure goes to IPOPT from then on (with the disk cache, in later processes too: a marker
+   beside the built solvers, :func:`.cache.mark_failed`). The primary solve stops at
    :data:`PRIMARY_IPOPT_MAX_ITERATIONS` (fatrop: :data:`FATROP_MAX_ITERATIONS`): an infeasible task
    otherwise spends its longest solve failing. Where holding the contact posture takes far more
    than the torque bound (:func:`.screens.static_overload`), step 3 comes at once.
