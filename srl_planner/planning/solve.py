@@ -73,7 +73,7 @@ class SolverName(enum.StrEnum):
 
 
 DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (policy above)
-# fatrop solves the shipped feasible tasks in 16-19 iterations, 4 times faster than IPOPT on the 730-interval
+# fatrop solves the shipped feasible tasks in 15-17 iterations, 4 times faster than IPOPT on the 730-interval
 # panel hold (0.09 s against 0.38 s); where it fails, IPOPT takes over (step 1) and keeps that structure.
 FATROP_TOL = 1e-10  # the primary solve: the 100-knot reach in 18 iterations, the hold in 4 (1e-12: 19, 6)
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
