@@ -31,8 +31,9 @@ from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
 from .task_bounds import check_task_for_design, check_task_size
 from .tasks import Task, load_task
+from .wearer.bench_gains import prefetch_bench_gains
 from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
-from .wearer.tracking import DrillingVibration, TrackingReport, prefetch_bench_gains, tracking_report
+from .wearer.tracking import DrillingVibration, TrackingReport, tracking_report
 
 __all__ = ["Pipeline", "PlanResult", "plan_task", "problem_from_task", "trajectory_peaks"]
 

@@ -14,6 +14,7 @@ from srl_planner.core.forked import WORKERS_ENV, available_workers, fork_map
 
 PARENT = os.getpid()
 FORKS = hasattr(os, "fork") and sys.platform.startswith("linux")  # where fork_map forks
+needs_fork = pytest.mark.skipif(not FORKS, reason="fork_map runs every call in-process here (not Linux)")
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:
@@ -63,9 +64,8 @@ def test_an_exception_in_a_child_is_raised_here(monkeypatch):
         fork_map(fail_on_two, range(4))
 
 
+@needs_fork
 def test_a_child_that_dies_without_a_result_has_its_call_run_here(monkeypatch):
-    if not FORKS:
-        pytest.skip("no fork here: every call runs in-process")
     monkeypatch.setenv(WORKERS_ENV, "2")
 
     def die_in_a_child(x: int) -> tuple[int, int]:
@@ -88,10 +88,9 @@ def test_the_default_is_the_cpus_available(monkeypatch):
     assert available_workers() >= 1
 
 
+@needs_fork
 def test_a_child_that_raised_is_not_killed_or_closed_again_once_reaped(monkeypatch):
     """After a child's exception is raised here, its (reaped) pid gets no signal and its fd no second close."""
-    if not hasattr(os, "fork"):
-        pytest.skip("no fork: every call runs in-process")
     monkeypatch.setenv(WORKERS_ENV, "2")
     reaped, late_kills, closed = set(), [], []
     real_waitpid, real_kill, real_close = os.waitpid, os.kill, os.close
@@ -125,10 +124,9 @@ def test_a_child_that_raised_is_not_killed_or_closed_again_once_reaped(monkeypat
     assert len(closed) == len(set(closed)), closed  # the pipe's read end was closed by the reader already
 
 
+@needs_fork
 def test_what_a_child_prints_is_not_lost(tmp_path):
     """A child's buffered stdout reaches the stream (os._exit does not flush it)."""
-    if not hasattr(os, "fork"):
-        pytest.skip("no fork: every call runs in-process")
     import subprocess
     import sys
 
@@ -152,14 +150,13 @@ def test_a_result_that_cannot_be_pickled_is_computed_here(monkeypatch):
     assert [f()[0] for f in out] == [0, 1, 2]
 
 
+@needs_fork
 def test_children_do_not_outlive_a_killed_parent(tmp_path):
     """SIGTERM to the parent while its children work: the kernel stops them too (no orphan keeps running)."""
     import signal
     import subprocess
     import time
 
-    if not FORKS:
-        pytest.skip("no fork here: every call runs in-process")
     script = tmp_path / "parent.py"
     pid_file = tmp_path / "child.pid"
     script.write_text(

@@ -34,7 +34,7 @@ from srl_planner.simulation.plant import CoupledArm, PlantOptions
 from srl_planner.simulation.reference import ContactReference
 from srl_planner.simulation.run import simulate
 from srl_planner.tasks import load_task
-from srl_planner.wearer import gain_cache, tracking
+from srl_planner.wearer import bench_gains, gain_cache, tracking
 from srl_planner.wearer.tracking import TrackingSetup, arm_gains, tracking_report
 
 FORCE_N = 23.0  # [N] the paper's panel holding force
@@ -149,20 +149,20 @@ def test_a_prefetch_tunes_each_bench_loop_once_and_its_user_waits_for_it(arm, mo
         return Tuned(controller)
 
     monkeypatch.setattr(pi_tuning, "tune_pi", slow_tune)
-    tracking._bench_gains_cached.cache_clear()
+    bench_gains._cached.cache_clear()
     params = arm.params.with_overrides({"line.b2_Ns_m": 97.0})
     try:
-        thread = tracking.prefetch_bench_gains(params)
+        thread = bench_gains.prefetch_bench_gains(params)
         bench = LineModel.from_params(params)
         time.sleep(0.05)  # [s] the prefetch is tuning the load-cell loop
-        assert tracking._bench_gains(bench, Controller.FORCE_PI) == PIGains(1.0, 10.0)  # waits, not tunes
+        assert bench_gains.bench_gains(bench, Controller.FORCE_PI) == PIGains(1.0, 10.0)  # waits, not tunes
         thread.join(timeout=5.0)
         assert not thread.is_alive()
-        assert tracking._bench_gains(bench, Controller.PRESSURE_PI) == PIGains(2.0, 10.0)
+        assert bench_gains.bench_gains(bench, Controller.PRESSURE_PI) == PIGains(2.0, 10.0)
         assert sorted(c for c, _ in calls) == sorted([Controller.FORCE_PI, Controller.PRESSURE_PI])  # once each
         assert calls[0] == (Controller.FORCE_PI, "srl-bench-gains")  # the prefetch's, waited for
     finally:
-        tracking._bench_gains_cached.cache_clear()
+        bench_gains._cached.cache_clear()
 
 
 def test_a_changed_design_never_reuses_stored_gains(arm, q_panel, tmp_path, monkeypatch):

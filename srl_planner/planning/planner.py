@@ -148,11 +148,15 @@ class Planner:
         """The structure ``problem`` is solved on (equal keys share one built solver)."""
         return self.config_for(problem)
 
+    @property
+    def _probe(self) -> dict:
+        """The planner options a built solver depends on (``solver_options`` keywords)."""
+        return {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
+
     def _key(self, config: TranscriptionConfig, solver: SolverName) -> str:
         """The cache key of ``config``'s solver ``solver`` with this planner's options."""
-        probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
         functions = compiled.signature() if use_compiled(self.disk_cache) else "sx"
-        return cache.cache_key(config, solver.value, {**probe, "functions": functions})
+        return cache.cache_key(config, solver.value, {**self._probe, "functions": functions})
 
     def _fatrop_failed(self, config: TranscriptionConfig) -> bool:
         """Whether fatrop ran on ``config`` and did not converge, in this process or (disk cache) an earlier one."""
@@ -168,7 +172,7 @@ class Planner:
     def _built(self, config: TranscriptionConfig, solver: SolverName) -> tuple[cache.Built, bool]:
         """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
         name = solver
-        probe = {"max_iterations": self.max_iterations, "linear_solver": self.linear_solver, "verbose": self.verbose}
+        probe = self._probe
         compile_it = use_compiled(self.disk_cache)
         key = self._key(config, name)
         if key in cache.MEMORY:
@@ -265,9 +269,8 @@ class Planner:
         unreachable = self._unreachable(task, postures)
         if unreachable is not None:
             return unreachable
-        sliding = Role.SLIDE in set(config.roles().tolist())  # fatrop stalls on strokes: IPOPT at once
         primary = self.solver_name
-        if sliding or (primary is SolverName.FATROP and self._fatrop_failed(config)):
+        if _slides(config) or (primary is SolverName.FATROP and self._fatrop_failed(config)):
             primary = SolverName.IPOPT
         guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
         friction = None
@@ -335,8 +338,7 @@ class Planner:
         """Steps 3-4 of the policy: the relaxed solve, and IPOPT from it when no relaxation is needed."""
         notes = [*notes, *(["the solver succeeded but the verification failed"] if run.success else [])]
         rconfig = task.config.with_relaxed(True)
-        sliding = Role.SLIDE in set(task.config.roles().tolist())  # fatrop stalls on strokes: IPOPT at once
-        rb, _ = self._built(rconfig, SolverName.IPOPT if sliding else RELAXED_SOLVER)
+        rb, _ = self._built(rconfig, SolverName.IPOPT if _slides(task.config) else RELAXED_SOLVER)
         rtask = dataclasses.replace(task, config=rconfig)
         # The relaxation is non-convex in the elbow branch: start from both IK branches, keep the smaller.
         starts = [guess]
@@ -421,3 +423,8 @@ class Planner:
             self.torque_bound, rtask.problem.wall_forward_m,
         )  # fmt: skip
         return with_slacks(rtask.config, start, slacks)
+
+
+def _slides(config: TranscriptionConfig) -> bool:
+    """Whether ``config`` has a sliding stroke, where fatrop stalls: IPOPT at once (policy steps 1 and 3)."""
+    return Role.SLIDE in set(config.roles().tolist())

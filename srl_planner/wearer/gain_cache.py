@@ -36,6 +36,7 @@ _SOURCES = (
     "actuation/loop_analysis.py",
     "simulation/linear.py",
     "wearer/tracking.py",
+    "wearer/bench_gains.py",
     "wearer/gain_cache.py",
 )
 _DIGEST: list[str] = []

@@ -31,9 +31,7 @@ contact: ``contact_lost_s`` (first time the force drops to zero after it first r
 
 from __future__ import annotations
 
-import functools
 import math
-import threading
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -54,6 +52,7 @@ from ..simulation.plant import CoupledArm, PlantOptions
 from ..simulation.reference import SETTLE_S, ContactReference, environment
 from ..simulation.run import CONTACT_MADE_N, Run, simulate
 from . import gain_cache
+from .bench_gains import bench_gains, gains_json, gains_of
 
 __all__ = [
     "GAIN_MARGIN_DB",
@@ -62,62 +61,12 @@ __all__ = [
     "TrackingReport",
     "TrackingSetup",
     "arm_gains",
-    "prefetch_bench_gains",
     "tracking_report",
     "DrillingVibration",
 ]
 
 GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the bench)
 _RUN_ARRAYS = tuple(f.name for f in fields(Run) if f.name not in ("controller", "reference", "diverged"))
-
-
-_BENCH_LOCK = threading.Lock()  # one tuning of a bench loop at a time (a prefetch and its user)
-
-
-def _bench_gains(bench: LineModel, controller: Controller) -> PIGains:
-    """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
-    with _BENCH_LOCK:
-        return _bench_gains_cached(bench, Controller(controller))
-
-
-@functools.lru_cache(maxsize=8)
-def _bench_gains_cached(bench: LineModel, controller: Controller) -> PIGains:
-    def tune() -> dict:
-        from ..actuation.pi_tuning import tune_pi  # scipy.optimize and python-control: only to tune (0.25 s)
-
-        return {"gains": _gains_json(tune_pi(bench, controller).gains)}
-
-    return gain_cache.cached(("bench", repr(bench), controller.value), tune, lambda value: _gains_of(value["gains"]))
-
-
-def prefetch_bench_gains(params: SrlParams) -> threading.Thread:
-    """Start the bench tuning of both PI loops of ``params`` in a background thread; join it before forking.
-
-    What the tracking of a new design needs first (about 2 s of tuning), done while the caller
-    works: the C compiler's run for a new structure leaves the interpreter free. A failure in
-    the thread is left for the tracking to meet again (and report) when it asks for the gains.
-    """
-    bench = LineModel.from_params(params)
-
-    def tune() -> None:
-        for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
-            try:
-                _bench_gains(bench, controller)
-            except Exception:  # noqa: BLE001 - raised again where the gains are used
-                return
-
-    thread = threading.Thread(target=tune, name="srl-bench-gains", daemon=True)
-    thread.start()
-    return thread
-
-
-def _gains_json(gains: PIGains) -> list[float]:
-    return [float(gains.kp), float(gains.ki_per_s)]
-
-
-def _gains_of(value) -> PIGains:
-    kp, ki = value
-    return PIGains(float(kp), float(ki))
 
 
 def arm_gains(
@@ -141,7 +90,7 @@ def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dic
         (Controller.FORCE_PI, "force", loops.force_margins),
         (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
     ):
-        base = _bench_gains(bench, controller)
+        base = bench_gains(bench, controller)
         factor = loops.max_gain_factor(loop, base)  # the bench gains' margins: only their gain limit is used
         start = base if factor >= target else base.scaled(0.999 * factor / target)
         tuned = tune_arm_pi(loops, loop, start, gain_margin_factor=target, sway_Hz=sway_Hz if loop == "force" else None)
@@ -152,8 +101,8 @@ def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dic
             f"{tuned.start_cost:.4g} -> {tuned.cost:.4g}, gain margin >= {GAIN_MARGIN_DB:g} dB"
         )
         out[controller.value] = {
-            "bench": _gains_json(base),
-            "gains": _gains_json(tuned.gains),
+            "bench": gains_json(base),
+            "gains": gains_json(tuned.gains),
             "margins": [
                 margins.gain_margin_dB,
                 margins.phase_margin_deg,
@@ -170,7 +119,7 @@ def _tuned_of(value: dict) -> dict[Controller, tuple[PIGains, PIGains, LoopMargi
     for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
         v = value[controller.value]
         margins = LoopMargins(*(float(x) for x in v["margins"]))
-        out[controller] = (_gains_of(v["bench"]), _gains_of(v["gains"]), margins, str(v["how"]))
+        out[controller] = (gains_of(v["bench"]), gains_of(v["gains"]), margins, str(v["how"]))
     return out
 
 
