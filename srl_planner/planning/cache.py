@@ -48,7 +48,8 @@ __all__ = [
 
 FORMAT = "srl_planner-built-3"
 _SOURCES = (
-    "config.py", "layout.py", "transcription.py", "oracle.py", "compiled.py", "solve.py", "../model/symbolic.py",
+    "config.py", "layout.py", "transcription.py", "oracle.py", "compiled.py", "solve.py", "builder.py",
+    "../model/symbolic.py",
 )  # fmt: skip
 
 

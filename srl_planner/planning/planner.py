@@ -3,24 +3,22 @@
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from ..core.errors import InputError
 from ..core.limits import Limit
 from ..model.arm import Arm
 from ..model.symbolic import SymbolicArm
-from . import cache, compiled, diagnostics
+from . import cache, diagnostics
+from .builder import built_solver, solver_key
 from .clearance import ContactPostures, contact_postures
 from .config import KnotValues, Role, TranscriptionConfig, knot_values, segments_for
 from .diagnostics import feasible_slacks, friction_violation, reach_slack_allowed, relaxation_violations
 from .guess import initial_guess
 from .layout import KNOT, global_layout
-from .oracle import build_oracle
 from .outcome import PlanOutcome, PlanStats
 from .problem import PlanningProblem
 from .screens import screen_verdict, static_overload
@@ -29,13 +27,10 @@ from .solve import (
     RELAXED_SOLVER,
     SolverName,
     SolveRun,
-    compiled_options,
     run_solver,
-    solver_options,
-    use_compiled,
 )  # fmt: skip
 from .trajectory import Trajectory
-from .transcription import build_transcription, unpack, variable_bounds, with_slacks, without_slacks
+from .transcription import unpack, variable_bounds, with_slacks, without_slacks
 from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify
 
 __all__ = ["Planner", "PlanOutcome", "PlanStats", "DEFAULT_Q_REST", "TORQUE_TOLERANCE_NM"]
@@ -155,8 +150,7 @@ class Planner:
 
     def _key(self, config: TranscriptionConfig, solver: SolverName) -> str:
         """The cache key of ``config``'s solver ``solver`` with this planner's options."""
-        functions = compiled.signature() if use_compiled(self.disk_cache) else "sx"
-        return cache.cache_key(config, solver.value, {**self._probe, "functions": functions})
+        return solver_key(config, solver, self._probe, self.disk_cache)
 
     def _fatrop_failed(self, config: TranscriptionConfig) -> bool:
         """Whether fatrop ran on ``config`` and did not converge, in this process or (disk cache) an earlier one."""
@@ -170,44 +164,8 @@ class Planner:
             cache.mark_failed(self._key(config, SolverName.FATROP))
 
     def _built(self, config: TranscriptionConfig, solver: SolverName) -> tuple[cache.Built, bool]:
-        """The built solver of ``config`` (memory, then disk, then built); and whether it was in memory."""
-        name = solver
-        probe = self._probe
-        compile_it = use_compiled(self.disk_cache)
-        key = self._key(config, name)
-        if key in cache.MEMORY:
-            return cache.MEMORY[key], True
-        if self.log:
-            self.log("building")
-        t0 = time.perf_counter()
-        built = cache.load_built(key) if self.disk_cache else None
-        if built is None and compile_it:
-            built = self._compile(config, name, probe, key)
-        if built is None:
-            tr = build_transcription(config, self.symbolic)
-            roles_eq = tr.lbg == tr.ubg
-            plugin, opts = solver_options(name, relaxed=config.relaxed, equality=roles_eq, **probe)
-            solver = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, tr.nlp, opts)
-            built = cache.Built(solver, plugin, tr.lbg, tr.ubg, tr.tau)
-        if self.disk_cache and not (built.from_disk and built.restored):
-            cache.store_built(key, built)  # also a solver set up again from its library (a moved folder)
-        built.build_time_s = time.perf_counter() - t0
-        cache.MEMORY[key] = built
-        return built, False
-
-    def _compile(self, config: TranscriptionConfig, name: SolverName, probe: dict, key: str) -> cache.Built | None:
-        """The solver on compiled functions (:mod:`.compiled`), or ``None`` when compiling fails."""
-        fns, lbg, ubg = build_oracle(config, self.symbolic, name.value)
-        plugin, opts = solver_options(name, relaxed=config.relaxed, equality=lbg == ubg, **probe)
-        opts = compiled_options(opts)
-        library = cache.library_path(key)
-        try:
-            compiled.compile_functions(fns, library)
-            solver = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, str(library), opts)
-        except (OSError, RuntimeError):
-            return None
-        tau = build_transcription(config, self.symbolic).tau
-        return cache.Built(solver, plugin, lbg, ubg, tau, library=library, options=opts)
+        """The built solver of ``config`` (:func:`.builder.built_solver`); and whether it was in memory."""
+        return built_solver(config, solver, self.symbolic, self._probe, self.disk_cache, self.log)
 
     def _task(self, problem: PlanningProblem, config: TranscriptionConfig, q_rest: np.ndarray) -> _Task:
         g = float(-self.arm.model.gravity.linear[2])
