@@ -7,6 +7,7 @@
 * :mod:`.solve`: the default solver, options, compiled or interpreted functions, the fallback policy.
 * :mod:`.oracle`: the NLP's derivatives assembled from per-knot SX derivatives.
 * :mod:`.compiled`: those functions as C, compiled once.
+* :mod:`.builder`: a structure's solver, from memory, the disk cache, or built.
 * :mod:`.cache`: built solvers in memory and on disk.
 * :mod:`.verify`: the independent check of a plan.
 * :mod:`.diagnostics`: the relaxed problem's violations.
