@@ -73,9 +73,11 @@ def main(argv: list[str] | None = None) -> int:
     module = importlib.import_module(COMMANDS[args.command][0])
     prefix = f"srl-plan {args.command}"
     try:
+        from .core.cache_folder import max_size_bytes
         from .core.forked import available_workers
 
-        available_workers()  # a bad $SRL_WORKERS is refused before any work
+        available_workers()  # a bad $SRL_WORKERS or $SRL_CACHE_MAX_MB is refused before any work
+        max_size_bytes()
         return int(module.run(args))
     except SrlError as exc:
         print(f"{prefix}: error: {one_line(str(exc))}", file=sys.stderr)

@@ -211,12 +211,21 @@ def test_a_misspelt_key_is_named_with_the_closest_valid_key(case):
     assert str(info.value) == f"t.toml: {shown}: unknown key; did you mean {key!r}?"
 
 
-@pytest.mark.parametrize("value", ["0", "two"])
-def test_a_bad_worker_count_is_refused_before_any_work(monkeypatch, value):
-    """``$SRL_WORKERS`` is checked before the task is even read: one line naming it, exit 2."""
-    monkeypatch.setenv("SRL_WORKERS", value)
+@pytest.mark.parametrize(
+    "variable, value, rule",
+    [
+        ("SRL_WORKERS", "0", "must be an integer >= 1"),
+        ("SRL_WORKERS", "two", "must be an integer >= 1"),
+        ("SRL_CACHE_MAX_MB", "0", "must be a size in MiB > 0"),
+        ("SRL_CACHE_MAX_MB", "lots", "must be a size in MiB > 0"),
+    ],
+)
+def test_a_bad_environment_setting_is_refused_before_any_work(monkeypatch, variable, value, rule):
+    """``$SRL_WORKERS`` and ``$SRL_CACHE_MAX_MB`` are checked before the task is even read: one line, exit 2."""
+    monkeypatch.setenv(variable, value)
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         code = main(["plan", "no-such-task.toml"])
     assert code == 2
-    assert err.getvalue().count("\n") == 1 and f"$SRL_WORKERS = '{value}' must be an integer >= 1" in err.getvalue()
+    line = err.getvalue()
+    assert line.count("\n") == 1 and f"${variable} = '{value}' {rule}" in line

@@ -143,6 +143,27 @@ def test_what_a_child_prints_is_not_lost(tmp_path):
     assert sorted(out.split()) == sorted("item 0 item 1 item 2".split()), out
 
 
+@needs_fork
+def test_what_a_child_prints_through_c_is_not_lost_nor_printed_twice():
+    """Solvers print through C's stdio, fully buffered into a pipe: a child's lines arrive, the parent's once."""
+    import subprocess
+
+    code = (
+        "import ctypes\n"
+        "from srl_planner.core.forked import fork_map\n"
+        "libc = ctypes.CDLL(None)\n"
+        "libc.printf(b'parent before\\n')\n"  # still in C's buffer when the children fork
+        "def f(x):\n"
+        "    libc.printf(b'c item %d\\n', x)\n"
+        "    return x\n"
+        "fork_map(f, range(3))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # it unbuffers C's stdio too
+    env[WORKERS_ENV] = "3"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert sorted(out.splitlines()) == ["c item 0", "c item 1", "c item 2", "parent before"], out
+
+
 def test_a_result_that_cannot_be_pickled_is_computed_here(monkeypatch):
     """As in-process: only a picklable result travels back; another is computed in this process."""
     monkeypatch.setenv(WORKERS_ENV, "2")

@@ -139,6 +139,12 @@ def test_compiled_solver_finds_the_interpreted_solution_and_loads_from_disk(monk
     (loaded,) = cache.MEMORY.values()
     assert loaded.from_disk and loaded.library == built.library and loaded.restored  # not set up again
     np.testing.assert_allclose(again.trajectory.tau, first.trajectory.tau, atol=1e-12)
+    monkeypatch.setenv("SRL_CACHE", f"{tmp_path}/../{tmp_path.name}/")  # another spelling of the same folder
+    cache.MEMORY.clear()
+    Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(PRESS_HOLD)
+    (spelled,) = cache.MEMORY.values()
+    assert spelled.from_disk and spelled.restored and spelled.library == built.library  # its entry, as stored
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
     # The cache folder moved: the stored set-up names the old library path, so the solver is set up again.
     moved = tmp_path / "moved"
     moved.mkdir()

@@ -118,11 +118,10 @@ def _start(fn: Callable, items: list, index: int, running: dict) -> None:
 
 def _die_with(parent: int) -> None:
     """Have the kernel stop this child when its parent dies (Linux ``PR_SET_PDEATHSIG``), e.g. on SIGTERM."""
-    import ctypes
     import signal
 
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+        _c_library().prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         return
     if os.getppid() != parent:  # the parent died before the request: leave now
@@ -130,12 +129,32 @@ def _die_with(parent: int) -> None:
 
 
 def _flush() -> None:
+    """Flush Python's streams and C's (solvers print through C's stdio).
+
+    Before a fork, so that a child does not inherit (and print again) what is still buffered;
+    in a child before it leaves, since ``os._exit`` flushes neither.
+    """
     for stream in (sys.stdout, sys.stderr):
         try:
             if stream is not None:
                 stream.flush()
         except (OSError, ValueError):  # a closed or broken stream: nothing to keep
             pass
+    try:
+        _c_library().fflush(None)  # fflush(NULL): every C output stream
+    except (OSError, AttributeError):
+        pass
+
+
+_LIBC: list = []
+
+
+def _c_library():
+    if not _LIBC:
+        import ctypes
+
+        _LIBC.append(ctypes.CDLL(None))
+    return _LIBC[0]
 
 
 def _collect(fn: Callable, item, pid: int, fd: int):

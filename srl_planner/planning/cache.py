@@ -23,6 +23,10 @@ rebuilt and overwritten, never trusted. Files are written to a temporary name
 and renamed, so concurrent processes never read half a file. Any failure to
 read or write the folder falls back to building in memory.
 
+The folder's rules (where it is, on or off, its size bound and which entries go first) are
+:mod:`srl_planner.core.cache_folder`'s: after each write the folder is trimmed to
+``$SRL_CACHE_MAX_MB``, least recently used entries first (a load marks its entry used).
+
 Sizes and times (``benchmarks/bench_planner.py``): an expanded SX solver's
 serialisation is 20-230 MB and loads no faster than it builds; a compiled
 solver is a 0.3-1.3 MB library and its set-up solver's 1-6 MB serialisation, loaded in 0.01-0.06 s.
@@ -32,18 +36,27 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from ..core.cache_folder import (
+    DEFAULT_MAX_MB,
+    MAX_SIZE_ENV,
+    OFF_VALUES,
+    cache_dir,
+    enabled_by_default,
+    mark_used,
+    max_size_bytes,
+    trim,
+)
 from ..core.checked_file import read_payload, write_payload
 
 __all__ = [
     "Built", "enabled_by_default", "cache_dir", "cache_key", "library_path", "load_built", "store_built", "MEMORY",
-    "mark_failed", "has_failed",
+    "mark_failed", "has_failed", "OFF_VALUES", "MAX_SIZE_ENV", "DEFAULT_MAX_MB", "max_size_bytes", "trim", "mark_used",
 ]  # fmt: skip
 
 FORMAT = "srl_planner-built-3"
@@ -84,24 +97,6 @@ class Built:
 
 
 MEMORY: dict[str, Built] = {}  # this process's built solvers by key
-
-
-OFF_VALUES = ("off", "0", "no", "false")
-"""Values of ``$SRL_CACHE`` that turn the disk cache off (case-insensitive)."""
-
-
-def enabled_by_default() -> bool:
-    """Whether planners use the disk cache unless told: yes, unless ``$SRL_CACHE`` is one of :data:`OFF_VALUES`."""
-    return os.environ.get("SRL_CACHE", "").strip().lower() not in OFF_VALUES
-
-
-def cache_dir() -> Path:
-    """The cache folder: ``$SRL_CACHE``, else ``$XDG_CACHE_HOME/srl_planner``, else ``~/.cache/srl_planner``."""
-    env = os.environ.get("SRL_CACHE", "").strip()
-    if env and env.lower() not in OFF_VALUES:
-        return Path(env)
-    xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "srl_planner"
 
 
 def _source_digest() -> str:
@@ -168,6 +163,7 @@ def load_built(key: str) -> Built | None:
             options=dict(data.get("options", {})),
             restored=restored,
         )
+        mark_used(path)
     except Exception:  # noqa: BLE001 - any defect of a cache file means: rebuild it
         for stale in (path, library_path(key)):
             try:
@@ -195,6 +191,7 @@ def store_built(key: str, built: Built) -> bool:
         write_payload(_path(key), FORMAT, key, json.dumps(data).encode())
     except (OSError, RuntimeError):
         return False
+    trim(keep=key)
     return True
 
 

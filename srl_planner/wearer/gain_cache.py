@@ -3,7 +3,7 @@
 Tuning the two PI loops (the bench tuning, then the arm's tuning on the linearised arm in
 contact, and their margins) costs more than the simulation that uses the gains; the result is
 a few numbers that depend only on the tuner's inputs. This module stores them in the cache
-folder of the planner's built solvers (:func:`srl_planner.planning.cache.cache_dir`), on
+folder of the planner's built solvers (:func:`srl_planner.core.cache_folder.cache_dir`), on
 and off by the same rule as the planner's disk cache (``SRL_CACHE=off`` turns both off).
 
 The key is a SHA-256 of the format, the numpy / scipy / python-control versions, the source of
@@ -23,6 +23,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
+from ..core.cache_folder import cache_dir, enabled_by_default, mark_used, trim
 from ..core.checked_file import read_payload, write_payload
 
 __all__ = ["FORMAT", "enabled", "gains_key", "load", "store", "cached"]
@@ -44,14 +45,10 @@ _DIGEST: list[str] = []
 
 def enabled() -> bool:
     """Whether tuned gains are kept on disk: the planner's rule (on unless ``SRL_CACHE=off``)."""
-    from ..planning.cache import enabled_by_default
-
     return enabled_by_default()
 
 
 def _folder() -> Path:
-    from ..planning.cache import cache_dir
-
     return cache_dir()
 
 
@@ -88,6 +85,7 @@ def load(key: str) -> dict | None:
         value = json.loads(payload)
         if not isinstance(value, dict):
             raise ValueError("payload is not an object")
+        mark_used(path)
     except Exception:  # noqa: BLE001 - any defect of a cache file means: recompute it
         try:
             path.unlink()
@@ -103,6 +101,7 @@ def store(key: str, value: dict) -> bool:
         write_payload(_path(key), FORMAT, key, json.dumps(value, sort_keys=True).encode())
     except (OSError, TypeError, ValueError):
         return False
+    trim(keep=key)
     return True
 
 
