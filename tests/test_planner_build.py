@@ -101,13 +101,14 @@ def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin, relaxed):
     np.testing.assert_array_equal(ubg, tr.ubg)
     x, p = tr.nlp["x"], tr.nlp["p"]
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", tr.lbg.size)
-    hess = ca.hessian(lam_f * tr.nlp["f"] + ca.dot(lam_g, tr.nlp["g"]), x)[0]
-    outs = [tr.nlp["f"], ca.gradient(tr.nlp["f"], x), ca.jacobian(tr.nlp["g"], x), hess]
+    lag = lam_f * tr.nlp["f"] + ca.dot(lam_g, tr.nlp["g"])
+    hess = ca.hessian(lag, x)[0]
+    outs = [tr.nlp["f"], ca.gradient(tr.nlp["f"], x), ca.jacobian(tr.nlp["g"], x), hess, ca.gradient(lag, p)]
     ref = ca.Function("ref", [x, p, lam_f, lam_g], outs).expand()
     rng = np.random.default_rng(7)
     xv, lv = rng.normal(scale=0.3, size=x.shape[0]), rng.normal(size=lbg.size)
     pv = planner._task(PRESS_HOLD, config, np.array([-1.0, 1.7])).p
-    f, grad, jac, hess_ref = (np.array(ca.densify(v)) for v in ref(xv, pv, 0.7, lv))
+    f, grad, jac, hess_ref, grad_p = (np.array(ca.densify(v)) for v in ref(xv, pv, 0.7, lv))
     grad_out = fns["nlp_grad_f"](xv, pv)
     grad_f = grad_out[-1] if isinstance(grad_out, (tuple, list)) else grad_out
     hess_out = fns["nlp_hess_l"](xv, pv, 0.7, lv)
@@ -118,6 +119,7 @@ def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin, relaxed):
     np.testing.assert_allclose(np.array(grad_f).ravel(), grad.ravel(), atol=1e-10)
     np.testing.assert_allclose(np.array(ca.densify(fns["nlp_jac_g"](xv, pv)[1])), jac, atol=1e-10)
     np.testing.assert_allclose(hess_l, hess_ref, atol=1e-9)
+    np.testing.assert_allclose(np.array(fns["nlp_grad"](xv, pv, 0.7, lv)[3]).ravel(), grad_p.ravel(), atol=1e-9)
 
 
 def test_compiled_solver_finds_the_interpreted_solution_and_loads_from_disk(monkeypatch, tmp_path):

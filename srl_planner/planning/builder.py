@@ -17,6 +17,7 @@ from . import cache, compiled
 from .config import TranscriptionConfig
 from .oracle import build_oracle
 from .solve import SolverName, compiled_options, solver_options, use_compiled
+from .stage_library import compiled_stages
 from .transcription import build_transcription
 
 __all__ = ["solver_key", "built_solver"]
@@ -59,13 +60,18 @@ def built_solver(
 
 
 def _compile(config: TranscriptionConfig, solver: SolverName, symbolic, options: dict, key: str) -> cache.Built | None:
-    """The solver on compiled functions (:mod:`.compiled`), or ``None`` when compiling fails."""
-    fns, lbg, ubg = build_oracle(config, symbolic, solver.value)
-    plugin, opts = solver_options(solver, relaxed=config.relaxed, equality=lbg == ubg, **options)
-    opts = compiled_options(opts)
+    """The solver on compiled functions (:mod:`.compiled`), or ``None`` when compiling fails.
+
+    The stages' derivative code comes compiled from :mod:`.stage_library` (compiled there once per
+    stage key); only the horizon's assembly is compiled here, with the stages linked in.
+    """
     library = cache.library_path(key)
     try:
-        compiled.compile_functions(fns, library)
+        stages = compiled_stages(config, symbolic, triu=solver is SolverName.IPOPT)
+        fns, lbg, ubg = build_oracle(config, symbolic, solver.value, stages=lambda k: stages[k].local)
+        plugin, opts = solver_options(solver, relaxed=config.relaxed, equality=lbg == ubg, **options)
+        opts = compiled_options(opts)
+        compiled.compile_functions(fns, library, tuple(s.object_file for s in stages.values()))
         nlpsol = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, str(library), opts)
     except (OSError, RuntimeError):
         return None

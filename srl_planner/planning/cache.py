@@ -62,7 +62,7 @@ __all__ = [
 FORMAT = "srl_planner-built-3"
 _SOURCES = (
     "config.py", "layout.py", "transcription.py", "oracle.py", "compiled.py", "solve.py", "builder.py",
-    "../model/symbolic.py",
+    "stage_library.py", "../model/symbolic.py",
 )  # fmt: skip
 
 
@@ -97,6 +97,11 @@ class Built:
 
 
 MEMORY: dict[str, Built] = {}  # this process's built solvers by key
+
+
+def source_digest() -> str:
+    """SHA-256 of the source of the modules that build a solver (part of every key built from it)."""
+    return _source_digest()
 
 
 def _source_digest() -> str:

@@ -1,8 +1,12 @@
 """The NLP's functions compiled to machine code: C generated from :mod:`.oracle`, built once by the C compiler.
 
-The generated C holds one function per role and derivative (sizes independent of the horizon) and
-the constant index data of the horizon: about 0.4 MB of C for 100 knots, 1-2 s with ``gcc -O1``
-(``benchmarks/bench_planner.py``). The solver then loads the shared library by name
+Two kinds of code, compiled apart. The per-knot derivatives of each stage key (sizes independent of
+the horizon) are compiled once per machine with ``gcc -O1`` (:data:`STAGE_FLAGS`) and kept as object
+files (:mod:`.stage_library`). A structure's own C is its horizon's assembly: the maps calling the
+stages, the scatters and their constant index data (1.5 MB of C for the 730-interval panel hold),
+compiled with ``gcc -O0`` (:data:`FLAGS`) into one library with the stages' objects linked in:
+0.4 s, where the whole at ``-O1`` took 2.9 s; ``-O1`` on the assembly solved no faster (the 451-knot
+panel: 85 and 87 ms). The solver then loads the shared library by name
 (``nlpsol(name, plugin, "<file>.so")``), in milliseconds.
 
 The compiler is ``$CC`` or ``gcc`` (or ``cc``) on the ``PATH``; :func:`compiler` is ``None`` when
@@ -26,8 +30,9 @@ from .oracle import ORACLE_NAMES
 
 __all__ = ["FLAGS", "compiler", "signature", "compile_functions"]
 
-FLAGS = ("-O1", "-fPIC", "-shared")  # -O1: 1.2 s for the 100-knot reach; -O2 3.4 s for no faster solve
-_TIMEOUT_S = 300.0
+STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
+FLAGS = ("-O0", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
+TIMEOUT_S = 300.0
 
 
 @functools.cache
@@ -56,11 +61,13 @@ def compiler() -> tuple[str, str] | None:
 def signature() -> str:
     """What compiled code depends on besides its source: the compiler's version and the flags."""
     found = compiler()
-    return f"{found[1] if found else 'none'} {' '.join(FLAGS)} casadi {ca.__version__}"
+    return f"{found[1] if found else 'none'} {' '.join(STAGE_FLAGS)} / {' '.join(FLAGS)} casadi {ca.__version__}"
 
 
-def compile_functions(functions: dict[str, ca.Function], target: Path) -> None:
+def compile_functions(functions: dict[str, ca.Function], target: Path, objects: tuple[Path, ...] = ()) -> None:
     """Generate C for ``functions`` (:data:`.oracle.ORACLE_NAMES`) and compile it to ``target`` (atomically).
+
+    ``objects``: the compiled stages the functions call (:mod:`.stage_library`), linked in.
 
     Raises:
         RuntimeError: no compiler, or the compiler failed (its first error line).
@@ -77,8 +84,8 @@ def compile_functions(functions: dict[str, ca.Function], target: Path) -> None:
         so = Path(tmp) / "oracle.so"
         try:
             out = subprocess.run(
-                [found[0], *FLAGS, str(Path(tmp) / "oracle.c"), "-o", str(so), "-lm"],
-                capture_output=True, text=True, timeout=_TIMEOUT_S, check=False,
+                [found[0], *FLAGS, str(Path(tmp) / "oracle.c"), *map(str, objects), "-o", str(so), "-lm"],
+                capture_output=True, text=True, timeout=TIMEOUT_S, check=False,
             )  # fmt: skip
         except (OSError, subprocess.SubprocessError) as exc:
             raise RuntimeError(f"C compiler failed: {exc}") from None

@@ -14,10 +14,16 @@ Each per-knot derivative is one SX function per role, differentiated symbolicall
 does not depend on the horizon) and mapped over the knots of its role; the scatter is one constant
 sparse matrix per output. The result is the ``nlp_*`` family of functions CasADi's solvers call
 (the names and signatures of ``Function.generate_dependencies``), so it can be compiled to C
-(:mod:`.compiled`).
+(:mod:`.compiled`). The per-knot functions of a role (:class:`LocalStage`) can also come compiled
+already, as external functions (:mod:`.stage_library`): the horizon's assembly then holds calls
+to them and no derivative code of its own. The parameters' gradient (``nlp_grad``) is assembled
+from per-knot gradients too, so no step needs CasADi's AD through the per-knot functions.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -27,13 +33,40 @@ from .config import TranscriptionConfig
 from .layout import KNOT, STATE_SIZE, global_layout, stage_layout, state_size
 from .transcription import StageKey, knot_functions, last_knot, role_runs, slack_penalty, stage_function, stage_keys
 
-__all__ = ["ORACLE_NAMES", "build_oracle"]
+__all__ = ["ORACLE_NAMES", "LOCAL_KINDS", "LocalStage", "local_stage", "build_oracle"]
 
 ORACLE_NAMES = ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad")
+LOCAL_KINDS = ("value", "grad", "jac", "hess", "grad_p")
+"""The per-knot functions of a stage key, with the inputs ``(y, pk, pg)`` (``hess``, ``grad_p``: also
+``sigma, lam``): ``value -> (c, g)``, ``grad -> dc/dy``, ``jac -> nonzeros of dg/dy``,
+``hess -> (dL/dy, nonzeros of d²L/dy²)``, ``grad_p -> (dL/dpk, dL/dpg)`` with ``L = sigma c + lam . g``."""
 
 
-def _local(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey, triu: bool):
-    """Per-knot SX functions of one stage key: value, cost gradient, constraint Jacobian, Hessian."""
+@dataclass(frozen=True)
+class LocalStage:
+    """The per-knot functions of one stage key and the constant structure of their outputs.
+
+    Attributes:
+        functions: :data:`LOCAL_KINDS` -> function (SX, or an external of :mod:`.stage_library`).
+        jac: (rows, cols) of the Jacobian's nonzeros in the window.
+        hess: (rows, cols) of the Hessian's nonzeros (upper triangle for IPOPT).
+        lb, ub: the rows' constant bounds.
+    """
+
+    functions: dict[str, ca.Function]
+    jac: tuple[np.ndarray, np.ndarray]
+    hess: tuple[np.ndarray, np.ndarray]
+    lb: np.ndarray
+    ub: np.ndarray
+
+
+def local_stage(
+    config: TranscriptionConfig, sym: SymbolicArm, key: StageKey, triu: bool, prefix: str = ""
+) -> LocalStage:
+    """Per-knot SX functions of one stage key: value, cost gradient, constraint Jacobian, Hessian, parameter gradient.
+
+    ``prefix`` starts every function's name (compiled stages: names unique across libraries).
+    """
     G = global_layout(sym.design_size)
     last = key.last
     stage, lb, ub = stage_function(config, sym, key)
@@ -63,14 +96,15 @@ def _local(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey, triu: b
         hr, hc, hnz = hr[keep], hc[keep], [hnz[i] for i in keep]
     jr, jc = (np.array(v, dtype=np.int64) for v in jac.sparsity().get_triplet())
     args = [y, pk, pg]
-    tag = stage.name()[len("stage_") :]
+    tag = prefix + stage.name()[len("stage_") :]
     fns = {
         "value": ca.Function(f"value_{tag}", args, [c, g]),
         "grad": ca.Function(f"grad_f_{tag}", args, [ca.gradient(c, y)]),
         "jac": ca.Function(f"jac_g_{tag}", args, [ca.vertcat(*jac.nonzeros())]),
         "hess": ca.Function(f"hess_l_{tag}", [*args, sigma, lam], [grad_lag, ca.vertcat(*hnz)]),
+        "grad_p": ca.Function(f"grad_p_{tag}", [*args, sigma, lam], [ca.gradient(lag, pk), ca.gradient(lag, pg)]),
     }
-    return fns, (jr, jc), (hr, hc), lb, ub
+    return LocalStage(fns, (jr, jc), (hr, hc), lb, ub)
 
 
 def _scatter(n_rows: int, rows: np.ndarray, n_cols: int) -> ca.DM:
@@ -79,14 +113,17 @@ def _scatter(n_rows: int, rows: np.ndarray, n_cols: int) -> ca.DM:
 
 
 def build_oracle(
-    config: TranscriptionConfig, sym: SymbolicArm, plugin: str
+    config: TranscriptionConfig, sym: SymbolicArm, plugin: str, stages: Callable[[StageKey], LocalStage] | None = None
 ) -> tuple[dict[str, ca.Function], np.ndarray, np.ndarray]:
     """The ``nlp_*`` functions of ``config`` for ``plugin`` (names :data:`ORACLE_NAMES`), the constraint bounds.
 
     IPOPT takes ``nlp_grad_f -> (f, grad)`` and the upper triangle of the Hessian; fatrop
     ``nlp_grad_f -> grad`` and ``nlp_hess_l -> (grad of L, full Hessian)`` (CasADi's own names).
+    ``stages``: the :class:`LocalStage` of a stage key (default: :func:`local_stage`'s SX functions).
     """
     triu = plugin == "ipopt"
+    if stages is None:
+        stages = lambda key: local_stage(config, sym, key, triu)  # noqa: E731
     G = global_layout(sym.design_size)
     N = config.n_intervals
     nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
@@ -106,16 +143,18 @@ def build_oracle(
     rows_of = []  # (first row, row count) of each piece
     for a, b, key in pieces:
         if key not in cache:
-            cache[key] = _local(config, sym, key, triu)
-        m = cache[key][3].size
+            cache[key] = stages(key)
+        m = cache[key].lb.size
         rows_of.append((ng, m))
         ng += m * (b - a)
     lam_g = ca.MX.sym("lam_g", ng)
     f_parts, g_parts, grad_parts, jac_parts, hg_parts, h_parts = [], [], [], [], [], []
+    gpk_parts, gpg = [], 0
     grad_idx, jac_r, jac_c, h_r, h_c, lbg, ubg = [], [], [], [], [], [], []
     for (a, b, key), (row0, m) in zip(pieces, rows_of, strict=True):
         last = key.last
-        fns, (jr, jc), (hr, hc), lb, ub = cache[key]
+        local = cache[key]
+        fns, (jr, jc), (hr, hc), lb, ub = local.functions, local.jac, local.hess, local.lb, local.ub
         n = b - a
         yy = xN if last else Y[:, a:b]
         pk, pgs = PK[:, a:b], ca.repmat(pg, 1, n)
@@ -129,6 +168,9 @@ def build_oracle(
         hg, hnz = mapped["hess"](yy, pk, pgs, ca.repmat(lam_f, 1, n), lam)
         hg_parts.append(ca.vec(hg))
         h_parts.append(ca.vec(hnz))
+        gpk, gpg_piece = mapped["grad_p"](yy, pk, pgs, ca.repmat(lam_f, 1, n), lam)
+        gpk_parts.append(ca.vec(gpk))  # the pieces come in knot order, as the knots' parameters in p
+        gpg = gpg + ca.sum2(gpg_piece)
         width = nx if last else nz + nx
         for i, k in enumerate(range(a, b)):
             where = nz * k + np.arange(width)  # local -> global variable
@@ -148,7 +190,7 @@ def build_oracle(
     jac = _assemble(ng, nw, jr, jc, ca.vertcat(*jac_parts))
     hr, hc = np.concatenate(h_r), np.concatenate(h_c)
     hess = _assemble(nw, nw, hr, hc, ca.vertcat(*h_parts))
-    lag = lam_f * f + ca.dot(lam_g, g)
+    grad_p = ca.vertcat(gpg, *gpk_parts)
     fns = {
         "nlp": ca.Function("nlp", [x, p], [f, g], ["x", "p"], ["f", "g"]),
         "nlp_f": ca.Function("nlp_f", [x, p], [f], ["x", "p"], ["f"]),
@@ -162,8 +204,8 @@ def build_oracle(
             "nlp_hess_l", [x, p, lam_f, lam_g], [hess] if triu else [grad_lag, hess], ["x", "p", "lam_f", "lam_g"],
             ["triu_hess_gamma_x_x"] if triu else ["grad_gamma_x", "hess_gamma_x_x"],
         ),
-        "nlp_grad": ca.Function(  # the parameters' multipliers (AD of the mapped values; rarely called)
-            "nlp_grad", [x, p, lam_f, lam_g], [f, g, grad_lag, ca.gradient(lag, p)], ["x", "p", "lam_f", "lam_g"],
+        "nlp_grad": ca.Function(  # the parameters' multipliers (rarely called)
+            "nlp_grad", [x, p, lam_f, lam_g], [f, g, grad_lag, grad_p], ["x", "p", "lam_f", "lam_g"],
             ["f", "g", "grad_gamma_x", "grad_gamma_p"],
         ),
     }  # fmt: skip

@@ -1,0 +1,210 @@
+"""Compiled per-knot stage functions, kept in the cache folder and shared by every horizon.
+
+A structure's derivative code is that of its stage keys (:func:`.oracle.local_stage`: value, cost
+gradient, Jacobian, Hessian and parameter gradient of one knot role, a handful of keys per
+structure, their code independent of the horizon); the rest is the horizon's assembly (the maps,
+the scatters and their index data). Each stage key is compiled once per machine, with ``gcc -O1``,
+into an object file ``<hash>.o`` and a shared library ``<hash>.so`` (the assembly calls its
+functions as CasADi externals while it is built), beside ``<hash>.stage.json``: the stage's output
+structure and bounds and the two files' checksums, under a checksummed header
+(:mod:`srl_planner.core.checked_file`). Every structure of those stage keys, whatever its horizon
+(another phase duration, another grid), then compiles only its assembly, which holds no derivative
+code and compiles several times faster (:mod:`.compiled`); its library links the objects in, so it
+stands alone.
+
+The hash covers what a stage's code depends on: the arm's structure and design size, the plain or
+relaxed problem, the cost weights, the stage key, IPOPT's upper-triangle Hessian, the compiler and
+flags, the CasADi version and the source of the modules that build it. A stage whose header, files
+or checksums do not match is compiled again, never linked. Missing stages compile side by side, at
+most :func:`~srl_planner.core.forked.available_workers` compilers at a time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..core.cache_folder import cache_dir
+from ..core.checked_file import read_payload, write_payload
+from . import compiled
+from .config import TranscriptionConfig
+from .oracle import LOCAL_KINDS, LocalStage, local_stage
+from .transcription import StageKey, stage_keys
+
+__all__ = ["FORMAT", "CompiledStage", "stage_hash", "compiled_stages"]
+
+FORMAT = "srl_planner-stage-1"
+
+
+@dataclass(frozen=True)
+class CompiledStage:
+    """One stage key's compiled functions: its :class:`~.oracle.LocalStage` of externals and its object file."""
+
+    local: LocalStage
+    object_file: Path
+    compiled_now: bool
+
+
+def stage_hash(config: TranscriptionConfig, key: StageKey, triu: bool) -> str:
+    """SHA-256 of everything the compiled functions of ``key`` in ``config`` depend on."""
+    from .cache import source_digest
+
+    text = repr(
+        (
+            FORMAT, ca.__version__, source_digest(), compiled.signature(), config.arm_structure,
+            config.design_size, config.relaxed, config.jerk_weight, config.slack_weight, key, triu,
+        )
+    )  # fmt: skip
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _files(h: str) -> tuple[Path, Path, Path]:
+    folder = cache_dir()
+    return folder / f"{h}.stage.json", folder / f"{h}.o", folder / f"{h}.so"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _externals(names: dict[str, str], library: Path) -> dict[str, ca.Function]:
+    return {kind: ca.external(names[kind], str(library)) for kind in LOCAL_KINDS}
+
+
+def _load(h: str) -> CompiledStage | None:
+    """The stored stage ``h``, or ``None`` (missing, stale or damaged: its files are removed)."""
+    meta, obj, lib = _files(h)
+    try:
+        payload = read_payload(meta, FORMAT, h)
+        if payload is None:
+            return None
+        data = json.loads(payload)
+        if _sha256(obj) != data["object_sha256"] or _sha256(lib) != data["library_sha256"]:
+            raise ValueError("checksum mismatch")
+        local = LocalStage(
+            _externals(data["names"], lib),
+            tuple(np.array(v, dtype=np.int64) for v in data["jac"]),
+            tuple(np.array(v, dtype=np.int64) for v in data["hess"]),
+            np.array(data["lb"], dtype=float),
+            np.array(data["ub"], dtype=float),
+        )
+    except Exception:  # noqa: BLE001 - any defect of a stored stage means: compile it again
+        for stale in (meta, obj, lib):
+            try:
+                stale.unlink()
+            except OSError:
+                pass
+        return None
+    from ..core.cache_folder import mark_used
+
+    mark_used(meta)
+    return CompiledStage(local, obj, compiled_now=False)
+
+
+def _run_all(commands: list[list[str]]) -> None:
+    """Run the compiler ``commands``, at most the available workers at a time.
+
+    Raises:
+        RuntimeError: a command could not start, timed out or failed (its first error line); the
+            others still running are stopped.
+    """
+    from ..core.forked import available_workers
+
+    width = max(1, available_workers())
+    for start in range(0, len(commands), width):
+        batch: list[subprocess.Popen] = []
+        try:
+            for cmd in commands[start : start + width]:
+                batch.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+            for proc in batch:
+                _, err = proc.communicate(timeout=compiled.TIMEOUT_S)
+                if proc.returncode != 0:
+                    first = next((line for line in err.splitlines() if "error" in line), err[:200])
+                    raise RuntimeError(f"C compiler failed: {first}")
+        except OSError as exc:
+            raise RuntimeError(f"C compiler failed: {exc}") from None
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"C compiler ran over {compiled.TIMEOUT_S:g} s") from None
+        finally:
+            for proc in batch:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
+
+
+def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: bool) -> dict[StageKey, CompiledStage]:
+    """Generate and compile the stages ``todo`` (key -> hash) side by side; store each."""
+    found = compiled.compiler()
+    if found is None:
+        raise RuntimeError("no C compiler")
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    out: dict[StageKey, CompiledStage] = {}
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as tmp:
+
+        def built(h: str, suffix: str) -> Path:
+            return Path(tmp) / f"stage_{h[:16]}{suffix}"
+
+        locals_ = {}
+        for key, h in todo.items():
+            locals_[key] = local = local_stage(config, sym, key, triu, prefix=f"s{h[:16]}_")
+            gen = ca.CodeGenerator(built(h, ".c").name, {"with_header": False})
+            for kind in LOCAL_KINDS:
+                gen.add(local.functions[kind])
+            gen.generate(tmp + os.sep)
+        _run_all(
+            [
+                [found[0], *compiled.STAGE_FLAGS, "-c", str(built(h, ".c")), "-o", str(built(h, ".o"))]
+                for h in todo.values()
+            ]
+        )
+        _run_all([[found[0], "-shared", str(built(h, ".o")), "-o", str(built(h, ".so")), "-lm"] for h in todo.values()])
+        for key, h in todo.items():
+            meta, obj, lib = _files(h)
+            os.replace(built(h, ".o"), obj)
+            os.replace(built(h, ".so"), lib)
+            local = locals_[key]
+            names = {kind: local.functions[kind].name() for kind in LOCAL_KINDS}
+            data = {
+                "names": names,
+                "jac": [v.tolist() for v in local.jac],
+                "hess": [v.tolist() for v in local.hess],
+                "lb": local.lb.tolist(),
+                "ub": local.ub.tolist(),
+                "object_sha256": _sha256(obj),
+                "library_sha256": _sha256(lib),
+            }
+            write_payload(meta, FORMAT, h, json.dumps(data).encode())
+            external = LocalStage(_externals(names, lib), local.jac, local.hess, local.lb, local.ub)
+            out[key] = CompiledStage(external, obj, compiled_now=True)
+    return out
+
+
+def compiled_stages(config: TranscriptionConfig, sym, triu: bool) -> dict[StageKey, CompiledStage]:
+    """Every stage key of ``config`` compiled: loaded from the cache folder, or compiled now (and stored).
+
+    Raises:
+        RuntimeError: no compiler, or the compiler failed.
+        OSError: the cache folder cannot be written.
+    """
+    keys = list(dict.fromkeys(stage_keys(config)))
+    hashes = {key: stage_hash(config, key, triu) for key in keys}
+    out: dict[StageKey, CompiledStage] = {}
+    todo: dict[StageKey, str] = {}
+    for key, h in hashes.items():
+        stored = _load(h)
+        if stored is None:
+            todo[key] = h
+        else:
+            out[key] = stored
+    if todo:
+        out.update(_compile(todo, config, sym, triu))
+    return {key: out[key] for key in keys}
