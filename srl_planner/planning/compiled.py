@@ -28,7 +28,7 @@ import casadi as ca
 
 from .oracle import ORACLE_NAMES
 
-__all__ = ["FLAGS", "compiler", "signature", "compile_functions"]
+__all__ = ["STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "compiler", "signature", "compile_functions"]
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
 FLAGS = ("-O0", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
