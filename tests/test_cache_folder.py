@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from srl_planner.core.cache_folder import MAX_SIZE_ENV, cache_dir, max_size_bytes, trim
+from srl_planner.core.cache_folder import MAX_SIZE_ENV, STALE_S, cache_dir, max_size_bytes, trim
 from srl_planner.core.errors import InputError
 from srl_planner.planning import cache
 from srl_planner.wearer import gain_cache
@@ -49,7 +49,7 @@ def test_the_size_bound_is_read_and_checked(monkeypatch):
     assert max_size_bytes() == int(cache.DEFAULT_MAX_MB * MiB)
     monkeypatch.setenv(MAX_SIZE_ENV, "0.5")
     assert max_size_bytes() == MiB // 2
-    for bad in ("0", "-3", "nan", "inf", "lots"):
+    for bad in ("0", "-3", "nan", "inf", "lots", "1e308"):  # 1e308 MiB: no finite number of bytes
         monkeypatch.setenv(MAX_SIZE_ENV, bad)
         with pytest.raises(InputError, match=rf"\${MAX_SIZE_ENV} = '{bad}' must be a size in MiB > 0"):
             max_size_bytes()
@@ -107,3 +107,38 @@ def test_storing_trims_and_loading_marks_an_entry_used(monkeypatch, tmp_path):
     monkeypatch.setenv(MAX_SIZE_ENV, "0.0001")
     assert cache.store_built("2" * 64, _tiny_built())  # written, kept, everything else removed
     assert [p.name.split(".")[0] for p in tmp_path.iterdir()] == ["2" * 64]
+
+
+def test_trim_touches_only_the_caches_files_and_what_a_killed_process_left(monkeypatch, tmp_path):
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    monkeypatch.setenv(MAX_SIZE_ENV, "0.001")
+    old = time.time() - 2 * STALE_S
+    foreign = [tmp_path / ("A" * 64 + ".casadi.json"), tmp_path / ("a" * 64 + ".tar.gz"), tmp_path / "notes.txt"]
+    for path in foreign:  # upper-case hex, an unknown kind, another name: not the cache's
+        path.write_bytes(b"\0" * MiB)
+        os.utime(path, (old, old))
+    stale_dir, fresh_dir = tmp_path / ".build-killed", tmp_path / ".build-running"
+    for folder in (stale_dir, fresh_dir):
+        folder.mkdir()
+        (folder / "stage.o").write_bytes(b"\0" * 100)
+    stale_tmp, fresh_tmp = tmp_path / ".tmp-killed.json", tmp_path / ".tmp-writing.json"
+    stale_tmp.write_bytes(b"x")
+    fresh_tmp.write_bytes(b"x")
+    for path in (stale_dir, stale_tmp):
+        os.utime(path, (old, old))
+    assert trim() == []
+    assert all(p.exists() for p in foreign) and fresh_dir.exists() and fresh_tmp.exists()
+    assert not stale_dir.exists() and not stale_tmp.exists()
+
+
+def test_an_invalid_bound_is_refused_by_the_planner_and_never_loses_a_write(monkeypatch, tmp_path):
+    from srl_planner import Arm
+    from srl_planner.planning import Planner
+
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    monkeypatch.setenv(MAX_SIZE_ENV, "abc")
+    with pytest.raises(InputError, match=MAX_SIZE_ENV):
+        Planner(Arm.default(), disk_cache=True)
+    Planner(Arm.default(), disk_cache=False)  # no disk cache: the bound does not matter
+    assert gain_cache.store("3" * 64, {"kp": 1.0}) and trim() == []  # written, and the folder left as it is
+    assert gain_cache.load("3" * 64) == {"kp": 1.0}

@@ -149,6 +149,50 @@ def test_a_broken_compiler_leaves_the_interpreted_solver_and_no_stage(folder, mo
     out = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(_press_hold(0.5))
     (built,) = cache.MEMORY.values()
     assert out.feasible and out.verification.passed and built.library is None
-    assert {
-        p for p in set(folder.iterdir()) - before if p.suffix in (".o", ".so") or p.name.startswith(".build-")
-    } == set()
+    new = set(folder.iterdir()) - before  # nor the interpreted stand-in under the compiled key: the next one compiles
+    assert not [p for p in new if p.suffix in (".o", ".so", ".json") or p.name.startswith(".build-")], new
+
+
+def test_the_structure_links_the_stages_it_loaded_even_if_their_files_go(folder, monkeypatch):
+    """Another process may trim the stage files between their load and the link: the link uses the checked bytes."""
+    from srl_planner.planning import builder
+
+    loaded = builder.compiled_stages
+
+    def then_trimmed(*args, **kwargs):
+        stages = loaded(*args, **kwargs)
+        for path in folder.iterdir():
+            if path.suffix == ".o" or path.name.endswith(".stage.json"):
+                path.unlink()
+        return stages
+
+    monkeypatch.setattr(builder, "compiled_stages", then_trimmed)
+    out = Planner(Arm.default(), knots_per_second=KPS, disk_cache=True, warm_start=False).solve(_press_hold(0.5))
+    (built,) = cache.MEMORY.values()
+    assert out.feasible and built.library is not None and built.library.exists()  # compiled, not the stand-in
+
+
+def test_processes_sharing_a_folder_compile_each_stage_once(tmp_path):
+    """Two processes building one structure at once on an empty folder: each stage is compiled by one of them."""
+    import os
+    import subprocess
+    import sys
+
+    log = tmp_path / "cc.log"
+    wrapper = tmp_path / "logging-cc"
+    wrapper.write_text(f'#!/bin/sh\necho "$@" >> {log}\nexec gcc "$@"\n')
+    wrapper.chmod(0o755)
+    code = (
+        "from srl_planner import Arm\n"
+        "from srl_planner.planning import Phase, PhaseKind, Planner, PlanningProblem\n"
+        "p = PlanningProblem((Phase(PhaseKind.REACH, 0.5),), 0.6, 0.1, 0.5, q_rest=(-1.0, 1.7))\n"
+        "planner = Planner(Arm.default(), knots_per_second=10.0, disk_cache=True)\n"
+        "assert planner.solve(p).feasible\n"
+    )
+    env = {**os.environ, "SRL_CACHE": str(tmp_path / "cache"), "CC": str(wrapper)}
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env) for _ in range(2)]
+    assert [proc.wait(timeout=300) for proc in procs] == [0, 0]
+    stage_compiles = [line for line in log.read_text().splitlines() if " -c " in f" {line} "]
+    objects = [line.split(" -o ")[1].split()[0].rsplit("/", 1)[1] for line in stage_compiles]
+    assert objects and len(objects) == len(set(objects)), stage_compiles  # none twice
+    assert len(list((tmp_path / "cache").glob("*.o"))) == len(objects)

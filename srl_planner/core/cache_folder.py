@@ -8,7 +8,8 @@ Size: after each write the folder is trimmed to ``$SRL_CACHE_MAX_MB`` MiB (defau
 :data:`DEFAULT_MAX_MB`), removing whole entries, least recently used first (a load marks its
 entry used, :func:`mark_used`), never the entry just written (:func:`trim`). A process still
 running on a removed library keeps it (the file lives on while it is open); a later load of a
-removed entry rebuilds it. Other files in the folder are neither counted nor touched.
+removed entry rebuilds it. Other files in the folder are neither counted nor touched, but for
+build folders and temporary files a killed process left (:data:`STALE_S`).
 
 This module imports nothing heavy, so the command line checks the settings before any work.
 """
@@ -17,14 +18,15 @@ from __future__ import annotations
 
 import math
 import os
-import string
+import shutil
+import time
 from pathlib import Path
 
 from .errors import InputError
 
 __all__ = [
-    "OFF_VALUES", "MAX_SIZE_ENV", "DEFAULT_MAX_MB", "enabled_by_default", "cache_dir", "max_size_bytes",
-    "mark_used", "trim",
+    "OFF_VALUES", "MAX_SIZE_ENV", "DEFAULT_MAX_MB", "KINDS", "STALE_S", "enabled_by_default", "cache_dir",
+    "max_size_bytes", "mark_used", "trim",
 ]  # fmt: skip
 
 OFF_VALUES = ("off", "0", "no", "false")
@@ -62,24 +64,30 @@ def max_size_bytes() -> int:
     """The cache folder's size bound: ``$SRL_CACHE_MAX_MB`` [MiB] if set, else :data:`DEFAULT_MAX_MB`.
 
     Raises:
-        InputError: ``$SRL_CACHE_MAX_MB`` is not a finite number > 0.
+        InputError: ``$SRL_CACHE_MAX_MB`` is not a finite number > 0 (in bytes too).
     """
     text = os.environ.get(MAX_SIZE_ENV, "").strip()
     if not text:
         return int(DEFAULT_MAX_MB * 2**20)
     try:
-        mb = float(text)
+        size = float(text) * 2**20
     except ValueError:
-        mb = math.nan
-    if not (math.isfinite(mb) and mb > 0.0):
+        size = math.nan
+    if not (math.isfinite(size) and size > 0.0):
         raise InputError(f"${MAX_SIZE_ENV} = {text!r} must be a size in MiB > 0 (default {DEFAULT_MAX_MB:g})")
-    return int(mb * 2**20)
+    return int(size)
+
+
+KINDS = ("casadi.json", "so", "o", "stage.json", "gains.json", "failed")
+"""The kinds of file an entry has: ``<key>.<kind>``."""
+STALE_S = 3600.0  # [s] a build folder or temporary file this old belongs to no running process (a killed one's)
+_HEX = frozenset("0123456789abcdef")
 
 
 def _entry_key(name: str) -> str | None:
-    """The key a cache file belongs to (``<64 hex digits>.<kind>``), or ``None`` (a temporary or foreign file)."""
-    key, dot, _ = name.partition(".")
-    return key if dot and len(key) == 64 and all(c in string.hexdigits for c in key) else None
+    """The key a cache file belongs to (``<64 lower-case hex digits>.<kind>``), or ``None`` (not the cache's)."""
+    key, dot, kind = name.partition(".")
+    return key if dot and kind in KINDS and len(key) == 64 and _HEX.issuperset(key) else None
 
 
 def mark_used(path: Path) -> None:
@@ -93,13 +101,24 @@ def mark_used(path: Path) -> None:
 def trim(keep: str | None = None) -> list[str]:
     """Remove the least recently used entries until the folder fits :func:`max_size_bytes`; never ``keep``.
 
-    Returns the removed keys. A folder that cannot be listed is left as it is.
+    Also removes build folders (``.build-*``) and temporary files (``.tmp-*``) older than
+    :data:`STALE_S`, left by a killed process. Returns the removed keys. A folder that cannot be
+    listed is left as it is; so is every folder while ``$SRL_CACHE_MAX_MB`` is invalid (the
+    command line and :class:`~srl_planner.planning.Planner` refuse it before any work, so a result
+    just written is never lost to it).
     """
-    limit = max_size_bytes()
+    try:
+        limit = max_size_bytes()
+    except InputError:
+        return []
     entries: dict[str, list[tuple[str, int, float]]] = {}
+    stale_before = time.time() - STALE_S
     try:
         with os.scandir(cache_dir()) as listing:
             for item in listing:
+                if item.name.startswith((".build-", ".tmp-")):
+                    _remove_stale(item, stale_before)
+                    continue
                 key = _entry_key(item.name)
                 if key is None or not item.is_file(follow_symlinks=False):
                     continue
@@ -121,3 +140,15 @@ def trim(keep: str | None = None) -> list[str]:
                 pass
         removed.append(key)
     return removed
+
+
+def _remove_stale(item: os.DirEntry, stale_before: float) -> None:
+    try:
+        if item.stat(follow_symlinks=False).st_mtime >= stale_before:
+            return  # another process may be writing it
+        if item.is_dir(follow_symlinks=False):
+            shutil.rmtree(item.path, ignore_errors=True)
+        else:
+            os.unlink(item.path)
+    except OSError:
+        pass

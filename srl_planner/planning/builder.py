@@ -45,15 +45,18 @@ def built_solver(
         log("building")
     t0 = time.perf_counter()
     built = cache.load_built(key) if disk_cache else None
-    if built is None and use_compiled(disk_cache):
+    compiling = built is None and use_compiled(disk_cache)
+    if compiling:
         built = _compile(config, solver, symbolic, options, key)
     if built is None:
         tr = build_transcription(config, symbolic)
         plugin, opts = solver_options(solver, relaxed=config.relaxed, equality=tr.lbg == tr.ubg, **options)
         nlpsol = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, tr.nlp, opts)
         built = cache.Built(nlpsol, plugin, tr.lbg, tr.ubg, tr.tau)
-    if disk_cache and not (built.from_disk and built.restored):
-        cache.store_built(key, built)  # also a solver set up again from its library (a moved folder)
+    # Stored: a solver built, or set up again from its library (a moved folder); never the interpreted
+    # stand-in for a compile that failed (the key names compiled functions; the next process compiles).
+    if disk_cache and not (built.from_disk and built.restored) and not (compiling and built.library is None):
+        cache.store_built(key, built)
     built.build_time_s = time.perf_counter() - t0
     cache.MEMORY[key] = built
     return built, False
@@ -71,7 +74,7 @@ def _compile(config: TranscriptionConfig, solver: SolverName, symbolic, options:
         fns, lbg, ubg = build_oracle(config, symbolic, solver.value, stages=lambda k: stages[k].local)
         plugin, opts = solver_options(solver, relaxed=config.relaxed, equality=lbg == ubg, **options)
         opts = compiled_options(opts)
-        compiled.compile_functions(fns, library, tuple(s.object_file for s in stages.values()))
+        compiled.compile_functions(fns, library, tuple(s.object_code for s in stages.values()))
         nlpsol = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, str(library), opts)
     except (OSError, RuntimeError):
         return None

@@ -64,10 +64,11 @@ def signature() -> str:
     return f"{found[1] if found else 'none'} {' '.join(STAGE_FLAGS)} / {' '.join(FLAGS)} casadi {ca.__version__}"
 
 
-def compile_functions(functions: dict[str, ca.Function], target: Path, objects: tuple[Path, ...] = ()) -> None:
+def compile_functions(functions: dict[str, ca.Function], target: Path, objects: tuple[bytes, ...] = ()) -> None:
     """Generate C for ``functions`` (:data:`.oracle.ORACLE_NAMES`) and compile it to ``target`` (atomically).
 
-    ``objects``: the compiled stages the functions call (:mod:`.stage_library`), linked in.
+    ``objects``: the object code of the compiled stages the functions call (:mod:`.stage_library`),
+    linked in.
 
     Raises:
         RuntimeError: no compiler, or the compiler failed (its first error line).
@@ -82,9 +83,12 @@ def compile_functions(functions: dict[str, ca.Function], target: Path, objects: 
             gen.add(functions[name])
         gen.generate(tmp + os.sep)
         so = Path(tmp) / "oracle.so"
+        linked = [Path(tmp) / f"stage_{i}.o" for i in range(len(objects))]
+        for path, code in zip(linked, objects, strict=True):
+            path.write_bytes(code)
         try:
             out = subprocess.run(
-                [found[0], *FLAGS, str(Path(tmp) / "oracle.c"), *map(str, objects), "-o", str(so), "-lm"],
+                [found[0], *FLAGS, str(Path(tmp) / "oracle.c"), *map(str, linked), "-o", str(so), "-lm"],
                 capture_output=True, text=True, timeout=TIMEOUT_S, check=False,
             )  # fmt: skip
         except (OSError, subprocess.SubprocessError) as exc:

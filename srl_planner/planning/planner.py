@@ -109,6 +109,8 @@ class Planner:
         self.linear_solver = linear_solver
         self.verbose = bool(verbose)
         self.disk_cache = cache.enabled_by_default() if disk_cache is None else bool(disk_cache)
+        if self.disk_cache:
+            cache.max_size_bytes()  # a bad $SRL_CACHE_MAX_MB is refused before any work
         self.log = log
         self.symbolic = SymbolicArm(arm)
         nominal = np.asarray(arm.torque_limit, dtype=float)

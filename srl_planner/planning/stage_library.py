@@ -16,17 +16,19 @@ The hash covers what a stage's code depends on: the arm's structure and design s
 relaxed problem, the cost weights, the stage key, IPOPT's upper-triangle Hessian, the compiler and
 flags, the CasADi version and the source of the modules that build it. A stage whose header, files
 or checksums do not match is compiled again, never linked. Missing stages compile side by side, at
-most :func:`~srl_planner.core.forked.available_workers` compilers at a time.
+most :func:`~srl_planner.core.forked.available_workers` compilers at a time; processes sharing the
+folder take turns at its stages (:func:`compiled_stages`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import subprocess
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import casadi as ca
@@ -46,10 +48,14 @@ FORMAT = "srl_planner-stage-1"
 
 @dataclass(frozen=True)
 class CompiledStage:
-    """One stage key's compiled functions: its :class:`~.oracle.LocalStage` of externals and its object file."""
+    """One stage key's compiled functions: its :class:`~.oracle.LocalStage` of externals and its object code.
+
+    ``object_code`` is the checked object file's bytes, read once: the structure's library links a
+    copy of them, so another process removing the file (its trim) cannot break that link.
+    """
 
     local: LocalStage
-    object_file: Path
+    object_code: bytes = field(repr=False)
     compiled_now: bool
 
 
@@ -87,7 +93,8 @@ def _load(h: str) -> CompiledStage | None:
         if payload is None:
             return None
         data = json.loads(payload)
-        if _sha256(obj) != data["object_sha256"] or _sha256(lib) != data["library_sha256"]:
+        code = obj.read_bytes()
+        if hashlib.sha256(code).hexdigest() != data["object_sha256"] or _sha256(lib) != data["library_sha256"]:
             raise ValueError("checksum mismatch")
         local = LocalStage(
             _externals(data["names"], lib),
@@ -106,7 +113,7 @@ def _load(h: str) -> CompiledStage | None:
     from ..core.cache_folder import mark_used
 
     mark_used(meta)
-    return CompiledStage(local, obj, compiled_now=False)
+    return CompiledStage(local, code, compiled_now=False)
 
 
 def _run_all(commands: list[list[str]]) -> None:
@@ -179,17 +186,21 @@ def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: 
                 "hess": [v.tolist() for v in local.hess],
                 "lb": local.lb.tolist(),
                 "ub": local.ub.tolist(),
-                "object_sha256": _sha256(obj),
+                "object_sha256": hashlib.sha256(code := obj.read_bytes()).hexdigest(),
                 "library_sha256": _sha256(lib),
             }
             write_payload(meta, FORMAT, h, json.dumps(data).encode())
             external = LocalStage(_externals(names, lib), local.jac, local.hess, local.lb, local.ub)
-            out[key] = CompiledStage(external, obj, compiled_now=True)
+            out[key] = CompiledStage(external, code, compiled_now=True)
     return out
 
 
 def compiled_stages(config: TranscriptionConfig, sym, triu: bool) -> dict[StageKey, CompiledStage]:
     """Every stage key of ``config`` compiled: loaded from the cache folder, or compiled now (and stored).
+
+    Processes sharing the folder take turns (a lock file, ``.stages.lock``): a stage another
+    process is compiling is loaded once it is stored, not compiled twice, and no process removes a
+    stage file another is writing.
 
     Raises:
         RuntimeError: no compiler, or the compiler failed.
@@ -198,13 +209,31 @@ def compiled_stages(config: TranscriptionConfig, sym, triu: bool) -> dict[StageK
     keys = list(dict.fromkeys(stage_keys(config)))
     hashes = {key: stage_hash(config, key, triu) for key in keys}
     out: dict[StageKey, CompiledStage] = {}
-    todo: dict[StageKey, str] = {}
-    for key, h in hashes.items():
-        stored = _load(h)
-        if stored is None:
-            todo[key] = h
-        else:
-            out[key] = stored
-    if todo:
-        out.update(_compile(todo, config, sym, triu))
+    with _turn(cache_dir()):
+        todo: dict[StageKey, str] = {}
+        for key, h in hashes.items():
+            stored = _load(h)
+            if stored is None:
+                todo[key] = h
+            else:
+                out[key] = stored
+        if todo:
+            out.update(_compile(todo, config, sym, triu))
     return {key: out[key] for key in keys}
+
+
+@contextlib.contextmanager
+def _turn(folder: Path):
+    """The calling process's turn at the folder's stages (an exclusive ``flock``; none where ``fcntl`` is missing)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".stages.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
