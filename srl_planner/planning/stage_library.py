@@ -34,9 +34,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..core.cache_folder import cache_dir
+from ..core.cache_folder import cache_dir, mark_used
 from ..core.checked_file import read_payload, write_payload
 from . import compiled
+from .cache import source_digest
 from .config import TranscriptionConfig
 from .oracle import LOCAL_KINDS, LocalStage, local_stage
 from .transcription import StageKey, stage_keys
@@ -61,8 +62,6 @@ class CompiledStage:
 
 def stage_hash(config: TranscriptionConfig, key: StageKey, triu: bool) -> str:
     """SHA-256 of everything the compiled functions of ``key`` in ``config`` depend on."""
-    from .cache import source_digest
-
     text = repr(
         (
             FORMAT, ca.__version__, source_digest(), compiled.signature(), config.arm_structure,
@@ -110,8 +109,6 @@ def _load(h: str) -> CompiledStage | None:
             except OSError:
                 pass
         return None
-    from ..core.cache_folder import mark_used
-
     mark_used(meta)
     return CompiledStage(local, code, compiled_now=False)
 
