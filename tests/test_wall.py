@@ -90,3 +90,29 @@ def test_a_time_span_violation_says_when_and_serialises():
     assert v.message().endswith("would need 0.02 m during t = 0.00-1.20 s (limit 0 m)")
     assert v.to_json()["time_span_s"] == [0.0, 1.2] and v.to_json()["time_s"] is None
     assert "time_span_s" not in Violation(Limit.REACH, "contact", 1.0, 0.9, 1.0, "m").to_json()
+
+
+def test_a_free_staircase_means_connected_as_the_labelling_says():
+    """The clearance screen's shortcut (a free 4-connected staircase) never calls connected what labelling would not."""
+    from scipy import ndimage
+
+    from srl_planner.planning.clearance import _connected, _staircase_free
+
+    rng = np.random.default_rng(11)
+    shortcut = 0
+    for trial in range(300):
+        shape = tuple(rng.integers(2, 40, size=2))
+        free = rng.random(shape) < rng.uniform(0.4, 0.95)
+        a = tuple(int(rng.integers(0, n)) for n in shape)
+        b = tuple(int(rng.integers(0, n)) for n in shape)
+        labels, _ = ndimage.label(free)
+        truth = bool(free[a] and free[b] and labels[a] == labels[b])
+        assert _connected(free, a, b) == truth, (trial, a, b)
+        if free[a] and free[b] and _staircase_free(free, a, b):
+            shortcut += 1
+            assert truth, (trial, a, b)
+    assert shortcut > 30  # the shortcut was taken often enough to be tested
+    diagonal = np.eye(12, dtype=bool)  # joined only corner to corner: not 4-connected
+    assert not _staircase_free(diagonal, (0, 0), (11, 11)) and not _connected(diagonal, (0, 0), (11, 11))
+    diagonal[1:, :-1] |= np.eye(11, dtype=bool)  # the staircase below the diagonal opened
+    assert _staircase_free(diagonal, (0, 0), (11, 11)) and _connected(diagonal, (0, 0), (11, 11))

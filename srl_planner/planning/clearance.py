@@ -9,7 +9,8 @@ from rest to the first contact posture; a release's return from the last
 contact posture to rest) must join its two postures by a path of such
 configurations. Whether one exists is decided on a grid of the joint ranges
 (:data:`GRID_STEP_RAD`) by labelling the connected free cells (4-connected,
-:func:`scipy.ndimage.label`):
+:func:`scipy.ndimage.label`; where the staircase of cells along the straight line between the two
+postures is free, they are connected and no labelling is needed):
 
 - A cell counts as free when ``depth`` at its centre is at most the Lipschitz
   bound of ``depth`` over half a cell (``|d depth/d q1| <= l1 + l2``,
@@ -36,7 +37,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from ..core.errors import ReachError
 from ..core.limits import Limit, Violation
@@ -135,8 +135,26 @@ def _grid(arm: Arm) -> _Grid:
 def _connected(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
     if not (free[a] and free[b]):
         return False
+    if _staircase_free(free, a, b):  # a free path in sight: connected, no labelling needed
+        return True
+    from scipy import ndimage  # the labelling: 60 ms of imports, only where the straight way is blocked
+
     labels, _ = ndimage.label(free)
     return bool(labels[a] == labels[b])
+
+
+def _staircase_free(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether the 4-connected staircase of cells along the straight line from ``a`` to ``b`` is free.
+
+    A sufficient condition for ``a`` and ``b`` to be connected (the cells form a 4-connected path).
+    """
+    n = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
+    t = np.linspace(0.0, 1.0, n + 1)
+    i = np.rint(a[0] + t * (b[0] - a[0])).astype(np.int64)
+    j = np.rint(a[1] + t * (b[1] - a[1])).astype(np.int64)
+    # Between consecutive cells that differ in both indices, the corner (new i, old j) joins them 4-wise.
+    corner_i, corner_j = i[1:], j[:-1]
+    return bool(np.all(free[i, j]) and np.all(free[corner_i, corner_j]))
 
 
 def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = True) -> Crossing | None:
@@ -163,6 +181,8 @@ def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = Tr
         mid = (lo + hi) / 2
         lo, hi = (lo, mid) if _connected(ends <= mid, a, b) else (mid, hi)
     # The bottleneck: the cells between the two thresholds next to both postures' sides at the lower one.
+    from scipy import ndimage
+
     labels, _ = ndimage.label(ends <= lo)
     band = (ends > lo) & (ends <= hi)
     near_a = ndimage.binary_dilation(labels == labels[a]) & band if labels[a] else band
