@@ -49,7 +49,7 @@ def test_the_size_bound_is_read_and_checked(monkeypatch):
     assert max_size_bytes() == int(cache.DEFAULT_MAX_MB * MiB)
     monkeypatch.setenv(MAX_SIZE_ENV, "0.5")
     assert max_size_bytes() == MiB // 2
-    for bad in ("0", "-3", "nan", "inf", "lots", "1e308"):  # 1e308 MiB: no finite number of bytes
+    for bad in ("0", "-3", "nan", "inf", "lots", "1e308", "1e-9"):  # 1e308: no finite byte count; 1e-9: under a byte
         monkeypatch.setenv(MAX_SIZE_ENV, bad)
         with pytest.raises(InputError, match=rf"\${MAX_SIZE_ENV} = '{bad}' must be a size in MiB > 0"):
             max_size_bytes()

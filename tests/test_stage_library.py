@@ -196,3 +196,35 @@ def test_processes_sharing_a_folder_compile_each_stage_once(tmp_path):
     objects = [line.split(" -o ")[1].split()[0].rsplit("/", 1)[1] for line in stage_compiles]
     assert objects and len(objects) == len(set(objects)), stage_compiles  # none twice
     assert len(list((tmp_path / "cache").glob("*.o"))) == len(objects)
+
+
+def test_a_turn_nests_and_never_waits_forever_for_a_stopped_process(tmp_path, monkeypatch):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from srl_planner.planning import stage_library
+
+    with stage_library._turn(tmp_path), stage_library._turn(tmp_path):  # the same process again: no wait
+        pass
+    holder = subprocess.Popen(
+        [sys.executable, "-c", (
+            "import fcntl, os, sys, time\n"
+            f"fd = os.open({str(tmp_path / '.stages.lock')!r}, os.O_RDONLY | os.O_CREAT, 0o666)\n"
+            "fcntl.flock(fd, fcntl.LOCK_EX)\nprint('held', flush=True)\ntime.sleep(60)\n"
+        )],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        os.kill(holder.pid, signal.SIGSTOP)  # holds the turn and never lets go
+        monkeypatch.setattr(stage_library, "TURN_WAIT_S", 0.5)
+        t0 = time.monotonic()
+        with stage_library._turn(tmp_path):
+            waited = time.monotonic() - t0
+        assert 0.5 <= waited < 5.0
+    finally:
+        holder.kill()
+        holder.wait()

@@ -64,7 +64,7 @@ def max_size_bytes() -> int:
     """The cache folder's size bound: ``$SRL_CACHE_MAX_MB`` [MiB] if set, else :data:`DEFAULT_MAX_MB`.
 
     Raises:
-        InputError: ``$SRL_CACHE_MAX_MB`` is not a finite number > 0 (in bytes too).
+        InputError: ``$SRL_CACHE_MAX_MB`` is not a finite number of MiB that is at least one byte.
     """
     text = os.environ.get(MAX_SIZE_ENV, "").strip()
     if not text:
@@ -73,7 +73,7 @@ def max_size_bytes() -> int:
         size = float(text) * 2**20
     except ValueError:
         size = math.nan
-    if not (math.isfinite(size) and size > 0.0):
+    if not (math.isfinite(size) and size >= 1.0):
         raise InputError(f"${MAX_SIZE_ENV} = {text!r} must be a size in MiB > 0 (default {DEFAULT_MAX_MB:g})")
     return int(size)
 

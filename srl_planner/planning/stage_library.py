@@ -28,6 +28,8 @@ import json
 import os
 import subprocess
 import tempfile
+import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -172,22 +174,25 @@ def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: 
         )
         _run_all([[found[0], "-shared", str(built(h, ".o")), "-o", str(built(h, ".so")), "-lm"] for h in todo.values()])
         for key, h in todo.items():
+            # Read and loaded from the build folder, then moved into place: a trim of the stored
+            # files (another process's) cannot take them from this build.
             meta, obj, lib = _files(h)
-            os.replace(built(h, ".o"), obj)
-            os.replace(built(h, ".so"), lib)
+            code = built(h, ".o").read_bytes()
             local = locals_[key]
             names = {kind: local.functions[kind].name() for kind in LOCAL_KINDS}
+            external = LocalStage(_externals(names, built(h, ".so")), local.jac, local.hess, local.lb, local.ub)
             data = {
                 "names": names,
                 "jac": [v.tolist() for v in local.jac],
                 "hess": [v.tolist() for v in local.hess],
                 "lb": local.lb.tolist(),
                 "ub": local.ub.tolist(),
-                "object_sha256": hashlib.sha256(code := obj.read_bytes()).hexdigest(),
-                "library_sha256": _sha256(lib),
+                "object_sha256": hashlib.sha256(code).hexdigest(),
+                "library_sha256": _sha256(built(h, ".so")),
             }
+            os.replace(built(h, ".o"), obj)
+            os.replace(built(h, ".so"), lib)
             write_payload(meta, FORMAT, h, json.dumps(data).encode())
-            external = LocalStage(_externals(names, lib), local.jac, local.hess, local.lb, local.ub)
             out[key] = CompiledStage(external, code, compiled_now=True)
     return out
 
@@ -195,9 +200,10 @@ def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: 
 def compiled_stages(config: TranscriptionConfig, sym, triu: bool) -> dict[StageKey, CompiledStage]:
     """Every stage key of ``config`` compiled: loaded from the cache folder, or compiled now (and stored).
 
-    Processes sharing the folder take turns (a lock file, ``.stages.lock``): a stage another
-    process is compiling is loaded once it is stored, not compiled twice, and no process removes a
-    stage file another is writing.
+    Processes sharing the folder take turns (a lock file, ``.stages.lock``, :func:`_turn`): a
+    stage another process is compiling is loaded once it is stored, not compiled twice. Another
+    process's trim (:func:`~srl_planner.core.cache_folder.trim`, which takes no turn) may remove
+    stored stage files at any time; a build never needs them again once loaded or compiled.
 
     Raises:
         RuntimeError: no compiler, or the compiler failed.
@@ -219,18 +225,49 @@ def compiled_stages(config: TranscriptionConfig, sym, triu: bool) -> dict[StageK
     return {key: out[key] for key in keys}
 
 
+_TURN_DEPTH = [0]  # this process's nesting of _turn: the lock is taken once
+_TURN_GUARD = threading.RLock()
+TURN_WAIT_S = compiled.TIMEOUT_S  # [s] longest wait for another process's turn; then go on without it
+
+
 @contextlib.contextmanager
 def _turn(folder: Path):
-    """The calling process's turn at the folder's stages (an exclusive ``flock``; none where ``fcntl`` is missing)."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
-        yield
-        return
-    folder.mkdir(parents=True, exist_ok=True)
-    with open(folder / ".stages.lock", "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+    """The calling process's turn at the folder's stages: an exclusive ``flock`` of ``.stages.lock``.
+
+    Re-entrant within a process. A turn another process holds longer than :data:`TURN_WAIT_S`
+    (a stopped process) is not waited for further: every stage file is written under a temporary
+    name and renamed, so going on without the turn can only compile a stage twice. None where
+    ``fcntl`` is missing (not POSIX).
+    """
+    with _TURN_GUARD:
+        if _TURN_DEPTH[0]:
+            _TURN_DEPTH[0] += 1
+            try:
+                yield
+            finally:
+                _TURN_DEPTH[0] -= 1
+            return
+        try:
+            import fcntl
+        except ImportError:
+            fcntl = None
+        fd = None
+        if fcntl is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(folder / ".stages.lock", os.O_RDONLY | os.O_CREAT, 0o666)  # flock needs no write access
+            deadline = time.monotonic() + TURN_WAIT_S
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() > deadline:
+                        break
+                    time.sleep(0.05)
+        _TURN_DEPTH[0] = 1
         try:
             yield
         finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+            _TURN_DEPTH[0] = 0
+            if fd is not None:
+                os.close(fd)  # releases the lock
