@@ -55,8 +55,9 @@ from ..core.cache_folder import (
 from ..core.checked_file import read_payload, write_payload
 
 __all__ = [
-    "Built", "enabled_by_default", "cache_dir", "cache_key", "library_path", "load_built", "store_built", "MEMORY",
-    "mark_failed", "has_failed", "OFF_VALUES", "MAX_SIZE_ENV", "DEFAULT_MAX_MB", "max_size_bytes", "trim", "mark_used",
+    "Built", "enabled_by_default", "cache_dir", "cache_key", "source_digest", "library_path", "load_built",
+    "store_built", "MEMORY", "mark_failed", "has_failed", "OFF_VALUES", "MAX_SIZE_ENV", "DEFAULT_MAX_MB",
+    "max_size_bytes", "trim", "mark_used",
 ]  # fmt: skip
 
 FORMAT = "srl_planner-built-3"
@@ -101,10 +102,6 @@ MEMORY: dict[str, Built] = {}  # this process's built solvers by key
 
 def source_digest() -> str:
     """SHA-256 of the source of the modules that build a solver (part of every key built from it)."""
-    return _source_digest()
-
-
-def _source_digest() -> str:
     here = Path(__file__).parent
     h = hashlib.sha256()
     for name in _SOURCES:
@@ -114,7 +111,7 @@ def _source_digest() -> str:
 
 def cache_key(config, plugin: str, options: dict) -> str:
     """SHA-256 of everything a built solver depends on."""
-    text = repr((FORMAT, ca.__version__, _source_digest(), config, plugin, sorted(options.items())))
+    text = repr((FORMAT, ca.__version__, source_digest(), config, plugin, sorted(options.items())))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
