@@ -14,7 +14,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["read_payload", "write_payload"]
+__all__ = ["read_payload", "write_payload", "sha256_file"]
 
 
 def read_payload(path: Path, fmt: str, key: str) -> bytes | None:
@@ -58,3 +58,8 @@ def write_payload(path: Path, fmt: str, key: str, payload: bytes) -> None:
         except OSError:
             pass
         raise
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 of the file at ``path`` (hex)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()

@@ -52,7 +52,7 @@ from ..core.cache_folder import (
     max_size_bytes,
     trim,
 )
-from ..core.checked_file import read_payload, write_payload
+from ..core.checked_file import read_payload, sha256_file, write_payload
 
 __all__ = [
     "Built", "enabled_by_default", "cache_dir", "cache_key", "source_digest", "library_path", "load_built",
@@ -124,16 +124,12 @@ def library_path(key: str) -> Path:
     return cache_dir() / f"{key}.so"
 
 
-def _sha256_file(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _solver(data: dict, name: str) -> tuple[ca.Function, Path | None, bool]:
     """(solver, its library or ``None``, whether it was restored from its serialisation)."""
     if "library" not in data:
         return ca.Function.deserialize(data["solver"]), None, True
     lib = cache_dir() / data["library"]
-    if _sha256_file(lib) != data["library_sha256"]:
+    if sha256_file(lib) != data["library_sha256"]:
         raise ValueError("library checksum mismatch")
     if data.get("library_path") == str(lib) and "solver" in data:  # the set-up solver on this very library
         try:
@@ -187,7 +183,7 @@ def store_built(key: str, built: Built) -> bool:
             "tau": built.tau.serialize(),
         }
         if built.library is not None:
-            data.update(library=built.library.name, library_sha256=_sha256_file(built.library), options=built.options)
+            data.update(library=built.library.name, library_sha256=sha256_file(built.library), options=built.options)
             data["library_path"] = str(built.library)  # the set-up solver loads its functions from this path
         data["solver"] = built.solver.serialize()
         write_payload(_path(key), FORMAT, key, json.dumps(data).encode())

@@ -28,7 +28,7 @@ import casadi as ca
 
 from .oracle import ORACLE_NAMES
 
-__all__ = ["STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "compiler", "signature", "compile_functions"]
+__all__ = ["STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "compiler", "signature", "compile_functions", "run_compilers"]
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
 FLAGS = ("-O0", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
@@ -86,14 +86,38 @@ def compile_functions(functions: dict[str, ca.Function], target: Path, objects: 
         linked = [Path(tmp) / f"stage_{i}.o" for i in range(len(objects))]
         for path, code in zip(linked, objects, strict=True):
             path.write_bytes(code)
-        try:
-            out = subprocess.run(
-                [found[0], *FLAGS, str(Path(tmp) / "oracle.c"), *map(str, linked), "-o", str(so), "-lm"],
-                capture_output=True, text=True, timeout=TIMEOUT_S, check=False,
-            )  # fmt: skip
-        except (OSError, subprocess.SubprocessError) as exc:
-            raise RuntimeError(f"C compiler failed: {exc}") from None
-        if out.returncode != 0 or not so.exists():
-            first = next((line for line in out.stderr.splitlines() if "error" in line), out.stderr[:200])
-            raise RuntimeError(f"C compiler failed: {first}")
+        run_compilers([[found[0], *FLAGS, str(Path(tmp) / "oracle.c"), *map(str, linked), "-o", str(so), "-lm"]])
+        if not so.exists():
+            raise RuntimeError("C compiler failed: no library written")
         os.replace(so, target)
+
+
+def run_compilers(commands: list[list[str]]) -> None:
+    """Run the compiler ``commands``, at most the available workers at a time.
+
+    Raises:
+        RuntimeError: a command could not start, timed out or failed (its first error line); the
+            others still running are stopped.
+    """
+    from ..core.forked import available_workers
+
+    width = max(1, available_workers())
+    for start in range(0, len(commands), width):
+        batch: list[subprocess.Popen] = []
+        try:
+            for cmd in commands[start : start + width]:
+                batch.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+            for proc in batch:
+                _, err = proc.communicate(timeout=TIMEOUT_S)
+                if proc.returncode != 0:
+                    first = next((line for line in err.splitlines() if "error" in line), err[:200])
+                    raise RuntimeError(f"C compiler failed: {first}")
+        except OSError as exc:
+            raise RuntimeError(f"C compiler failed: {exc}") from None
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"C compiler ran over {TIMEOUT_S:g} s") from None
+        finally:
+            for proc in batch:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()

@@ -16,8 +16,9 @@ The hash covers what a stage's code depends on: the arm's structure and design s
 relaxed problem, the cost weights, the stage key, IPOPT's upper-triangle Hessian, the compiler and
 flags, the CasADi version and the source of the modules that build it. A stage whose header, files
 or checksums do not match is compiled again, never linked. Missing stages compile side by side, at
-most :func:`~srl_planner.core.forked.available_workers` compilers at a time; processes sharing the
-folder take turns at its stages (:func:`compiled_stages`).
+most :func:`~srl_planner.core.forked.available_workers` compilers at a time
+(:func:`.compiled.run_compilers`); processes sharing the folder take turns at its stages
+(:func:`compiled_stages`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import contextlib
 import hashlib
 import json
 import os
-import subprocess
 import tempfile
 import threading
 import time
@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.cache_folder import cache_dir, mark_used
-from ..core.checked_file import read_payload, write_payload
+from ..core.checked_file import read_payload, sha256_file, write_payload
 from . import compiled
 from .cache import source_digest
 from .config import TranscriptionConfig
@@ -78,10 +78,6 @@ def _files(h: str) -> tuple[Path, Path, Path]:
     return folder / f"{h}.stage.json", folder / f"{h}.o", folder / f"{h}.so"
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _externals(names: dict[str, str], library: Path) -> dict[str, ca.Function]:
     return {kind: ca.external(names[kind], str(library)) for kind in LOCAL_KINDS}
 
@@ -95,7 +91,7 @@ def _load(h: str) -> CompiledStage | None:
             return None
         data = json.loads(payload)
         code = obj.read_bytes()
-        if hashlib.sha256(code).hexdigest() != data["object_sha256"] or _sha256(lib) != data["library_sha256"]:
+        if hashlib.sha256(code).hexdigest() != data["object_sha256"] or sha256_file(lib) != data["library_sha256"]:
             raise ValueError("checksum mismatch")
         local = LocalStage(
             _externals(data["names"], lib),
@@ -113,37 +109,6 @@ def _load(h: str) -> CompiledStage | None:
         return None
     mark_used(meta)
     return CompiledStage(local, code, compiled_now=False)
-
-
-def _run_all(commands: list[list[str]]) -> None:
-    """Run the compiler ``commands``, at most the available workers at a time.
-
-    Raises:
-        RuntimeError: a command could not start, timed out or failed (its first error line); the
-            others still running are stopped.
-    """
-    from ..core.forked import available_workers
-
-    width = max(1, available_workers())
-    for start in range(0, len(commands), width):
-        batch: list[subprocess.Popen] = []
-        try:
-            for cmd in commands[start : start + width]:
-                batch.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
-            for proc in batch:
-                _, err = proc.communicate(timeout=compiled.TIMEOUT_S)
-                if proc.returncode != 0:
-                    first = next((line for line in err.splitlines() if "error" in line), err[:200])
-                    raise RuntimeError(f"C compiler failed: {first}")
-        except OSError as exc:
-            raise RuntimeError(f"C compiler failed: {exc}") from None
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"C compiler ran over {compiled.TIMEOUT_S:g} s") from None
-        finally:
-            for proc in batch:
-                if proc.poll() is None:
-                    proc.kill()
-                    proc.communicate()
 
 
 def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: bool) -> dict[StageKey, CompiledStage]:
@@ -166,13 +131,15 @@ def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: 
             for kind in LOCAL_KINDS:
                 gen.add(local.functions[kind])
             gen.generate(tmp + os.sep)
-        _run_all(
+        compiled.run_compilers(
             [
                 [found[0], *compiled.STAGE_FLAGS, "-c", str(built(h, ".c")), "-o", str(built(h, ".o"))]
                 for h in todo.values()
             ]
         )
-        _run_all([[found[0], "-shared", str(built(h, ".o")), "-o", str(built(h, ".so")), "-lm"] for h in todo.values()])
+        compiled.run_compilers(
+            [[found[0], "-shared", str(built(h, ".o")), "-o", str(built(h, ".so")), "-lm"] for h in todo.values()]
+        )
         for key, h in todo.items():
             # Read and loaded from the build folder, then moved into place: a trim of the stored
             # files (another process's) cannot take them from this build.
@@ -188,7 +155,7 @@ def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: 
                 "lb": local.lb.tolist(),
                 "ub": local.ub.tolist(),
                 "object_sha256": hashlib.sha256(code).hexdigest(),
-                "library_sha256": _sha256(built(h, ".so")),
+                "library_sha256": sha256_file(built(h, ".so")),
             }
             os.replace(built(h, ".o"), obj)
             os.replace(built(h, ".so"), lib)
