@@ -3,10 +3,12 @@
 Two kinds of code, compiled apart. The per-knot derivatives of each stage key (sizes independent of
 the horizon) are compiled once per machine with ``gcc -O1`` (:data:`STAGE_FLAGS`) and kept as object
 files (:mod:`.stage_library`). A structure's own C is its horizon's assembly: the maps calling the
-stages, the scatters and their constant index data (1.5 MB of C for the 730-interval panel hold),
-compiled with ``gcc -O0`` (:data:`FLAGS`) into one library with the stages' objects linked in:
-0.4 s, where the whole at ``-O1`` took 2.9 s; ``-O1`` on the assembly solved no faster (the 451-knot
-panel: 85 and 87 ms). The solver then loads the shared library by name
+stages, the scatters and their constant index data, compiled with ``gcc -O0`` (:data:`FLAGS`) into
+one library with the stages' objects linked in (the whole at ``-O1`` took 2.9 s; ``-O1`` on the
+assembly solved no faster: the 451-knot panel, 85 and 87 ms). The index data is most of that C
+(177 000 integers of 1.25 MB for the 730-interval panel hold) and parsing it most of the compile:
+on Linux it goes into the library as bytes instead (:func:`_index_data_apart`), and the assembly
+compiles in 0.22-0.29 s instead of 0.41-0.47 s. The solver then loads the shared library by name
 (``nlpsol(name, plugin, "<file>.so")``), in milliseconds.
 
 The compiler is ``$CC`` or ``gcc`` (or ``cc``) on the ``PATH``; :func:`compiler` is ``None`` when
@@ -19,12 +21,17 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import shutil
 import subprocess
+import sys
 import tempfile
+import time
+import typing
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from .oracle import ORACLE_NAMES
 
@@ -78,22 +85,90 @@ def compile_functions(functions: dict[str, ca.Function], target: Path, objects: 
         raise RuntimeError("no C compiler")
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
-        gen = ca.CodeGenerator("oracle.c", {"with_header": False})
+        gen = ca.CodeGenerator("oracle.c", {"with_header": False, "verbose": False})  # no comment per operation
         for name in ORACLE_NAMES:
             gen.add(functions[name])
         gen.generate(tmp + os.sep)
+        source = Path(tmp) / "oracle.c"
         so = Path(tmp) / "oracle.so"
         linked = [Path(tmp) / f"stage_{i}.o" for i in range(len(objects))]
         for path, code in zip(linked, objects, strict=True):
             path.write_bytes(code)
-        run_compilers([[found[0], *FLAGS, str(Path(tmp) / "oracle.c"), *map(str, linked), "-o", str(so), "-lm"]])
+        data = _index_data_apart(source) if _DATA_APART[0] else None
+
+        def command(*sources: Path) -> list[str]:
+            return [found[0], *FLAGS, *map(str, sources), *map(str, linked), "-o", str(so), "-lm"]
+
+        try:
+            run_compilers([command(source, data) if data else command(source)])
+        except RuntimeError:
+            if data is None:
+                raise
+            _DATA_APART[0] = False  # an assembler without GNU directives: the plain C from now on
+            source.write_text(source.with_suffix(".orig").read_text())
+            run_compilers([command(source)])
         if not so.exists():
             raise RuntimeError("C compiler failed: no library written")
         os.replace(so, target)
 
 
+_DATA_APART = [sys.platform.startswith("linux")]  # ELF targets with the GNU assembler's .incbin
+_ARRAY = re.compile(r"static const casadi_int (casadi_s\d+)\[(\d+)\] = \s*\{([^}]*)\};")
+_LARGE = 256  # entries: smaller arrays stay in the C
+
+
+def _index_data_apart(source: Path) -> Path | None:
+    """Move the large constant index arrays of the generated C into a binary file; the assembler file that holds it.
+
+    The assembly's index data (sparsity patterns, scatter indices: 177 000 integers for the 730-interval
+    panel hold) is most of its C, and parsing it most of the compile. Each array larger than
+    :data:`_LARGE` entries becomes an ``extern`` declaration in the C, and its values (``casadi_int``,
+    the native 64-bit integer of the generated code) are included byte for byte by ``.incbin`` in a
+    small assembler file compiled with it: the same values, none of the parsing. ``None`` when the C
+    has no large array. The original C is kept beside it (``.orig``) for the plain fallback.
+    """
+    text = source.read_text()
+    if "#define casadi_int long long int" not in text:  # another integer type: the values stay in the C
+        return None
+    blob = bytearray()
+    symbols: list[tuple[str, int, int]] = []
+
+    def apart(match: re.Match) -> str:
+        name, size = match.group(1), int(match.group(2))
+        if size < _LARGE:
+            return match.group(0)
+        values = np.array([int(v) for v in match.group(3).split(",")], dtype=np.int64)
+        if values.size != size:
+            return match.group(0)
+        symbol = f"srl_data_{name}"
+        symbols.append((symbol, len(blob), values.nbytes))
+        blob.extend(values.tobytes())
+        return (
+            f'extern const casadi_int {symbol}[{size}] __attribute__((visibility("hidden")));\n'
+            f"#undef {name}\n#define {name} {symbol}"
+        )
+
+    rewritten = _ARRAY.sub(apart, text)
+    if not symbols:
+        return None
+    binary = source.with_suffix(".bin")
+    binary.write_bytes(bytes(blob))
+    lines = ["\t.section .rodata", "\t.balign 8"]
+    for symbol, offset, size in symbols:
+        lines += [
+            f"\t.globl {symbol}", f"\t.hidden {symbol}", f"\t.type {symbol}, %object", f"\t.size {symbol}, {size}",
+            f"{symbol}:", f'\t.incbin "{binary}", {offset}, {size}',
+        ]  # fmt: skip
+    lines.append('\t.section .note.GNU-stack,"",%progbits')
+    assembly = source.with_name("index_data.s")
+    assembly.write_text("\n".join(lines) + "\n")
+    source.with_suffix(".orig").write_text(text)
+    source.write_text(rewritten)
+    return assembly
+
+
 def run_compilers(commands: list[list[str]]) -> None:
-    """Run the compiler ``commands``, at most the available workers at a time.
+    """Run the compiler ``commands``, at most the available workers at a time (the next starts as one ends).
 
     Raises:
         RuntimeError: a command could not start, timed out or failed (its first error line); the
@@ -102,22 +177,37 @@ def run_compilers(commands: list[list[str]]) -> None:
     from ..core.forked import available_workers
 
     width = max(1, available_workers())
-    for start in range(0, len(commands), width):
-        batch: list[subprocess.Popen] = []
-        try:
-            for cmd in commands[start : start + width]:
-                batch.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
-            for proc in batch:
-                _, err = proc.communicate(timeout=TIMEOUT_S)
-                if proc.returncode != 0:
-                    first = next((line for line in err.splitlines() if "error" in line), err[:200])
-                    raise RuntimeError(f"C compiler failed: {first}")
-        except OSError as exc:
-            raise RuntimeError(f"C compiler failed: {exc}") from None
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"C compiler ran over {TIMEOUT_S:g} s") from None
-        finally:
-            for proc in batch:
-                if proc.poll() is None:
-                    proc.kill()
-                    proc.communicate()
+    waiting = list(commands)
+    running: list[tuple[subprocess.Popen, float, typing.IO]] = []  # stderr to a file: never a full pipe
+    try:
+        while waiting or running:
+            while waiting and len(running) < width:
+                err = tempfile.TemporaryFile(mode="w+")
+                try:
+                    proc = subprocess.Popen(waiting.pop(0), stdout=subprocess.DEVNULL, stderr=err, text=True)
+                except BaseException:
+                    err.close()
+                    raise
+                running.append((proc, time.monotonic() + TIMEOUT_S, err))
+            done = next((r for r in running if r[0].poll() is not None), None)
+            if done is None:
+                if any(time.monotonic() > deadline for _, deadline, _ in running):
+                    raise RuntimeError(f"C compiler ran over {TIMEOUT_S:g} s")
+                time.sleep(0.005)
+                continue
+            running.remove(done)
+            proc, _, err = done
+            with err:
+                err.seek(0)
+                text = err.read()
+            if proc.returncode != 0:
+                first = next((line for line in text.splitlines() if "error" in line), text[:200])
+                raise RuntimeError(f"C compiler failed: {first}")
+    except OSError as exc:
+        raise RuntimeError(f"C compiler failed: {exc}") from None
+    finally:
+        for proc, _, err in running:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            err.close()

@@ -1,0 +1,118 @@
+"""The compiler runner and the assembly's index data (srl_planner.planning.compiled)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from srl_planner.planning import compiled
+
+pytestmark = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler: nothing is compiled")
+
+
+def _python(code: str) -> list[str]:
+    return [sys.executable, "-c", code]
+
+
+def test_commands_run_side_by_side_and_the_next_starts_when_one_ends(tmp_path, monkeypatch):
+    """Two workers, one long and three short jobs: the short ones run one after another beside the long one."""
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    log = tmp_path / "log"
+    job = (
+        "import sys, time; open({log!r}, 'a').write('%s %r\\n' % (sys.argv[1], time.time()));"
+        " time.sleep(float(sys.argv[2]))"
+    )
+    commands = [[*_python(job.format(log=str(log))), name, seconds] for name, seconds in
+                (("long", "2.0"), ("a", "0.2"), ("b", "0.2"), ("c", "0.2"))]  # fmt: skip
+    compiled.run_compilers(commands)
+    started = {name: float(t) for name, t in (line.split() for line in log.read_text().splitlines())}
+    assert sorted(started) == ["a", "b", "c", "long"]
+    # in pairs, c would wait for the long job (2 s); rolling, it starts after a and b (0.2 s each)
+    assert started["c"] - started["long"] < 1.5, started
+
+
+def test_a_failing_command_names_its_error_and_stops_the_others(tmp_path, monkeypatch):
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    marker = tmp_path / "finished"
+    slow = _python(f"import time; time.sleep(3); open({str(marker)!r}, 'w')")
+    failing = _python("import sys; sys.stderr.write('x.c:1: error: no such thing\\n'); sys.exit(1)")
+    t0 = time.perf_counter()
+    with pytest.raises(RuntimeError, match="C compiler failed: x.c:1: error: no such thing"):
+        compiled.run_compilers([slow, failing])
+    assert time.perf_counter() - t0 < 2.5
+    time.sleep(0.1)
+    assert not marker.exists()  # the slow one was stopped
+
+
+def test_a_compiler_writing_more_than_a_pipe_holds_does_not_block(monkeypatch):
+    """1 MB of warnings on stderr (a pipe holds 64 KB): the command still finishes and is read."""
+    monkeypatch.setenv("SRL_WORKERS", "1")
+    loud = _python("import sys; sys.stderr.write('warning: w\\n' * 100000)")
+    t0 = time.perf_counter()
+    compiled.run_compilers([loud, loud])
+    assert time.perf_counter() - t0 < 30.0
+
+
+def test_a_compiler_over_its_time_is_stopped(monkeypatch):
+    monkeypatch.setattr(compiled, "TIMEOUT_S", 0.3)
+    t0 = time.perf_counter()
+    with pytest.raises(RuntimeError, match="ran over 0.3 s"):
+        compiled.run_compilers([_python("import time; time.sleep(20)")])
+    assert time.perf_counter() - t0 < 5.0
+
+
+def _functions():
+    """Functions shaped like the oracle's assembly: little code, large index data (a scatter and its Jacobian)."""
+    n = 5000
+    perm = np.random.default_rng(1).permutation(n)
+    X, P = ca.MX.sym("x", n), ca.MX.sym("p", 2)
+    y = X[perm.tolist()] * P[0] - P[1] * X
+    return {
+        "nlp_f": ca.Function("nlp_f", [X, P], [ca.sumsqr(y)]),
+        "nlp_g": ca.Function("nlp_g", [X, P], [y]),
+        "nlp_jac_g": ca.Function("nlp_jac_g", [X, P], [ca.jacobian(y, X)]),
+    }, n
+
+
+@pytest.mark.parametrize("data_apart", [True, False])
+def test_the_library_with_its_index_data_apart_equals_the_functions(tmp_path, monkeypatch, data_apart):
+    """The values of the compiled library equal CasADi's own evaluation, with the index data apart or in the C."""
+    functions, n = _functions()
+    monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
+    monkeypatch.setattr(compiled, "_DATA_APART", [data_apart])
+    seen = []
+    apart = compiled._index_data_apart
+    monkeypatch.setattr(compiled, "_index_data_apart", lambda src: seen.append(out := apart(src)) or out)
+    target = tmp_path / "lib.so"
+    compiled.compile_functions(functions, target)
+    assert bool(seen and seen[0] is not None) == data_apart  # the large arrays went apart (or stayed)
+    rng = np.random.default_rng(3)
+    x, p = rng.normal(size=n), rng.normal(size=2)
+    for name, fn in functions.items():
+        lib = ca.external(name, str(target))
+        ours, theirs = lib(x, p), fn(x, p)
+        assert ours.sparsity() == theirs.sparsity()
+        np.testing.assert_array_equal(np.array(ours.nonzeros()), np.array(theirs.nonzeros()))
+
+
+def test_an_assembler_refusing_the_index_data_falls_back_to_the_plain_c(tmp_path, monkeypatch):
+    functions, n = _functions()
+    monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
+    monkeypatch.setattr(compiled, "_DATA_APART", [True])
+    apart = compiled._index_data_apart
+
+    def broken(source):
+        assembly = apart(source)
+        assembly.write_text(assembly.read_text() + "\tnot_an_instruction\n")
+        return assembly
+
+    monkeypatch.setattr(compiled, "_index_data_apart", broken)
+    target = tmp_path / "lib.so"
+    compiled.compile_functions(functions, target)
+    assert compiled._DATA_APART == [False]  # not tried again in this process
+    x, p = np.linspace(-1, 1, n), np.array([0.5, -2.0])
+    np.testing.assert_array_equal(np.array(ca.external("nlp_g", str(target))(x, p)), np.array(functions["nlp_g"](x, p)))
