@@ -2,7 +2,7 @@ import os
 
 # The suite builds its solvers in memory: no state from an earlier run (or the user's cache folder)
 # can change a result, and a fresh clone does not compile every structure first. The tests of the
-# disk cache name their own folder.
+# disk cache, and the task library (``library``), name their own folder, empty at the start.
 os.environ["SRL_CACHE"] = "off"
 
 from dataclasses import dataclass
@@ -11,6 +11,28 @@ import numpy as np
 import pytest
 
 from srl_planner import Arm
+
+# [s] the heaviest files' share of a run (`pytest --durations=0`, summed per file, 2 workers). They are
+# handed out first and the rest after, in file order: the longest-first order keeps the two workers'
+# loads within a short file of each other (in xdist's own order, by number of tests, the browser and
+# viewer files came last and one worker ran on alone for 15-20 s).
+_FILE_SECONDS = {
+    "test_regression.py": 26, "test_tracking.py": 20, "test_viz.py": 16, "test_examples.py": 16,
+    "test_stage_library.py": 15, "test_planner_build.py": 14, "test_viz_browser.py": 14,
+    "test_cli_plan.py": 11, "test_allocation.py": 11, "test_actuator_cli.py": 9, "test_mpc.py": 7,
+    "test_planner.py": 6, "test_hostile.py": 5, "test_force_control.py": 5,
+}  # fmt: skip
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False  # keep the order below
+
+
+def pytest_collection_modifyitems(config, items):
+    """Heaviest files first (:data:`_FILE_SECONDS`), each file's tests in their own order."""
+    rank = {id(item): (-_FILE_SECONDS.get(item.path.name, 0), i) for i, item in enumerate(items)}
+    items.sort(key=lambda item: rank[id(item)])
 
 
 @pytest.fixture(scope="session")
@@ -45,21 +67,32 @@ class PlannedLibrary:
 
 
 @pytest.fixture(scope="session")
-def library() -> PlannedLibrary:
-    """Every task of ``tasks/`` planned once per test session by one :class:`Pipeline`.
+def library_cache(tmp_path_factory):
+    """The library's own cache folder, empty at the start of the session (the user's default path:
+    compiled functions where a C compiler exists)."""
+    return tmp_path_factory.mktemp("library-cache")
+
+
+@pytest.fixture(scope="session")
+def library(library_cache) -> PlannedLibrary:
+    """Every task of ``tasks/`` planned once per test session by one :class:`Pipeline`, as a user's
+    ``srl-plan`` plans it: with the disk cache (:func:`library_cache`), so on compiled functions.
 
     With ``pytest -n 2 --dist loadfile`` each worker is its own session, so the tests that
-    use it live in one file (``tests/test_regression.py``) and the library is planned once.
+    use it live in one file (``tests/test_regression.py``, which keeps ``$SRL_CACHE`` on the
+    library's folder while it runs) and the library is planned once.
     """
     from srl_planner.pipeline import Pipeline
     from srl_planner.tasks import load_task, task_files
 
-    pipeline = Pipeline()
-    files, results = {}, {}
-    for path in task_files():
-        task = load_task(path)
-        files[task.name] = path
-        results[task.name] = pipeline.plan(task)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SRL_CACHE", str(library_cache))
+        pipeline = Pipeline()
+        files, results = {}, {}
+        for path in task_files():
+            task = load_task(path)
+            files[task.name] = path
+            results[task.name] = pipeline.plan(task)
     return PlannedLibrary(pipeline=pipeline, files=files, results=results)
 
 

@@ -27,6 +27,15 @@ from srl_planner.pipeline import problem_from_task
 from srl_planner.report import limit_names
 from srl_planner.tasks import task_files
 
+
+@pytest.fixture(scope="module", autouse=True)
+def _library_cache(library_cache):
+    """The library's cache folder while this module's tests plan with its pipeline."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SRL_CACHE", str(library_cache))
+        yield
+
+
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "peaks.json").read_text())
 TASKS = [p.stem for p in task_files()]
 G_M_S2 = 9.81  # [m/s²] gravity of the arm's Pinocchio model (Pinocchio's default; the URDF sets none)
