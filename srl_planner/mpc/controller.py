@@ -209,16 +209,16 @@ class MpcController:
         self._sent = None
         if not observer.lines.compliant:
             return observer.clutch_N.copy()
-        return np.r_[observer.line_states(), observer.clutch_N]
+        return np.concatenate((observer.line_states(), observer.clutch_N))
 
     # -- the tick ---------------------------------------------------------------------------
     def joint_torque_demand(self, measurement) -> np.ndarray:
         """(2,) joint torque demand [N·m] for this tick."""
         t = float(measurement.t_s)
         ref = self.model.reference(t)
-        dx0 = np.r_[
-            np.asarray(measurement.q, dtype=float) - ref[0:2], np.asarray(measurement.v, dtype=float) - ref[2:4]
-        ]
+        dx0 = np.concatenate(
+            (np.asarray(measurement.q, dtype=float) - ref[0:2], np.asarray(measurement.v, dtype=float) - ref[2:4])
+        )
         dm = np.asarray(measurement.mount_offset_m, dtype=float) - ref[6:8]
         dmd = np.asarray(measurement.mount_velocity_m_s, dtype=float) - ref[8:10]
         dma = np.asarray(measurement.mount_acceleration_m_s2, dtype=float) - ref[10:12]
@@ -269,9 +269,9 @@ class MpcController:
             self._last_t = t
             return
         d = np.zeros(ND)
-        d[0:4] = np.r_[dm, dmd]
+        d[0:2], d[2:4] = dm, dmd
         _, force_residual = nonlinear_residual(plan, j, dx0, d, force_only=True)
-        modelled = ref[4] + plan.force_x[j, 0] @ dx0 + plan.force_d[j, 0, :4] @ np.r_[dm, dmd] + force_residual[0]
+        modelled = ref[4] + plan.force_x[j, 0] @ dx0 + plan.force_d[j, 0, :4] @ d[0:4] + force_residual[0]
         step = 0.0 if self._last_t is None else max(t - self._last_t, 0.0)
         gain = 1.0 if self._last_t is None else -np.expm1(-step / tc)
         self._bias_N += gain * ((force_N - modelled) - self._bias_N)

@@ -382,7 +382,8 @@ def nonlinear_residual(
     p_ref = arm.data.oMf[arm.ee_frame_id].translation[_PLANE].copy()
     J_ref = _ee_jacobian(arm, q_ref)
     force = plan.force[index] + K @ (p - p_ref + d[0:2]) + D @ (J @ v - J_ref @ v_ref + d[2:4])
-    d_lin = np.r_[d[:6], 0.0, 0.0, 0.0]
+    d_lin = np.zeros(ND)
+    d_lin[:6] = d[:6]
     linear_force = plan.force[index] + plan.force_x[index] @ dx + plan.force_d[index] @ d_lin
     if force_only:
         return None, force - linear_force
