@@ -116,3 +116,22 @@ def test_an_assembler_refusing_the_index_data_falls_back_to_the_plain_c(tmp_path
     assert compiled._DATA_APART == [False]  # not tried again in this process
     x, p = np.linspace(-1, 1, n), np.array([0.5, -2.0])
     np.testing.assert_array_equal(np.array(ca.external("nlp_g", str(target))(x, p)), np.array(functions["nlp_g"](x, p)))
+
+
+def test_a_stopped_command_takes_the_programs_it_started_with_it(tmp_path, monkeypatch):
+    """A compiler driver's own programs (cc1, as, ld) stop with it: nothing runs on once a command failed."""
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    started, finished = tmp_path / "started", tmp_path / "finished"
+    child = f"import time; time.sleep(0.3); open({str(finished)!r}, 'w')"
+    driver = _python(
+        f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {child!r}]);"
+        f" open({str(started)!r}, 'w'); time.sleep(20)"
+    )
+    failing = _python(
+        f"import os, sys, time\nwhile not os.path.exists({str(started)!r}): time.sleep(0.01)\nsys.exit(1)"
+    )
+    with pytest.raises(RuntimeError, match="C compiler failed"):
+        compiled.run_compilers([driver, failing])
+    assert started.exists()
+    time.sleep(0.5)
+    assert not finished.exists()  # the driver's child was stopped too

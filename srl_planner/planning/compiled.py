@@ -23,6 +23,7 @@ import functools
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -184,7 +185,9 @@ def run_compilers(commands: list[list[str]]) -> None:
             while waiting and len(running) < width:
                 err = tempfile.TemporaryFile(mode="w+")
                 try:
-                    proc = subprocess.Popen(waiting.pop(0), stdout=subprocess.DEVNULL, stderr=err, text=True)
+                    proc = subprocess.Popen(
+                        waiting.pop(0), stdout=subprocess.DEVNULL, stderr=err, text=True, start_new_session=_GROUPS
+                    )
                 except BaseException:
                     err.close()
                     raise
@@ -208,6 +211,20 @@ def run_compilers(commands: list[list[str]]) -> None:
     finally:
         for proc, _, err in running:
             if proc.poll() is None:
-                proc.kill()
+                _kill(proc)
             proc.wait()
             err.close()
+
+
+_GROUPS = hasattr(os, "killpg")  # POSIX: each command in its own process group, stopped with its children
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    """Stop a running command and the programs it started (the compiler driver's ``cc1``, ``as``, ``ld``)."""
+    if _GROUPS:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # not yet waited for: its id is still its group's
+            return
+        except OSError:
+            pass
+    proc.kill()
