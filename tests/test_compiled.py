@@ -135,3 +135,58 @@ def test_a_stopped_command_takes_the_programs_it_started_with_it(tmp_path, monke
     assert started.exists()
     time.sleep(0.5)
     assert not finished.exists()  # the driver's child was stopped too
+
+
+def _source(tmp_path, arrays: str):
+    source = tmp_path / "oracle.c"
+    source.write_text("#ifndef casadi_int\n#define casadi_int long long int\n#endif\n" + arrays)
+    return source
+
+
+def test_index_data_in_another_spelling_stays_in_the_c(tmp_path):
+    """Only plain decimal initialisers go apart; a trailing comma, a suffix or hex stays as CasADi wrote it."""
+    values = ", ".join(map(str, range(-1, 299)))
+    odd = [
+        f"static const casadi_int casadi_s1[300] = \n  {{{values}, }};",
+        "static const casadi_int casadi_s2[300] = {" + ", ".join(["1LL"] * 300) + "};",
+        "static const casadi_int casadi_s3[300] = {" + ", ".join(["0x10"] * 300) + "};",
+    ]
+    source = _source(tmp_path, f"static const casadi_int casadi_s0[300] = \n  {{{values}}};\n" + "\n".join(odd) + "\n")
+    assert compiled._index_data_apart(source) is not None
+    text = source.read_text()
+    assert "#define casadi_s0 srl_data_casadi_s0" in text and all(line in text for line in odd)
+    data = np.frombuffer(source.with_suffix(".bin").read_bytes(), dtype=np.int64)
+    np.testing.assert_array_equal(data, np.arange(-1, 299))
+
+
+def _small_functions():
+    n = 300  # its Jacobian's sparsity: 902 integers, apart
+    perm = np.random.default_rng(1).permutation(n)
+    X, P = ca.MX.sym("x", n), ca.MX.sym("p", 2)
+    y = X[perm.tolist()] * P[0] - P[1] * X
+    return {
+        "nlp_g": ca.Function("nlp_g", [X, P], [y]),
+        "nlp_jac_g": ca.Function("nlp_jac_g", [X, P], [ca.jacobian(y, X)]),
+    }
+
+
+def test_index_data_apart_in_a_folder_whose_name_needs_quoting(tmp_path, monkeypatch):
+    functions = _small_functions()
+    monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
+    monkeypatch.setattr(compiled, "_DATA_APART", [True])
+    target = tmp_path / 'a "quoted\\ folder' / "lib.so"
+    compiled.compile_functions(functions, target)
+    assert compiled._DATA_APART == [True]  # the assembler read the data: no fallback
+    x, p = np.linspace(-1, 1, 300), np.array([0.5, -2.0])
+    jac = ca.external("nlp_jac_g", str(target))(x, p)
+    assert jac.sparsity() == functions["nlp_jac_g"](x, p).sparsity()
+
+
+def test_a_compile_failing_for_another_reason_keeps_the_index_data_apart(tmp_path, monkeypatch):
+    """A broken stage object fails the plain C as well: the error is raised, the next compile still tries."""
+    functions = _small_functions()
+    monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
+    monkeypatch.setattr(compiled, "_DATA_APART", [True])
+    with pytest.raises(RuntimeError, match="C compiler failed"):
+        compiled.compile_functions(functions, tmp_path / "lib.so", (b"not an object file",))
+    assert compiled._DATA_APART == [True]

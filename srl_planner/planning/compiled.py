@@ -105,9 +105,9 @@ def compile_functions(functions: dict[str, ca.Function], target: Path, objects: 
         except RuntimeError:
             if data is None:
                 raise
-            _DATA_APART[0] = False  # an assembler without GNU directives: the plain C from now on
             source.write_text(source.with_suffix(".orig").read_text())
-            run_compilers([command(source)])
+            run_compilers([command(source)])  # raises when the plain C fails too: not the index data's failure
+            _DATA_APART[0] = False  # an assembler without GNU directives: the plain C from now on
         if not so.exists():
             raise RuntimeError("C compiler failed: no library written")
         os.replace(so, target)
@@ -122,9 +122,10 @@ def _index_data_apart(source: Path) -> Path | None:
     """Move the large constant index arrays of the generated C into a binary file; the assembler file that holds it.
 
     The assembly's index data (sparsity patterns, scatter indices: 177 000 integers for the 730-interval
-    panel hold) is most of its C, and parsing it most of the compile. Each array larger than
-    :data:`_LARGE` entries becomes an ``extern`` declaration in the C, and its values (``casadi_int``,
-    the native 64-bit integer of the generated code) are included byte for byte by ``.incbin`` in a
+    panel hold) is most of its C, and parsing it most of the compile. Each array of at least
+    :data:`_LARGE` entries, spelled as plain decimal values as many as its size (any other spelling
+    stays in the C), becomes an ``extern`` declaration in the C, and its values (``casadi_int``, the
+    native 64-bit integer of the generated code) are included byte for byte by ``.incbin`` in a
     small assembler file compiled with it: the same values, none of the parsing. ``None`` when the C
     has no large array. The original C is kept beside it (``.orig``) for the plain fallback.
     """
@@ -138,7 +139,10 @@ def _index_data_apart(source: Path) -> Path | None:
         name, size = match.group(1), int(match.group(2))
         if size < _LARGE:
             return match.group(0)
-        values = np.array([int(v) for v in match.group(3).split(",")], dtype=np.int64)
+        try:
+            values = np.array([int(v) for v in match.group(3).split(",")], dtype=np.int64)
+        except (ValueError, OverflowError):  # another spelling (a trailing comma, a suffix): left in the C
+            return match.group(0)
         if values.size != size:
             return match.group(0)
         symbol = f"srl_data_{name}"
@@ -154,11 +158,12 @@ def _index_data_apart(source: Path) -> Path | None:
         return None
     binary = source.with_suffix(".bin")
     binary.write_bytes(bytes(blob))
+    quoted = str(binary).replace("\\", "\\\\").replace('"', '\\"')  # the assembler's string escapes
     lines = ["\t.section .rodata", "\t.balign 8"]
     for symbol, offset, size in symbols:
         lines += [
             f"\t.globl {symbol}", f"\t.hidden {symbol}", f"\t.type {symbol}, %object", f"\t.size {symbol}, {size}",
-            f"{symbol}:", f'\t.incbin "{binary}", {offset}, {size}',
+            f"{symbol}:", f'\t.incbin "{quoted}", {offset}, {size}',
         ]  # fmt: skip
     lines.append('\t.section .note.GNU-stack,"",%progbits')
     assembly = source.with_name("index_data.s")
