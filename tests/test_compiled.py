@@ -122,7 +122,7 @@ def test_a_stopped_command_takes_the_programs_it_started_with_it(tmp_path, monke
     """A compiler driver's own programs (cc1, as, ld) stop with it: nothing runs on once a command failed."""
     monkeypatch.setenv("SRL_WORKERS", "2")
     started, finished = tmp_path / "started", tmp_path / "finished"
-    child = f"import time; time.sleep(0.3); open({str(finished)!r}, 'w')"
+    child = f"import time; time.sleep(0.5); open({str(finished)!r}, 'w')"
     driver = _python(
         f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {child!r}]);"
         f" open({str(started)!r}, 'w'); time.sleep(20)"
@@ -133,7 +133,7 @@ def test_a_stopped_command_takes_the_programs_it_started_with_it(tmp_path, monke
     with pytest.raises(RuntimeError, match="C compiler failed"):
         compiled.run_compilers([driver, failing])
     assert started.exists()
-    time.sleep(0.5)
+    time.sleep(0.7)
     assert not finished.exists()  # the driver's child was stopped too
 
 
