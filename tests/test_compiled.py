@@ -190,3 +190,20 @@ def test_a_compile_failing_for_another_reason_keeps_the_index_data_apart(tmp_pat
     with pytest.raises(RuntimeError, match="C compiler failed"):
         compiled.compile_functions(functions, tmp_path / "lib.so", (b"not an object file",))
     assert compiled._DATA_APART == [True]
+
+
+def test_a_compile_over_its_time_is_not_run_again_on_the_plain_c(tmp_path, monkeypatch):
+    """A timed-out compile with the index data apart raises at once: the plain C would take as long again."""
+    functions, _ = _functions()
+    monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
+    monkeypatch.setattr(compiled, "_DATA_APART", [True])
+    calls = []
+
+    def over_time(commands):
+        calls.append(commands)
+        raise compiled.CompilerTimeout("C compiler ran over 300 s")
+
+    monkeypatch.setattr(compiled, "run_compilers", over_time)
+    with pytest.raises(compiled.CompilerTimeout):
+        compiled.compile_functions(functions, tmp_path / "lib.so")
+    assert len(calls) == 1 and compiled._DATA_APART == [True]

@@ -36,7 +36,9 @@ import numpy as np
 
 from .oracle import ORACLE_NAMES
 
-__all__ = ["STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "compiler", "signature", "compile_functions", "run_compilers"]
+__all__ = [
+    "STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "CompilerTimeout", "compiler", "signature", "compile_functions", "run_compilers",
+]  # fmt: skip
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
 FLAGS = ("-O0", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
@@ -102,6 +104,8 @@ def compile_functions(functions: dict[str, ca.Function], target: Path, objects: 
 
         try:
             run_compilers([command(source, data) if data else command(source)])
+        except CompilerTimeout:
+            raise  # the plain C would take as long again
         except RuntimeError:
             if data is None:
                 raise
@@ -173,6 +177,10 @@ def _index_data_apart(source: Path) -> Path | None:
     return assembly
 
 
+class CompilerTimeout(RuntimeError):
+    """A compiler command ran over :data:`TIMEOUT_S`."""
+
+
 def run_compilers(commands: list[list[str]]) -> None:
     """Run the compiler ``commands``, at most the available workers at a time (the next starts as one ends).
 
@@ -200,7 +208,7 @@ def run_compilers(commands: list[list[str]]) -> None:
             done = next((r for r in running if r[0].poll() is not None), None)
             if done is None:
                 if any(time.monotonic() > deadline for _, deadline, _ in running):
-                    raise RuntimeError(f"C compiler ran over {TIMEOUT_S:g} s")
+                    raise CompilerTimeout(f"C compiler ran over {TIMEOUT_S:g} s")
                 time.sleep(0.005)
                 continue
             running.remove(done)
