@@ -37,7 +37,8 @@ import numpy as np
 from .oracle import ORACLE_NAMES
 
 __all__ = [
-    "STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "CompilerTimeout", "compiler", "signature", "compile_functions", "run_compilers",
+    "STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "CompilerTimeout",
+    "compiler", "signature", "compile_functions", "run_compilers",
 ]  # fmt: skip
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
