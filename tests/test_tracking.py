@@ -104,6 +104,14 @@ def _panel_loops(arm, q_panel, params=None):
     return ArmLoops(plant, q_panel, arm.static_torques(q_panel, (FORCE_N, 0.0)))
 
 
+def test_the_two_loops_tuned_side_by_side_equal_the_two_tuned_in_turn(arm, q_panel, monkeypatch):
+    loops, bench = _panel_loops(arm, q_panel), LineModel.from_params(arm.params)
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    side_by_side = tracking._tuned_json(loops, bench, 0.5)
+    monkeypatch.setenv("SRL_WORKERS", "1")
+    assert side_by_side == tracking._tuned_json(loops, bench, 0.5)  # to the last bit of every gain and margin
+
+
 def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
     arm, q_panel, hold_gains, tmp_path, monkeypatch
 ):
@@ -122,6 +130,7 @@ def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
     calls = []
     real = tracking.tune_arm_pi
     monkeypatch.setattr(tracking, "tune_arm_pi", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setenv("SRL_WORKERS", "1")  # both loops tuned in this process, where the calls are counted
     raw = bytearray(stored.read_bytes())
     raw[-5] ^= 0x01  # one flipped bit in the payload: the checksum no longer matches
     stored.write_bytes(bytes(raw))

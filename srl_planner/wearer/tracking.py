@@ -83,13 +83,13 @@ def arm_gains(
 
 
 def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dict:
-    """:func:`arm_gains` computed, as JSON-ready values."""
+    """:func:`arm_gains` computed, as JSON-ready values; the two loops tuned side by side (:func:`fork_map`)."""
     target = 10.0 ** (GAIN_MARGIN_DB / 20.0)
-    out = {}
-    for controller, loop, margins_of in (
-        (Controller.FORCE_PI, "force", loops.force_margins),
-        (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
-    ):
+    for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
+        bench_gains(bench, controller)  # tuned here (or read) once, inherited by the forked tuning
+
+    def one(spec) -> tuple[str, dict]:
+        controller, loop, margins_of = spec
         base = bench_gains(bench, controller)
         factor = loops.max_gain_factor(loop, base)  # the bench gains' margins: only their gain limit is used
         start = base if factor >= target else base.scaled(0.999 * factor / target)
@@ -100,7 +100,7 @@ def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dic
             f"step{' + sway sensitivity' if loop == 'force' and sway_Hz else ''} objective "
             f"{tuned.start_cost:.4g} -> {tuned.cost:.4g}, gain margin >= {GAIN_MARGIN_DB:g} dB"
         )
-        out[controller.value] = {
+        return controller.value, {
             "bench": gains_json(base),
             "gains": gains_json(tuned.gains),
             "margins": [
@@ -111,7 +111,12 @@ def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dic
             ],
             "how": how,
         }
-    return out
+
+    specs = (
+        (Controller.FORCE_PI, "force", loops.force_margins),
+        (Controller.PRESSURE_PI, "pressure", loops.pressure_margins),
+    )
+    return dict(fork_map(one, specs))
 
 
 def _tuned_of(value: dict) -> dict[Controller, tuple[PIGains, PIGains, LoopMargins, str]]:
