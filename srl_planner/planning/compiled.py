@@ -186,8 +186,11 @@ def run_compilers(commands: list[list[str]]) -> None:
     """Run the compiler ``commands``, at most the available workers at a time (the next starts as one ends).
 
     Raises:
-        RuntimeError: a command could not start, timed out or failed (its first error line); the
-            others still running are stopped.
+        CompilerTimeout: a command ran over :data:`TIMEOUT_S`.
+        RuntimeError: a command could not start or failed (its first error line).
+
+    On any exception (Ctrl-C included) the commands still running are stopped with the programs
+    they started.
     """
     from ..core.forked import available_workers
 
