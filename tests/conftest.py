@@ -13,9 +13,9 @@ import pytest
 from srl_planner import Arm
 
 # [s] the heaviest files' share of a run (`pytest --durations=0`, summed per file, 2 workers). They are
-# handed out first and the rest after, in file order: the longest-first order keeps the two workers'
-# loads within a short file of each other (in xdist's own order, by number of tests, the browser and
-# viewer files came last and one worker ran on alone for 15-20 s).
+# handed out first and the rest after, in file order: longest first keeps the two workers' loads
+# close at the end (xdist's own order, by number of tests, put the viewer and browser files, few
+# tests but long ones, last).
 _FILE_SECONDS = {
     "test_regression.py": 26, "test_tracking.py": 20, "test_viz.py": 16, "test_examples.py": 16,
     "test_stage_library.py": 15, "test_planner_build.py": 14, "test_viz_browser.py": 14,
@@ -67,10 +67,13 @@ class PlannedLibrary:
 
 
 @pytest.fixture(scope="session")
-def library_cache(tmp_path_factory):
-    """The library's own cache folder, empty at the start of the session (the user's default path:
-    compiled functions where a C compiler exists)."""
-    return tmp_path_factory.mktemp("library-cache")
+def library_cache(tmp_path_factory) -> str:
+    """``$SRL_CACHE`` for the library: its own folder, empty at the start of the session (the user's
+    default path, compiled functions); ``off`` without a C compiler (the interpreted solvers' disk
+    form is hundreds of MB a structure, for nothing in one session)."""
+    from srl_planner.planning import compiled
+
+    return str(tmp_path_factory.mktemp("library-cache")) if compiled.compiler() is not None else "off"
 
 
 @pytest.fixture(scope="session")
@@ -86,7 +89,7 @@ def library(library_cache) -> PlannedLibrary:
     from srl_planner.tasks import load_task, task_files
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SRL_CACHE", str(library_cache))
+        mp.setenv("SRL_CACHE", library_cache)
         pipeline = Pipeline()
         files, results = {}, {}
         for path in task_files():

@@ -32,7 +32,7 @@ from srl_planner.tasks import task_files
 def _library_cache(library_cache):
     """The library's cache folder while this module's tests plan with its pipeline."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SRL_CACHE", str(library_cache))
+        mp.setenv("SRL_CACHE", library_cache)
         yield
 
 
