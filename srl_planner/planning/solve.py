@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import enum
 import time
+import weakref
 from dataclasses import dataclass
 
 import casadi as ca
@@ -61,6 +62,8 @@ __all__ = [
     "use_compiled",
     "compiled_options",
     "SolveRun",
+    "NlpCall",
+    "call_solver",
     "run_solver",
 ]
 
@@ -139,21 +142,89 @@ class SolveRun:
     objective: float
 
 
+# -- one call ------------------------------------------------------------------------------------------
+# A keyword call of an nlpsol converts every numpy argument to a DM and every output back, element by element
+# in SWIG's typemaps (about 0.4 ms on the 100-knot hold, an eighth of its solve). CasADi's FunctionBuffer
+# (``Function.buffer``) instead points the call at the caller's float64 arrays: same evaluation, same
+# iterates bit for bit (``tests/test_solve_call.py``), no copies. One buffer per solver, kept while the
+# solver lives; it owns its own solver memory, so its statistics are read from it, not from the solver.
+_NLP_INPUTS = ("x0", "p", "lbx", "ubx", "lbg", "ubg")  # set on every call (unset ones would be read as zero)
+_NLP_OUTPUTS = ("x", "f")
+_BUFFERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+@dataclass(frozen=True)
+class NlpCall:
+    """What one nlpsol call returns here: the solution, the objective and the solver's statistics."""
+
+    x: np.ndarray
+    objective: float
+    stats: dict
+
+
+class _SolverBuffer:
+    """A solver's FunctionBuffer with its input and output positions (see the comment above)."""
+
+    def __init__(self, solver: ca.Function):
+        self.buffer, self.evaluate = solver.buffer()
+        self.inputs = tuple(solver.index_in(name) for name in _NLP_INPUTS)
+        self.sizes = tuple(solver.nnz_in(i) for i in self.inputs)
+        self.outputs = tuple(solver.index_out(name) for name in _NLP_OUTPUTS)
+        self.n_x = solver.nnz_out(self.outputs[0])
+
+    def call(self, values: tuple[np.ndarray, ...]) -> NlpCall:
+        x, objective = np.empty(self.n_x), np.empty(1)
+        for i, value in zip(self.inputs, values, strict=True):
+            self.buffer.set_arg(i, memoryview(value))
+        for i, value in zip(self.outputs, (x, objective), strict=True):
+            self.buffer.set_res(i, memoryview(value))
+        self.evaluate()  # raises RuntimeError as a keyword call does (e.g. lbx > ubx)
+        return NlpCall(x, float(objective[0]), dict(self.buffer.stats()))
+
+
+def _solver_buffer(solver: ca.Function) -> _SolverBuffer:
+    found = _BUFFERS.get(solver)
+    if found is None:
+        found = _BUFFERS[solver] = _SolverBuffer(solver)
+    return found
+
+
+def call_solver(solver: ca.Function, **arguments) -> NlpCall:
+    """Call an nlpsol on ``x0, p, lbx, ubx, lbg, ubg`` (absent: the solver's defaults).
+
+    Through the solver's buffer when every argument is given as exactly as many values as the solver
+    takes (no copies; the arrays are converted to contiguous float64 first); otherwise, e.g. a scalar bound
+    broadcast by CasADi, through the keyword call.
+    """
+    unknown = set(arguments) - set(_NLP_INPUTS)
+    if unknown:
+        raise TypeError(f"call_solver: unknown argument(s) {sorted(unknown)}; allowed: {list(_NLP_INPUTS)}")
+    buffered = _solver_buffer(solver)
+    values = tuple(
+        np.ascontiguousarray(arguments[name], dtype=float).ravel() if name in arguments else None
+        for name in _NLP_INPUTS
+    )
+    if all(v is not None and v.size == n for v, n in zip(values, buffered.sizes, strict=True)):
+        return buffered.call(values)
+    sol = solver(**arguments)
+    return NlpCall(np.array(sol["x"], dtype=float).ravel(), float(sol["f"]), dict(solver.stats()))
+
+
 def run_solver(solver: ca.Function, plugin: str, x0, p, lbx, ubx, lbg, ubg) -> SolveRun:
-    """Solve once from ``x0`` with parameters ``p``."""
+    """Solve once from ``x0`` with parameters ``p`` (:func:`call_solver`)."""
     t0, c0 = time.perf_counter(), time.process_time()
-    sol = solver(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    sol = call_solver(solver, x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    st = solver.stats()
+    st = sol.stats
     status = str(st.get("return_status", "unknown"))
     if plugin == "fatrop":
         status = f"fatrop return code {status}"
     return SolveRun(
-        np.array(sol["x"]).ravel(),
+        sol.x,
         bool(st.get("success", False)),
         status,
         int(st.get("iter_count", -1)),
         wall,
         cpu,
-        float(sol["f"]),
+        sol.objective,
     )
