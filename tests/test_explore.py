@@ -126,3 +126,14 @@ def test_a_solver_failure_is_recorded_not_fatal(monkeypatch):
     assert row.feasible == (False,) and row.expected == (True,)
     assert row.errors == {"light_panel_hold": "RuntimeError: Error calling FatropInterface::init for 'plan'"}
     assert "error: default: light_panel_hold: RuntimeError" in format_table([row])
+
+
+def test_a_tied_worst_margin_keeps_the_earlier_task_and_the_least_value():
+    from srl_planner.design.sweep import _MARGIN_TIE, _note_margin
+
+    margins, where = {}, {}
+    _note_margin(margins, where, "joint_range", 0.25, "first: shoulder")
+    _note_margin(margins, where, "joint_range", 0.25 - _MARGIN_TIE / 2, "second: shoulder")  # a tie
+    assert where == {"joint_range": "first: shoulder"} and margins["joint_range"] == 0.25 - _MARGIN_TIE / 2
+    _note_margin(margins, where, "joint_range", 0.2, "third: elbow")  # clearly worse
+    assert where == {"joint_range": "third: elbow"} and margins["joint_range"] == 0.2

@@ -138,10 +138,18 @@ class DesignRow:
         }
 
 
+# Margins closer than this are a tie, which keeps the earlier task (the tasks' order): two tasks with the same
+# motion (e.g. one plan tracked by two controllers) have peaks equal within the solver's tolerance (1e-7
+# relative, :mod:`..planning.solve`), and where they tie, the worst place must not flip with solver settings.
+_MARGIN_TIE = 1e-7
+
+
 def _note_margin(row_margin: dict, row_where: dict, limit: str, margin: float, where: str) -> None:
+    """Keep the least margin of ``limit`` and where it is (a tie within :data:`_MARGIN_TIE` keeps the earlier place)."""
+    if limit not in row_margin or margin < row_margin[limit] - _MARGIN_TIE:
+        row_where[limit] = where
     if limit not in row_margin or margin < row_margin[limit]:
         row_margin[limit] = margin
-        row_where[limit] = where
 
 
 def _statics_task(task, arm, wearer, capacity, capacity_limits, margins, where_of):

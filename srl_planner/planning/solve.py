@@ -78,7 +78,7 @@ class SolverName(enum.StrEnum):
 DEFAULT_SOLVER = SolverName.FATROP  # for Planner and the pipeline alike (policy above)
 # fatrop solves the shipped feasible tasks in 15-17 iterations, 4 times faster than IPOPT on the 730-interval
 # panel hold (0.09 s against 0.38 s); where it fails, IPOPT takes over (step 1) and keeps that structure.
-FATROP_TOL = 1e-10  # the primary solve: the 100-knot reach in 18 iterations, the hold in 4 (1e-12: 19, 6)
+FATROP_TOL = 1e-10  # the primary solve: the 100-knot reach in 15 iterations, the hold in 4
 FATROP_MAX_ITERATIONS = 60  # fatrop converges in 11-30 iterations where it works; beyond this, IPOPT takes over
 PRIMARY_IPOPT_MAX_ITERATIONS = 150  # feasible shipped tasks converge in at most ~90; beyond, step 3 takes over
 # The relaxed problem (step 3): fatrop's iterations cost a fraction of IPOPT's on its banded KKT system
@@ -113,7 +113,9 @@ def solver_options(
             "calc_lam_p": False,  # the parameters' multipliers are never used
             "fatrop.print_level": 10 if verbose else 0,
             "fatrop.tol": 1e-8 if relaxed else FATROP_TOL,
-            "fatrop.mu_init": 1e-5,  # at the 1e-10 tolerance: the reach in 18 iterations (1e-4: 22), the hold 4 (5)
+            # The barrier's start: the reach in 15 iterations (1e-5: 18; 1e-4: 22), the hold in 4 (4), the shipped
+            # tasks' solves in 49 together (1e-5: 61), verdicts and peaks unchanged (the regression suite).
+            "fatrop.mu_init": 1e-8,
             "fatrop.max_iter": min(max_iterations, cap),
         }
     return "ipopt", {
