@@ -74,16 +74,25 @@ def viz_server_children() -> list[int]:
     return found
 
 
-def listening(port: int) -> list[tuple[str, str]]:
-    """(table, local address hex) of every listening TCP socket on ``port`` (from /proc/net/tcp, tcp6)."""
+def listening(port: int) -> list[tuple[str, str, str]]:
+    """(table, local address hex, socket inode) of every listening TCP socket on ``port`` (/proc/net/tcp, tcp6).
+
+    The inode names the socket itself: once a server's socket is closed, another test's server (the other
+    worker) may listen on the same port at once, with another inode.
+    """
     rows = []
     for table in ("tcp", "tcp6"):
         for line in Path(f"/proc/net/{table}").read_text().splitlines()[1:]:
             fields = line.split()
             address, port_hex = fields[1].rsplit(":", 1)
             if fields[3] == "0A" and int(port_hex, 16) == port:
-                rows.append((table, address))
+                rows.append((table, address, fields[9]))
     return rows
+
+
+def still_open(port: int, sockets: list[tuple[str, str, str]]) -> list[tuple[str, str, str]]:
+    """Those of ``sockets`` (rows of :func:`listening` on ``port``) that still listen."""
+    return [row for row in listening(port) if row in sockets]
 
 
 @pytest.fixture(autouse=True)
@@ -297,15 +306,16 @@ def test_server_binds_loopback_only_and_stops():
     with MeshcatServer() as server:
         assert server.running
         assert server.web_url.startswith("http://127.0.0.1:") and server.zmq_url.startswith("tcp://127.0.0.1:")
+        sockets = {}
         for port in (server.web_port, server.zmq_port):
-            rows = listening(port)
+            rows = sockets[port] = listening(port)
             assert rows, f"nothing listens on port {port}"
-            assert rows == [("tcp", "0100007F")] * len(rows), f"port {port} listens beyond 127.0.0.1: {rows}"
+            assert [r[:2] for r in rows] == [("tcp", "0100007F")] * len(rows), f"port {port} listens beyond 127.0.0.1"
         pid = server.pid
     assert not server.running
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
-    assert listening(server.web_port) == [] and listening(server.zmq_port) == []
+    assert all(still_open(port, rows) == [] for port, rows in sockets.items())
 
 
 def test_server_on_a_busy_port_fails_cleanly():
@@ -420,7 +430,8 @@ def test_server_stops_when_its_parent_dies(tmp_path):
     parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
     try:
         pid, port = (int(v) for v in parent.stdout.readline().split())
-        assert listening(port)
+        sockets = listening(port)
+        assert sockets
     finally:
         parent.send_signal(signal.SIGKILL)
         parent.wait()
@@ -429,7 +440,7 @@ def test_server_stops_when_its_parent_dies(tmp_path):
     while time.monotonic() < deadline and Path(f"/proc/{pid}").exists():
         time.sleep(0.1)
     assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
-    assert listening(port) == []
+    assert still_open(port, sockets) == []
 
 
 def test_browser_tests_skip_without_chromium_but_fail_in_ci(monkeypatch):
