@@ -3,12 +3,15 @@
 Two kinds of code, compiled apart. The per-knot derivatives of each stage key (sizes independent of
 the horizon) are compiled once per machine with ``gcc -O1`` (:data:`STAGE_FLAGS`) and kept as object
 files (:mod:`.stage_library`). A structure's own C is its horizon's assembly: the maps calling the
-stages, the scatters and their constant index data, compiled with ``gcc -O0`` (:data:`FLAGS`) into
-one library with the stages' objects linked in (the whole at ``-O1`` took 2.9 s; ``-O1`` on the
-assembly solved no faster: the 451-knot panel, 85 and 87 ms). The index data is most of that C
-(177 000 integers of 1.25 MB for the 730-interval panel hold) and parsing it most of the compile:
-on Linux it goes into the library as bytes instead (:func:`_index_data_apart`), and the assembly
-compiles in 0.22-0.29 s instead of 0.41-0.47 s. The solver then loads the shared library by name
+stages, the scatters and their constant index data, compiled with ``gcc -O1`` (:data:`FLAGS`) into
+one library with the stages' objects linked in (stages and assembly in one ``-O1`` file took 2.9 s).
+The index data is most of that C (177 000 integers of 1.25 MB for the 730-interval panel hold) and
+parsing it most of the compile: on Linux it goes into the library as bytes instead
+(:func:`_index_data_apart`). The assembly's ``-O1`` against ``-O0``, five runs of each in turn on one
+busy machine: the 100-knot reach solves in 11.8-12.7 ms against 13.5-14.6 (fastest of 15 solves), the
+100-knot hold in 3.1-3.2 against 3.6-3.8 ms, the 451-knot panel in 44-53 against 53-87 ms; its C
+compiles in 0.42-0.49 s against 0.15-0.21 s (the reach), 0.58-0.84 against 0.31-0.55 s (the
+730-interval panel hold), once per structure. The solver then loads the shared library by name
 (``nlpsol(name, plugin, "<file>.so")``), in milliseconds.
 
 The compiler is ``$CC`` or ``gcc`` (or ``cc``) on the ``PATH``; :func:`compiler` is ``None`` when
@@ -42,7 +45,7 @@ __all__ = [
 ]  # fmt: skip
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
-FLAGS = ("-O0", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
+FLAGS = ("-O1", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
 TIMEOUT_S = 300.0
 
 
