@@ -15,7 +15,11 @@ compiler the compiled runs are left out.
 
 With ``--crocoddyl`` (and the peer environment of ``../shared/peers/README.md`` at
 ``~/.cache/croc-env``), the Crocoddyl reference runs right after, in the same sitting, and each
-task gets ``crocoddyl_s`` and ``ratio_to_crocoddyl`` (our solve median / theirs).
+task gets ``crocoddyl_s`` and ``ratio_to_crocoddyl`` (our solve median / theirs). On a machine whose
+speed drifts between runs, ``--rounds R`` then measures the two in turn ``R`` more times (ours: the
+default solver on compiled functions, the cache built in the first round; then the reference) and
+adds ``rounds`` per task: each round's pair, the medians over the rounds, and their ratio
+(``ratio_to_crocoddyl`` is then that one).
 
 ``solve_median_s`` is a cold solve from the planner's IK-based initial guess;
 ``warm_solve_median_s`` starts from the previous solution of the same structure
@@ -24,7 +28,7 @@ the same solves (steadier than wall time when other jobs share the cores). The
 top-level ``solver``/``build_s``/... of each task are those of the robust solver
 (every run feasible and verified) with the smaller median CPU time.
 
-Run: ``.venv/bin/python benchmarks/bench_planner.py [--crocoddyl] [--tasks reach,hold_100]``
+Run: ``.venv/bin/python benchmarks/bench_planner.py [--crocoddyl [--rounds R]] [--tasks reach,hold_100]``
 """
 
 from __future__ import annotations
@@ -153,6 +157,54 @@ def _crocoddyl() -> dict:
     return json.loads(lines[-1]) if lines else {}
 
 
+def _solve_median(planner: Planner, problem: PlanningProblem) -> float:
+    """Median wall time [s] of ``REPEATS`` cold solves of ``problem`` (every one feasible and verified)."""
+    times = []
+    for _ in range(REPEATS):
+        out = planner.solve(problem)
+        if not (out.feasible and out.verification.passed):
+            raise RuntimeError(f"bench_planner: a round's solve failed ({out.stats.status})")
+        times.append(out.stats.solve_time_s)
+    return statistics.median(times)
+
+
+def _rounds(arm: Arm, tasks: dict, rounds: int) -> dict:
+    """``rounds`` turns of (our default solver on compiled functions, the reference), per task."""
+    per_task = {task: [] for task in tasks}
+    with tempfile.TemporaryDirectory(prefix="srl-bench-") as folder:
+        before = os.environ.get("SRL_CACHE")
+        os.environ["SRL_CACHE"] = folder
+        try:
+            planners = {}
+            for task, problems in tasks.items():
+                planners[task] = Planner(arm, knots_per_second=100.0, warm_start=False, disk_cache=True)
+                planners[task].solve(problems[0])  # builds (or loads) once, outside the rounds
+            for _ in range(rounds):
+                ours = {task: _solve_median(planners[task], tasks[task][0]) for task in tasks}
+                theirs = _crocoddyl()
+                for task in tasks:
+                    ref = theirs.get(CROC_TASK[task], {}).get("solve_median_s")
+                    per_task[task].append({"ours_s": round(ours[task], 5), "crocoddyl_s": ref})
+        finally:
+            if before is None:
+                os.environ.pop("SRL_CACHE", None)
+            else:
+                os.environ["SRL_CACHE"] = before
+            cache.MEMORY.clear()
+    out = {}
+    for task, pairs in per_task.items():
+        ours = statistics.median(p["ours_s"] for p in pairs)
+        refs = [p["crocoddyl_s"] for p in pairs if p["crocoddyl_s"] is not None]
+        theirs = statistics.median(refs) if refs else None
+        out[task] = {
+            "pairs": pairs,
+            "solve_median_s": round(ours, 5),
+            "crocoddyl_s": theirs,
+            "ratio_to_crocoddyl": round(ours / theirs, 3) if theirs else None,
+        }
+    return out
+
+
 def main() -> int:
     arm = Arm.default()
     result = {}
@@ -175,6 +227,13 @@ def main() -> int:
                 result[task]["crocoddyl_s"] = ref["solve_median_s"]
                 result[task]["crocoddyl_iterations"] = ref["iterations"]
                 result[task]["ratio_to_crocoddyl"] = round(result[task]["solve_median_s"] / ref["solve_median_s"], 3)
+        if "--rounds" in sys.argv and compiled.compiler() is not None:
+            count = int(sys.argv[sys.argv.index("--rounds") + 1])
+            tasks = {task: problems for task, problems in _problems().items() if task in CROC_TASK and task in result}
+            for task, summary in _rounds(arm, tasks, count).items():
+                result[task]["rounds"] = summary
+                if summary["ratio_to_crocoddyl"] is not None:
+                    result[task]["ratio_to_crocoddyl"] = summary["ratio_to_crocoddyl"]
     print(json.dumps(result))
     return 0
 

@@ -139,9 +139,9 @@ class DesignRow:
 
 
 # Margins closer than this are a tie, which keeps the earlier task (the tasks' order): two tasks with the same
-# motion (e.g. one plan tracked by two controllers) have peaks equal within the solver's tolerance (1e-7
+# motion (e.g. one plan tracked by two controllers) have peaks equal within the solver's re-solve spread (2.4e-7
 # relative, :mod:`..planning.solve`), and where they tie, the worst place must not flip with solver settings.
-_MARGIN_TIE = 1e-7
+_MARGIN_TIE = 1e-6
 
 
 def _note_margin(row_margin: dict, row_where: dict, limit: str, margin: float, where: str) -> None:

@@ -35,9 +35,10 @@ solve (:mod:`.screens`).
 IPOPT stops at a tolerance of 1e-8 (constraint violation 1e-9), fatrop's primary solve at
 :data:`FATROP_TOL` (1e-10; its relaxed solve at 1e-8): either keeps the planned torques within
 1e-8 N·m of Pinocchio's RNEA on every shipped task (1e-14 N·m measured). A warm-started re-solve
-of a task lands within the tolerance of the first: every peak within 1e-7 (relative) with fatrop
-(9e-8 on the panel holds; 3e-6 at fatrop's 1e-8, which also left the contact knots' torques 5e-5
-N·m off the exact holding torque), within 1e-9 with IPOPT.
+of a task lands within the tolerance of the first: every peak within 2.4e-7 (relative) with fatrop
+(1.5e-7 and 2.4e-7 on the two panel holds; 9e-8 with the barrier started at 1e-5, for 20 % more
+iterations; 3e-6 at a tolerance of 1e-8, which also left the contact knots' torques 5e-5 N·m off
+the exact holding torque), within 1e-9 with IPOPT.
 """
 
 from __future__ import annotations
