@@ -99,6 +99,33 @@ def test_the_library_with_its_index_data_apart_equals_the_functions(tmp_path, mo
         np.testing.assert_array_equal(np.array(ours.nonzeros()), np.array(theirs.nonzeros()))
 
 
+@pytest.mark.parametrize("data_apart", [True, False])
+def test_the_assembly_in_two_files_links_into_one_library(tmp_path, monkeypatch, data_apart):
+    """Names of both C files (the same index arrays in each, under one name per file) in one library, exact."""
+    functions, n = _functions()
+    X, P = ca.MX.sym("x", n), ca.MX.sym("p", 2)
+    y = functions["nlp_g"](X, P)
+    functions |= {  # second-file names holding the first file's arrays again
+        "nlp_grad_f": ca.Function("nlp_grad_f", [X, P], [ca.gradient(ca.sumsqr(y), X)]),
+        "nlp_hess_l": ca.Function("nlp_hess_l", [X, P], [ca.jacobian(y, X) * P[1]]),
+    }
+    monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
+    monkeypatch.setattr(compiled, "_DATA_APART", [data_apart])
+    assert compiled._files_of(functions) == [("nlp_f", "nlp_g", "nlp_jac_g"), ("nlp_grad_f", "nlp_hess_l")]
+    commands = []
+    run = compiled.run_compilers
+    monkeypatch.setattr(compiled, "run_compilers", lambda cmds: commands.append(cmds) or run(cmds))
+    target = tmp_path / "lib.so"
+    compiled.compile_functions(functions, target)
+    assert [len(c) for c in commands] == [2, 1]  # the two files side by side, then the link
+    assert compiled._DATA_APART == [data_apart]
+    x, p = np.random.default_rng(4).normal(size=n), np.array([0.7, -1.3])
+    for name, fn in functions.items():
+        ours, theirs = ca.external(name, str(target))(x, p), fn(x, p)
+        assert ours.sparsity() == theirs.sparsity()
+        np.testing.assert_array_equal(np.array(ours.nonzeros()), np.array(theirs.nonzeros()))
+
+
 def test_an_assembler_refusing_the_index_data_falls_back_to_the_plain_c(tmp_path, monkeypatch):
     functions, n = _functions()
     monkeypatch.setattr(compiled, "ORACLE_NAMES", tuple(functions))
@@ -154,7 +181,7 @@ def test_index_data_in_another_spelling_stays_in_the_c(tmp_path):
     source = _source(tmp_path, f"static const casadi_int casadi_s0[300] = \n  {{{values}}};\n" + "\n".join(odd) + "\n")
     assert compiled._index_data_apart(source) is not None
     text = source.read_text()
-    assert "#define casadi_s0 srl_data_casadi_s0" in text and all(line in text for line in odd)
+    assert "#define casadi_s0 srl_data_oracle_casadi_s0" in text and all(line in text for line in odd)
     data = np.frombuffer(source.with_suffix(".bin").read_bytes(), dtype=np.int64)
     np.testing.assert_array_equal(data, np.arange(-1, 299))
 

@@ -192,8 +192,10 @@ def test_processes_sharing_a_folder_compile_each_stage_once(tmp_path):
     env = {**os.environ, "SRL_CACHE": str(tmp_path / "cache"), "CC": str(wrapper)}
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env) for _ in range(2)]
     assert [proc.wait(timeout=300) for proc in procs] == [0, 0]
-    stage_compiles = [line for line in log.read_text().splitlines() if " -c " in f" {line} "]
-    objects = [line.split(" -o ")[1].split()[0].rsplit("/", 1)[1] for line in stage_compiles]
+    compiles = [line for line in log.read_text().splitlines() if " -c " in f" {line} "]
+    outputs = [(line, line.split(" -o ")[1].split()[0].rsplit("/", 1)[1]) for line in compiles]
+    stage_compiles = [line for line, out in outputs if out.startswith("stage_")]  # not the assembly's files
+    objects = [out for _, out in outputs if out.startswith("stage_")]
     assert objects and len(objects) == len(set(objects)), stage_compiles  # none twice
     assert len(list((tmp_path / "cache").glob("*.o"))) == len(objects)
 

@@ -3,15 +3,16 @@
 Two kinds of code, compiled apart. The per-knot derivatives of each stage key (sizes independent of
 the horizon) are compiled once per machine with ``gcc -O1`` (:data:`STAGE_FLAGS`) and kept as object
 files (:mod:`.stage_library`). A structure's own C is its horizon's assembly: the maps calling the
-stages, the scatters and their constant index data, compiled with ``gcc -O1`` (:data:`FLAGS`) into
-one library with the stages' objects linked in (stages and assembly in one ``-O1`` file took 2.9 s).
-The index data is most of that C (177 000 integers of 1.25 MB for the 730-interval panel hold) and
-parsing it most of the compile: on Linux it goes into the library as bytes instead
-(:func:`_index_data_apart`). The assembly's ``-O1`` against ``-O0``, five runs of each in turn on one
-busy machine: the 100-knot reach solves in 11.8-12.7 ms against 13.5-14.6 (fastest of 15 solves), the
-100-knot hold in 3.1-3.2 against 3.6-3.8 ms, the 451-knot panel in 44-53 against 53-87 ms; its C
-compiles in 0.42-0.49 s against 0.15-0.21 s (the reach), 0.58-0.84 against 0.31-0.55 s (the
-730-interval panel hold), once per structure. The solver then loads the shared library by name
+stages, the scatters and their constant index data, compiled with ``gcc -O1`` (:data:`FLAGS`) in two
+files side by side and linked into one library with the stages' objects (stages and assembly in one
+``-O1`` file took 2.9 s). The index data is most of that C (177 000 integers of 1.25 MB for the
+730-interval panel hold) and parsing it most of the compile: on Linux it goes into the library as
+bytes instead (:func:`_index_data_apart`). The assembly's ``-O1`` against ``-O0``, five runs of each
+in turn on one busy machine: the 100-knot reach solves in 11.8-12.7 ms against 13.5-14.6 (fastest of
+15 solves), the 100-knot hold in 3.1-3.2 against 3.6-3.8 ms, the 451-knot panel in 44-53 against
+53-87 ms. For the 730-interval panel hold the assembly compiles in 0.36-0.41 s (two files and the
+link) against 0.56-0.59 s in one ``-O1`` file and 0.28-0.31 s at ``-O0``, once per structure.
+The solver then loads the shared library by name
 (``nlpsol(name, plugin, "<file>.so")``), in milliseconds.
 
 The compiler is ``$CC`` or ``gcc`` (or ``cc``) on the ``PATH``; :func:`compiler` is ``None`` when
@@ -40,12 +41,13 @@ import numpy as np
 from .oracle import ORACLE_NAMES
 
 __all__ = [
-    "STAGE_FLAGS", "FLAGS", "TIMEOUT_S", "CompilerTimeout",
+    "STAGE_FLAGS", "FLAGS", "LINK_FLAGS", "TIMEOUT_S", "CompilerTimeout",
     "compiler", "signature", "compile_functions", "run_compilers",
 ]  # fmt: skip
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
-FLAGS = ("-O1", "-fPIC", "-shared")  # the horizon's assembly (maps, scatters, index data), its stages linked in
+FLAGS = ("-O1", "-fPIC")  # the horizon's assembly (maps, scatters, index data)
+LINK_FLAGS = ("-shared",)  # its files, their index data and the stages' objects into one library
 TIMEOUT_S = 300.0
 
 
@@ -75,14 +77,28 @@ def compiler() -> tuple[str, str] | None:
 def signature() -> str:
     """What compiled code depends on besides its source: the compiler's version and the flags."""
     found = compiler()
-    return f"{found[1] if found else 'none'} {' '.join(STAGE_FLAGS)} / {' '.join(FLAGS)} casadi {ca.__version__}"
+    flags = f"{' '.join(STAGE_FLAGS)} / {' '.join(FLAGS)} / {' '.join(LINK_FLAGS)}"
+    return f"{found[1] if found else 'none'} {flags} casadi {ca.__version__}"
+
+
+# The assembly in two C files compiled side by side, then linked: their -O1 compiles took 0.92 and 0.98 s
+# of CPU (the 730-interval panel hold, the index data in the C), so the wall time is about half the whole's.
+_FIRST_FILE = ("nlp_jac_g", "nlp", "nlp_f", "nlp_g")  # the second: every other name (nlp_hess_l, nlp_grad_f, nlp_grad)
+
+
+def _files_of(names: typing.Iterable[str]) -> list[tuple[str, ...]]:
+    """``names`` in the assembly's C files (:data:`_FIRST_FILE`, then the rest); no empty file."""
+    first = tuple(n for n in names if n in _FIRST_FILE)
+    rest = tuple(n for n in names if n not in _FIRST_FILE)
+    return [part for part in (first, rest) if part]
 
 
 def compile_functions(functions: dict[str, ca.Function], target: Path, objects: tuple[bytes, ...] = ()) -> None:
     """Generate C for ``functions`` (:data:`.oracle.ORACLE_NAMES`) and compile it to ``target`` (atomically).
 
     ``objects``: the object code of the compiled stages the functions call (:mod:`.stage_library`),
-    linked in.
+    linked in. The C is split in files (:func:`_files_of`), each with its own symbol prefix, compiled
+    side by side (:func:`run_compilers`) and linked into one library.
 
     Raises:
         RuntimeError: no compiler, or the compiler failed (its first error line).
@@ -92,29 +108,38 @@ def compile_functions(functions: dict[str, ca.Function], target: Path, objects: 
         raise RuntimeError("no C compiler")
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
-        gen = ca.CodeGenerator("oracle.c", {"with_header": False, "verbose": False})  # no comment per operation
-        for name in ORACLE_NAMES:
-            gen.add(functions[name])
-        gen.generate(tmp + os.sep)
-        source = Path(tmp) / "oracle.c"
+        sources = []
+        for i, names in enumerate(_files_of(ORACLE_NAMES)):
+            stem = f"oracle_{i}"
+            options = {"with_header": False, "verbose": False, "prefix": f"{stem}_"}  # no comment per operation
+            gen = ca.CodeGenerator(f"{stem}.c", options)
+            for name in names:
+                gen.add(functions[name])
+            gen.generate(tmp + os.sep)
+            sources.append(Path(tmp) / f"{stem}.c")
         so = Path(tmp) / "oracle.so"
         linked = [Path(tmp) / f"stage_{i}.o" for i in range(len(objects))]
         for path, code in zip(linked, objects, strict=True):
             path.write_bytes(code)
-        data = _index_data_apart(source) if _DATA_APART[0] else None
+        data = [_index_data_apart(source) if _DATA_APART[0] else None for source in sources]
 
-        def command(*sources: Path) -> list[str]:
-            return [found[0], *FLAGS, *map(str, sources), *map(str, linked), "-o", str(so), "-lm"]
+        def build(data_files: list[Path]) -> None:
+            run_compilers([[found[0], *FLAGS, "-c", str(c), "-o", str(c.with_suffix(".o"))] for c in sources])
+            units = [c.with_suffix(".o") for c in sources] + data_files + linked
+            run_compilers([[found[0], *LINK_FLAGS, *map(str, units), "-o", str(so), "-lm"]])
 
+        apart = [d for d in data if d is not None]
         try:
-            run_compilers([command(source, data) if data else command(source)])
+            build(apart)
         except CompilerTimeout:
             raise  # the plain C would take as long again
         except RuntimeError:
-            if data is None:
+            if not apart:
                 raise
-            source.write_text(source.with_suffix(".orig").read_text())
-            run_compilers([command(source)])  # raises when the plain C fails too: not the index data's failure
+            for source, d in zip(sources, data, strict=True):
+                if d is not None:
+                    source.write_text(source.with_suffix(".orig").read_text())
+            build([])  # raises when the plain C fails too: not the index data's failure
             _DATA_APART[0] = False  # an assembler without GNU directives: the plain C from now on
         if not so.exists():
             raise RuntimeError("C compiler failed: no library written")
@@ -153,7 +178,7 @@ def _index_data_apart(source: Path) -> Path | None:
             return match.group(0)
         if values.size != size:
             return match.group(0)
-        symbol = f"srl_data_{name}"
+        symbol = f"srl_data_{source.stem}_{name}"  # one name per C file: the files link into one library
         symbols.append((symbol, len(blob), values.nbytes))
         blob.extend(values.tobytes())
         return (
@@ -174,7 +199,7 @@ def _index_data_apart(source: Path) -> Path | None:
             f"{symbol}:", f'\t.incbin "{quoted}", {offset}, {size}',
         ]  # fmt: skip
     lines.append('\t.section .note.GNU-stack,"",%progbits')
-    assembly = source.with_name("index_data.s")
+    assembly = source.with_name(f"{source.stem}_index_data.s")
     assembly.write_text("\n".join(lines) + "\n")
     source.with_suffix(".orig").write_text(text)
     source.write_text(rewritten)
