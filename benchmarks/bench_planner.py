@@ -33,6 +33,7 @@ Run: ``.venv/bin/python benchmarks/bench_planner.py [--crocoddyl [--rounds R]] [
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import statistics
@@ -132,20 +133,26 @@ def _run(arm: Arm, solver: str, problems, disk: bool = False) -> dict:
     }
 
 
-def _compiled(arm: Arm, solver: str, problems) -> dict:
-    """:func:`_run` on compiled functions, in a fresh disk cache."""
+@contextlib.contextmanager
+def _fresh_disk_cache():
+    """``$SRL_CACHE`` on a new temporary folder while inside; the variable and the in-memory cache restored."""
     before = os.environ.get("SRL_CACHE")
     with tempfile.TemporaryDirectory(prefix="srl-bench-") as folder:
         os.environ["SRL_CACHE"] = folder
         try:
-            out = _run(arm, solver, problems, disk=True)
+            yield
         finally:
             if before is None:
                 os.environ.pop("SRL_CACHE", None)
             else:
                 os.environ["SRL_CACHE"] = before
             cache.MEMORY.clear()
-    return out
+
+
+def _compiled(arm: Arm, solver: str, problems) -> dict:
+    """:func:`_run` on compiled functions, in a fresh disk cache."""
+    with _fresh_disk_cache():
+        return _run(arm, solver, problems, disk=True)
 
 
 def _crocoddyl() -> dict:
@@ -171,26 +178,17 @@ def _solve_median(planner: Planner, problem: PlanningProblem) -> float:
 def _rounds(arm: Arm, tasks: dict, rounds: int) -> dict:
     """``rounds`` turns of (our default solver on compiled functions, the reference), per task."""
     per_task = {task: [] for task in tasks}
-    with tempfile.TemporaryDirectory(prefix="srl-bench-") as folder:
-        before = os.environ.get("SRL_CACHE")
-        os.environ["SRL_CACHE"] = folder
-        try:
-            planners = {}
-            for task, problems in tasks.items():
-                planners[task] = Planner(arm, knots_per_second=100.0, warm_start=False, disk_cache=True)
-                planners[task].solve(problems[0])  # builds (or loads) once, outside the rounds
-            for _ in range(rounds):
-                ours = {task: _solve_median(planners[task], tasks[task][0]) for task in tasks}
-                theirs = _crocoddyl()
-                for task in tasks:
-                    ref = theirs.get(CROC_TASK[task], {}).get("solve_median_s")
-                    per_task[task].append({"ours_s": round(ours[task], 5), "crocoddyl_s": ref})
-        finally:
-            if before is None:
-                os.environ.pop("SRL_CACHE", None)
-            else:
-                os.environ["SRL_CACHE"] = before
-            cache.MEMORY.clear()
+    with _fresh_disk_cache():
+        planners = {}
+        for task, problems in tasks.items():
+            planners[task] = Planner(arm, knots_per_second=100.0, warm_start=False, disk_cache=True)
+            planners[task].solve(problems[0])  # builds (or loads) once, outside the rounds
+        for _ in range(rounds):
+            ours = {task: _solve_median(planners[task], tasks[task][0]) for task in tasks}
+            theirs = _crocoddyl()
+            for task in tasks:
+                ref = theirs.get(CROC_TASK[task], {}).get("solve_median_s")
+                per_task[task].append({"ours_s": round(ours[task], 5), "crocoddyl_s": ref})
     out = {}
     for task, pairs in per_task.items():
         ours = statistics.median(p["ours_s"] for p in pairs)
