@@ -3,15 +3,15 @@
 Two kinds of code, compiled apart. The per-knot derivatives of each stage key (sizes independent of
 the horizon) are compiled once per machine with ``gcc -O1`` (:data:`STAGE_FLAGS`) and kept as object
 files (:mod:`.stage_library`). A structure's own C is its horizon's assembly: the maps calling the
-stages, the scatters and their constant index data, compiled with ``gcc -O1`` (:data:`FLAGS`) in two
+stages, the scatters and their constant index data, compiled with ``gcc -Og`` (:data:`FLAGS`) in two
 files side by side and linked into one library with the stages' objects (stages and assembly in one
 ``-O1`` file took 2.9 s). The index data is most of that C (177 000 integers of 1.25 MB for the
 730-interval panel hold) and parsing it most of the compile: on Linux it goes into the library as
-bytes instead (:func:`_index_data_apart`). The assembly's ``-O1`` against ``-O0``, five runs of each
-in turn on one busy machine: the 100-knot reach solves in 11.8-12.7 ms against 13.5-14.6 (fastest of
-15 solves), the 100-knot hold in 3.1-3.2 against 3.6-3.8 ms, the 451-knot panel in 44-53 against
-53-87 ms. For the 730-interval panel hold the assembly compiles in 0.36-0.41 s (two files and the
-link) against 0.56-0.59 s in one ``-O1`` file and 0.28-0.31 s at ``-O0``, once per structure.
+bytes instead (:func:`_index_data_apart`). The assembly's flags, runs in turn on one busy machine
+(the fastest of 15 solves, the median over the runs): the 100-knot reach 12.2 ms at ``-Og``, 12.3 at
+``-O1``, 13.8 at ``-O0``; the 100-knot hold 3.17, 3.18 and 3.77 ms; the 451-knot panel 40-43, 37-53
+and 53-87 ms. The 730-interval panel hold's assembly compiles in 0.27-0.28 s at ``-Og`` (two files
+and the link), 0.37-0.53 s at ``-O1`` and 0.23-0.31 s at ``-O0`` (one file), once per structure.
 The solver then loads the shared library by name
 (``nlpsol(name, plugin, "<file>.so")``), in milliseconds.
 
@@ -46,7 +46,7 @@ __all__ = [
 ]  # fmt: skip
 
 STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
-FLAGS = ("-O1", "-fPIC")  # the horizon's assembly (maps, scatters, index data)
+FLAGS = ("-Og", "-fPIC")  # the horizon's assembly (maps, scatters, index data)
 LINK_FLAGS = ("-shared",)  # its files, their index data and the stages' objects into one library
 TIMEOUT_S = 300.0
 
