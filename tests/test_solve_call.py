@@ -79,3 +79,22 @@ def test_non_contiguous_and_integer_arguments_are_read_as_float64():
     solver = _solver("ipopt")
     args = _arguments() | {"p": np.array([1, 2, 3]), "x0": np.zeros(6)[::2]}
     assert np.array_equal(solve.call_solver(solver, **args).x, solve.call_solver(solver, **_arguments()).x)
+
+
+def test_a_non_finite_solution_is_never_a_success():
+    """fatrop can report success with a NaN objective when a parameter is NaN; run_solver does not."""
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p")
+    nlp = {"x": x, "p": p, "f": ca.sumsqr(x - p), "g": x[0] + x[1]}
+    solver = ca.nlpsol("s", "fatrop", nlp, _QUIET["fatrop"])
+    inf = np.full(3, np.inf)
+    bounds = (-inf, inf, np.array([-np.inf]), np.array([np.inf]))
+    nan = solve.call_solver(solver, x0=np.zeros(3), p=np.array([np.nan]), lbx=bounds[0], ubx=bounds[1],
+                            lbg=bounds[2], ubg=bounds[3])  # fmt: skip
+    assert not np.isfinite(nan.objective)
+    run = solve.run_solver(solver, "fatrop", np.zeros(3), np.array([np.nan]), *bounds)
+    assert not run.success
+    if nan.stats["success"]:  # fatrop's own word (this build: success): the status says why it is not one
+        assert "non-finite solution" in run.status
+    ok = solve.run_solver(solver, "fatrop", np.zeros(3), np.array([1.0]), *bounds)
+    assert ok.success and np.isfinite(ok.objective)
+    np.testing.assert_allclose(ok.x, 1.0, atol=1e-8)

@@ -222,9 +222,13 @@ def run_solver(solver: ca.Function, plugin: str, x0, p, lbx, ubx, lbg, ubg) -> S
     status = str(st.get("return_status", "unknown"))
     if plugin == "fatrop":
         status = f"fatrop return code {status}"
+    success = bool(st.get("success", False))
+    if success and not (np.isfinite(sol.x).all() and np.isfinite(sol.objective)):
+        success = False  # fatrop reports success on a NaN objective (e.g. a NaN parameter): never a plan
+        status = f"{status}, non-finite solution"
     return SolveRun(
         sol.x,
-        bool(st.get("success", False)),
+        success,
         status,
         int(st.get("iter_count", -1)),
         wall,
