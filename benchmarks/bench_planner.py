@@ -183,6 +183,8 @@ def _rounds(arm: Arm, tasks: dict, rounds: int) -> dict:
         for task, problems in tasks.items():
             planners[task] = Planner(arm, knots_per_second=100.0, warm_start=False, disk_cache=True)
             planners[task].solve(problems[0])  # builds (or loads) once, outside the rounds
+        if any(built.library is None for built in cache.MEMORY.values()):
+            raise RuntimeError("bench_planner: --rounds needs compiled functions, and a compile failed")
         for _ in range(rounds):
             ours = {task: _solve_median(planners[task], tasks[task][0]) for task in tasks}
             theirs = _crocoddyl()

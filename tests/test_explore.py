@@ -129,11 +129,18 @@ def test_a_solver_failure_is_recorded_not_fatal(monkeypatch):
 
 
 def test_a_tied_worst_margin_keeps_the_earlier_task_and_the_least_value():
-    from srl_planner.design.sweep import _MARGIN_TIE, _note_margin
+    from srl_planner.design.sweep import _MARGIN_TIE, _Worst
 
-    margins, where = {}, {}
-    _note_margin(margins, where, "joint_range", 0.25, "first: shoulder")
-    _note_margin(margins, where, "joint_range", 0.25 - _MARGIN_TIE / 2, "second: shoulder")  # a tie
-    assert where == {"joint_range": "first: shoulder"} and margins["joint_range"] == 0.25 - _MARGIN_TIE / 2
-    _note_margin(margins, where, "joint_range", 0.2, "third: elbow")  # clearly worse
-    assert where == {"joint_range": "third: elbow"} and margins["joint_range"] == 0.2
+    worst = _Worst()
+    worst.note("joint_range", 0.25, "first: shoulder")
+    worst.note("joint_range", 0.25 - _MARGIN_TIE / 2, "second: shoulder")  # a tie
+    assert worst.where == {"joint_range": "first: shoulder"} and worst.margin["joint_range"] == 0.25 - _MARGIN_TIE / 2
+    for step in (1, 2, 3):  # a chain of ties, each within the tie of the last, moves beyond the first place's
+        worst.note("joint_range", 0.25 - step * 0.6 * _MARGIN_TIE, f"chain {step}: shoulder")
+    assert worst.where == {"joint_range": "chain 2: shoulder"}  # 1.2 ties below "first": a new place
+    worst.note("joint_range", 0.2, "third: elbow")  # clearly worse
+    assert worst.where == {"joint_range": "third: elbow"} and worst.margin["joint_range"] == 0.2
+    violated = _Worst()  # a violated limit (margin -10, peak 11 times the bound): the tie scales with peak/bound
+    violated.note("joint_torque", -10.0, "first: elbow")
+    violated.note("joint_torque", -10.0 - 2.64e-6, "second: elbow")  # a re-solve's spread at this peak
+    assert violated.where == {"joint_torque": "first: elbow"}

@@ -98,3 +98,55 @@ def test_a_non_finite_solution_is_never_a_success():
     ok = solve.run_solver(solver, "fatrop", np.zeros(3), np.array([1.0]), *bounds)
     assert ok.success and np.isfinite(ok.objective)
     np.testing.assert_allclose(ok.x, 1.0, atol=1e-8)
+
+
+def test_a_matrix_argument_takes_the_keyword_call():
+    """A parameter given as a matrix is read column by column, as CasADi's keyword call reads it."""
+    x, P = ca.SX.sym("x", 6), ca.SX.sym("p", 2, 3)
+    solver = ca.nlpsol("m", "ipopt", {"x": x, "p": P, "f": ca.sumsqr(x - ca.vec(P))}, _QUIET["ipopt"])
+    p = np.arange(6.0).reshape(2, 3)
+    got = solve.call_solver(solver, x0=np.zeros(6), p=p, lbx=np.full(6, -9.0), ubx=np.full(6, 9.0),
+                            lbg=np.zeros(0), ubg=np.zeros(0))  # fmt: skip
+    np.testing.assert_allclose(got.x, p.ravel(order="F"), atol=1e-8)
+
+
+def test_a_solver_called_from_inside_its_own_call_does_not_share_its_memory():
+    """A callback that solves the same solver again: the inner call takes the keyword call (one buffer, one
+    solver memory); run apart, as sharing the memory would crash the process."""
+    import subprocess
+    import sys
+
+    script = """
+import casadi as ca, numpy as np
+from srl_planner.planning import solve
+q = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False}
+def args(p): return dict(x0=np.zeros(3), p=np.array(p, float), lbx=np.full(3, -2.0), ubx=np.full(3, 2.5),
+                         lbg=np.array([-np.inf]), ubg=np.array([2.0]))
+class Inner(ca.Callback):
+    def __init__(self):
+        ca.Callback.__init__(self); self.reenter = False; self.inner = []; self.construct("inner", {"enable_fd": True})
+    def get_n_in(self): return 1
+    def get_n_out(self): return 1
+    def get_sparsity_in(self, i): return ca.Sparsity.dense(3, 1)
+    def eval(self, arg):
+        if self.reenter and len(self.inner) < 3:  # the outer solve's first evaluations run the solver again
+            self.reenter = False
+            self.inner.append(solve.call_solver(S, **args([0.5, -1.0, 0.2])))
+            self.reenter = True
+        return [ca.sumsqr(arg[0])]
+cb = Inner()
+x, p = ca.MX.sym("x", 3), ca.MX.sym("p", 3)
+nlp = {"x": x, "p": p, "f": ca.sumsqr(x - p) + 1e-3 * cb(x), "g": x[0] + x[1]}
+S, twin = ca.nlpsol("s", "ipopt", nlp, q), ca.nlpsol("twin", "ipopt", nlp, q)
+alone = np.array(twin(**args([1.0, 2.0, 3.0]))["x"]).ravel()
+cb.reenter = True
+outer = solve.call_solver(S, **args([1.0, 2.0, 3.0]))
+cb.reenter = False
+assert outer.stats["success"] and cb.inner and all(r.stats["success"] for r in cb.inner)
+assert np.array_equal(outer.x, alone), (outer.x, alone)
+print("ok", len(cb.inner))
+assert len(cb.inner) == 3
+"""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith("ok")

@@ -138,21 +138,32 @@ class DesignRow:
         }
 
 
-# Margins closer than this are a tie, which keeps the earlier task (the tasks' order): two tasks with the same
-# motion (e.g. one plan tracked by two controllers) have peaks equal within the solver's re-solve spread (2.4e-7
-# relative, :mod:`..planning.solve`), and where they tie, the worst place must not flip with solver settings.
+# Margins closer than this (relative to peak/bound) are a tie, which keeps the earlier task (the tasks' order):
+# two tasks with the same motion (e.g. one plan tracked by two controllers) have peaks equal within the solver's
+# re-solve spread (2.4e-7 relative, :mod:`..planning.solve`), and where they tie, the worst place must not flip
+# with solver settings.
 _MARGIN_TIE = 1e-6
 
 
-def _note_margin(row_margin: dict, row_where: dict, limit: str, margin: float, where: str) -> None:
-    """Keep the least margin of ``limit`` and where it is (a tie within :data:`_MARGIN_TIE` keeps the earlier place)."""
-    if limit not in row_margin or margin < row_margin[limit] - _MARGIN_TIE:
-        row_where[limit] = where
-    if limit not in row_margin or margin < row_margin[limit]:
-        row_margin[limit] = margin
+@dataclass
+class _Worst:
+    """Per limit family: the least margin, where it is, and the margin of that place (ties keep the earlier)."""
+
+    margin: dict = field(default_factory=dict)
+    where: dict = field(default_factory=dict)
+    place_margin: dict = field(default_factory=dict)
+
+    def note(self, limit: str, margin: float, where: str) -> None:
+        """Note ``margin`` (``1 - peak/bound``) of ``limit`` at ``where``."""
+        if limit not in self.margin or margin < self.margin[limit]:
+            self.margin[limit] = margin
+        placed = self.place_margin.get(limit)
+        if placed is None or margin < placed - _MARGIN_TIE * max(1.0, abs(1.0 - placed)):
+            self.where[limit] = where
+            self.place_margin[limit] = margin
 
 
-def _statics_task(task, arm, wearer, capacity, capacity_limits, margins, where_of):
+def _statics_task(task, arm, wearer, capacity, capacity_limits, worst: _Worst):
     """Judge one task statically, note its margins and return whether it is feasible."""
     force_n = task.peak_force_N
     weight = task.contact.panel_mass_kg * gravity_m_s2(arm)
@@ -163,7 +174,7 @@ def _statics_task(task, arm, wearer, capacity, capacity_limits, margins, where_o
     if force_n > 0.0 or weight > 0.0:
         need = weight / force_n if force_n > 0.0 else math.inf
         friction_margin = 1.0 - need / task.contact.friction if task.contact.friction > 0 else -math.inf
-        _note_margin(margins, where_of, Limit.FRICTION.value, friction_margin, f"{task.name}: contact")
+        worst.note(Limit.FRICTION.value, friction_margin, f"{task.name}: contact")
         ok &= friction_margin >= 0.0
     plane = arm_plane(wearer)
     for h in heights:
@@ -172,31 +183,27 @@ def _statics_task(task, arm, wearer, capacity, capacity_limits, margins, where_o
             branches = arm.inverse_kinematics(point)
         except ReachError:
             r = math.hypot(*point)
-            _note_margin(margins, where_of, Limit.REACH.value, 1.0 - r / arm.reach_m[1], f"{task.name}: {h:g} m")
+            worst.note(Limit.REACH.value, 1.0 - r / arm.reach_m[1], f"{task.name}: {h:g} m")
             ok = False
             continue
-        _note_margin(
-            margins, where_of, Limit.REACH.value, 1.0 - math.hypot(*point) / arm.reach_m[1], f"{task.name}: {h:g} m"
-        )
+        worst.note(Limit.REACH.value, 1.0 - math.hypot(*point) / arm.reach_m[1], f"{task.name}: {h:g} m")
         q = np.array([s.q for s in branches if s.within_range]).reshape(-1, 2)
         if not len(q):
-            _note_margin(margins, where_of, Limit.JOINT_RANGE.value, -1.0, f"{task.name}: {h:g} m")
+            worst.note(Limit.JOINT_RANGE.value, -1.0, f"{task.name}: {h:g} m")
             ok = False
             continue
         ratios = np.abs(static_torques_batch(arm, q, (force_n, weight))) / torque_bound
         ratio = ratios[int(np.argmin(ratios.max(axis=1)))]
         for i, name in enumerate(("shoulder", "elbow")):
-            _note_margin(margins, where_of, bound_limit[i].value, 1.0 - ratio[i], f"{task.name}: {name}")
+            worst.note(bound_limit[i].value, 1.0 - ratio[i], f"{task.name}: {name}")
         ok &= bool(np.all(ratio <= 1.0 + 1e-9))
     return ok
 
 
-def _pipeline_task(result, margins, where_of):
+def _pipeline_task(result, worst: _Worst):
     for peak in result.peaks:
         if peak.bound and math.isfinite(peak.bound) and peak.bound > 0:
-            _note_margin(
-                margins, where_of, peak.limit.value, 1.0 - peak.peak / peak.bound, f"{result.task.name}: {peak.where}"
-            )
+            worst.note(peak.limit.value, 1.0 - peak.peak / peak.bound, f"{result.task.name}: {peak.where}")
     return bool(result.feasible)
 
 
@@ -223,8 +230,7 @@ def evaluate_design(
     base = SrlParams.default()
     params = base.with_overrides(dict(overrides)) if overrides else base
     names, feasible, expected, errors = [], [], [], {}
-    margins: dict = {}
-    where_of: dict = {}
+    worst = _Worst()
     if evaluator is Evaluator.PIPELINE:
         from ..pipeline import Pipeline
 
@@ -248,11 +254,11 @@ def evaluate_design(
             task = load_task(path)
             name = task.name
             exp = task.expect is not None and bool(task.expect.feasible)
-            m, w = (margins, where_of) if exp else ({}, {})
+            noted = worst if exp else _Worst()
             if evaluator is Evaluator.PIPELINE:
-                ok = _pipeline_task(pipeline.plan(task, track=False), m, w)  # verdicts and peaks only
+                ok = _pipeline_task(pipeline.plan(task, track=False), noted)  # verdicts and peaks only
             else:
-                ok = _statics_task(task, arm, wearer, capacity, capacity_limits, m, w)
+                ok = _statics_task(task, arm, wearer, capacity, capacity_limits, noted)
         except SrlError as exc:
             errors[name] = str(exc)
             ok = False
@@ -270,8 +276,8 @@ def evaluate_design(
         tasks=tuple(names),
         feasible=tuple(feasible),
         expected=tuple(expected),
-        worst_margin=margins,
-        worst_where=where_of,
+        worst_margin=worst.margin,
+        worst_where=worst.where,
         errors=errors,
         elapsed_s=time.perf_counter() - start,
     )

@@ -169,11 +169,13 @@ class _SolverBuffer:
     """A solver's FunctionBuffer with its input and output positions (see the comment above)."""
 
     def __init__(self, solver: ca.Function):
+        self.name = solver.name()
         self.buffer, self.evaluate = solver.buffer()
         self.inputs = tuple(solver.index_in(name) for name in _NLP_INPUTS)
         self.sizes = tuple(solver.nnz_in(i) for i in self.inputs)
         self.outputs = tuple(solver.index_out(name) for name in _NLP_OUTPUTS)
         self.n_x = solver.nnz_out(self.outputs[0])
+        self.busy = False  # one solver memory: a call from inside a call takes the keyword call
 
     def call(self, values: tuple[np.ndarray, ...]) -> NlpCall:
         x, objective = np.empty(self.n_x), np.empty(1)
@@ -181,7 +183,13 @@ class _SolverBuffer:
             self.buffer.set_arg(i, memoryview(value))
         for i, value in zip(self.outputs, (x, objective), strict=True):
             self.buffer.set_res(i, memoryview(value))
-        self.evaluate()  # raises RuntimeError as a keyword call does (e.g. lbx > ubx)
+        self.busy = True
+        try:
+            self.evaluate()  # raises RuntimeError as a keyword call does (e.g. lbx > ubx)
+        finally:
+            self.busy = False
+        if self.buffer.ret() != 0:  # an evaluation error the buffer reports by its flag alone
+            raise RuntimeError(f"{self.name}: the solver's evaluation failed (return flag {self.buffer.ret()})")
         return NlpCall(x, float(objective[0]), dict(self.buffer.stats()))
 
 
@@ -192,22 +200,28 @@ def _solver_buffer(solver: ca.Function) -> _SolverBuffer:
     return found
 
 
+def _vector(value) -> np.ndarray | None:
+    """``value`` as a contiguous float64 vector (a view where it is one), ``None`` unless it is a real vector."""
+    array = np.asarray(value)
+    if array.ndim > 1 or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+        return None  # a matrix (CasADi reads it column by column, or rejects its shape), complex, objects
+    return np.ascontiguousarray(array, dtype=float).ravel()
+
+
 def call_solver(solver: ca.Function, **arguments) -> NlpCall:
     """Call an nlpsol on ``x0, p, lbx, ubx, lbg, ubg`` (absent: the solver's defaults).
 
-    Through the solver's buffer when every argument is given as exactly as many values as the solver
-    takes (no copies; the arrays are converted to contiguous float64 first); otherwise, e.g. a scalar bound
-    broadcast by CasADi, through the keyword call.
+    Through the solver's buffer when every argument is a real vector (or scalar) of exactly as many values
+    as the solver takes (no copies; converted to contiguous float64 first) and the solver is not already
+    running; otherwise (a scalar bound CasADi broadcasts, a matrix, a call from inside a call) through the
+    keyword call, which reshapes or rejects as CasADi does.
     """
     unknown = set(arguments) - set(_NLP_INPUTS)
     if unknown:
         raise TypeError(f"call_solver: unknown argument(s) {sorted(unknown)}; allowed: {list(_NLP_INPUTS)}")
     buffered = _solver_buffer(solver)
-    values = tuple(
-        np.ascontiguousarray(arguments[name], dtype=float).ravel() if name in arguments else None
-        for name in _NLP_INPUTS
-    )
-    if all(v is not None and v.size == n for v, n in zip(values, buffered.sizes, strict=True)):
+    values = tuple(_vector(arguments[name]) if name in arguments else None for name in _NLP_INPUTS)
+    if not buffered.busy and all(v is not None and v.size == n for v, n in zip(values, buffered.sizes, strict=True)):
         return buffered.call(values)
     sol = solver(**arguments)
     return NlpCall(np.array(sol["x"], dtype=float).ravel(), float(sol["f"]), dict(solver.stats()))
