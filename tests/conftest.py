@@ -17,7 +17,7 @@ from srl_planner import Arm
 # close at the end (xdist's own order, by number of tests, put the viewer and browser files, few
 # tests but long ones, last).
 _FILE_SECONDS = {
-    "test_regression.py": 26, "test_tracking.py": 20, "test_viz.py": 16, "test_examples.py": 16,
+    "test_regression.py": 36, "test_tracking.py": 12, "test_viz.py": 16, "test_examples.py": 16,
     "test_stage_library.py": 15, "test_planner_build.py": 14, "test_viz_browser.py": 14,
     "test_cli_plan.py": 11, "test_allocation.py": 11, "test_actuator_cli.py": 9, "test_mpc.py": 7,
     "test_planner.py": 6, "test_hostile.py": 5, "test_force_control.py": 5,

@@ -19,13 +19,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from srl_planner.actuation.force_control import Controller
 from srl_planner.commands.check import CheckRow, compare_with_golden
 from srl_planner.core.phases import PhaseKind
 from srl_planner.core.resources import tasks_dir
 from srl_planner.design.sweep import Evaluator, evaluate_design
 from srl_planner.pipeline import problem_from_task
+from srl_planner.planning.trajectory import Trajectory
 from srl_planner.report import limit_names
+from srl_planner.report.tracking_plot import plot_force_tracking
+from srl_planner.simulation.contact import DrillingVibration, WallContact
+from srl_planner.simulation.controllers import ForceController, LineLoopController, LoadCellPI, Measurement
+from srl_planner.simulation.plant import PlantOptions
+from srl_planner.simulation.run import simulate
 from srl_planner.tasks import task_files
+from srl_planner.wearer.tracking import TrackingSetup, tracking_report
+
+PAPER_BAND_TEST_N = 2.5  # [N] the load-cell loop's drilling band must stay within ±2.5 N (the paper: about ±2 N)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -317,3 +327,152 @@ def test_the_holding_torque_of_the_shortcut_is_the_planned_torque(library):
     traj = result.trajectory
     holding = _holding_torques(library.pipeline.arm, traj.q[rows], knots, rows)
     np.testing.assert_allclose(holding, traj.tau[rows], atol=1e-5)
+
+
+# -- the panel task's force tracking on the coupled arm (the library's plan) ---------------------
+
+
+@pytest.fixture(scope="module")
+def panel(library):
+    """The library's plan of the panel task (tracked, as ``srl-plan plan`` tracks it)."""
+    result = library.results["panel_hold_drilling"]
+    assert result.feasible
+    problem = problem_from_task(result.task, library.pipeline.wearer)
+    return library.pipeline.arm, result, problem.mount_motion, result.task
+
+
+def _until(traj, t_end_s):
+    """The trajectory's knots up to ``t_end_s`` [s] (shorter runs for the integrator and stability tests)."""
+    keep = traj.t <= t_end_s + 1e-9
+    return Trajectory(**{name: getattr(traj, name)[keep] for name in Trajectory.__dataclass_fields__})
+
+
+SHORT_S = 3.0  # [s] task time the integrator and stability tests simulate to (press + 1.7 s of hold)
+
+
+@pytest.fixture(scope="module")
+def panel_setup(panel):
+    """The panel plan's contact up to SHORT_S on the coupled arm."""
+    arm, result, motion, task = panel
+    return TrackingSetup.build(
+        arm,
+        _until(result.trajectory, SHORT_S),
+        contact=WallContact(friction=task.contact.friction),
+        mount_motion=motion,
+    )
+
+
+def test_controllers_follow_the_interface(panel_setup):
+    for c in Controller:
+        controller = panel_setup.controller(c)
+        assert isinstance(controller, ForceController) and controller.name == c.value
+    assert isinstance(panel_setup.controller(Controller.PRESSURE_PI), LineLoopController)
+    assert not isinstance(panel_setup.controller(Controller.FORCE_PI), LineLoopController)
+    assert set(Measurement.__dataclass_fields__) >= {
+        "t_s", "q", "v", "force_N", "pressure_Pa", "mount_offset_m", "mount_velocity_m_s", "mount_acceleration_m_s2"
+    }  # fmt: skip
+
+
+def test_margins_agree_with_the_eigenvalues_and_the_tuned_loops_keep_6_dB(panel_setup):
+    for c in (Controller.FORCE_PI, Controller.PRESSURE_PI):
+        _, gains, margins, _ = panel_setup.gains[c]
+        # python-control's margin on the frequency response vs the closed-loop eigenvalues
+        assert margins.gain_margin_dB == pytest.approx(margins.eigen_gain_margin_dB, abs=0.1)
+        assert margins.eigen_gain_margin_dB >= 6.0 - 1e-6
+        assert margins.phase_margin_deg >= 45.0
+
+
+def test_runs_side_by_side_are_the_runs_one_after_the_other(panel, panel_setup, monkeypatch):
+    """The three controllers in forked processes give the in-process runs to the last bit, read-only."""
+    _, _, motion, _ = panel
+    env = panel_setup.environment(mount_motion=motion, drilling=DrillingVibration())
+    monkeypatch.setenv("SRL_WORKERS", "3")
+    side_by_side = panel_setup.runs(tuple(Controller), env)
+    monkeypatch.setenv("SRL_WORKERS", "1")
+    one_by_one = panel_setup.runs(tuple(Controller), env)
+    for a, b in zip(side_by_side, one_by_one, strict=True):
+        assert a.controller == b.controller and a.diverged == b.diverged
+        assert a.reference is panel_setup.reference and b.reference is panel_setup.reference
+        for name in ("force_N", "q", "v", "pressure_Pa", "tau_demand_Nm", "allocated_N", "command_N"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert np.array_equal(x, y, equal_nan=True) and not x.flags.writeable, name
+
+
+def test_integrator_converges(panel, panel_setup):
+    """Halving the integration step changes the band by less than 0.03 N with drilling (0.005 N sway only)."""
+    arm, result, motion, task = panel
+    fine = TrackingSetup.build(
+        arm,
+        _until(result.trajectory, SHORT_S),
+        contact=WallContact(friction=task.contact.friction),
+        mount_motion=motion,
+        options=PlantOptions(substeps=2),
+    )
+    for drilling, tol in ((None, 0.005), (DrillingVibration(), 0.03)):
+        coarse_run = panel_setup.run(
+            Controller.OPEN_LOOP, panel_setup.environment(mount_motion=motion, drilling=drilling)
+        )
+        fine_run = fine.run(Controller.OPEN_LOOP, fine.environment(mount_motion=motion, drilling=drilling))
+        np.testing.assert_allclose(coarse_run.band_N(), fine_run.band_N(), atol=tol)
+        assert abs(coarse_run.rms_N() - fine_run.rms_N()) < tol
+
+
+def test_a_gain_beyond_the_margin_is_unstable_in_simulation(panel, panel_setup):
+    arm, result, motion, task = panel
+    _, gains, margins, _ = panel_setup.gains[Controller.FORCE_PI]
+    env = panel_setup.environment(mount_motion=motion)
+    limit = margins.max_gain_factor
+    inside = simulate(
+        panel_setup.plant, LoadCellPI(panel_setup.reference, arm, gains.scaled(0.8 * limit)), panel_setup.reference, env
+    )
+    beyond = simulate(
+        panel_setup.plant, LoadCellPI(panel_setup.reference, arm, gains.scaled(1.3 * limit)), panel_setup.reference, env
+    )
+    assert inside.stable
+    assert not beyond.stable
+
+
+@pytest.fixture(scope="module")
+def panel_reports(panel):
+    arm, result, motion, task = panel
+    drilled = result.extras["tracking"]
+    sway_only = tracking_report(
+        arm, result.trajectory, drilling=None, mount_motion=motion, friction=task.contact.friction
+    )
+    return drilled, sway_only
+
+
+def test_panel_task_json(panel, panel_reports, tmp_path):
+    drilled, _ = panel_reports
+    doc = json.loads(json.dumps(drilled.to_json()))
+    assert doc["model"] == "coupled"
+    assert set(doc["controllers"]) == {"open_loop", "force_pi", "pressure_pi"}
+    for c in doc["controllers"].values():
+        lo, hi = c["band_N"]
+        assert lo <= 0.0 <= hi
+        assert c["rms_N"] >= 0.0 and math.isfinite(c["min_force_N"])
+        assert c["contact_lost_s"] is None or c["contact_lost_s"] > 0.0
+    assert plot_force_tracking(drilled, tmp_path / "tracking.png").stat().st_size > 1000
+
+
+def test_sway_alone_load_cell_band_no_wider_than_open_loop(panel_reports):
+    _, sway = panel_reports
+    lo_f, hi_f = sway.result(Controller.FORCE_PI).run.band_N()
+    lo_o, hi_o = sway.result(Controller.OPEN_LOOP).run.band_N()
+    assert hi_f - lo_f <= hi_o - lo_o
+    assert max(abs(lo_f), abs(hi_f)) <= max(abs(lo_o), abs(hi_o))
+
+
+def test_drilling_load_cell_band_no_wider_than_open_loop(panel_reports):
+    drilled, _ = panel_reports
+    lo_f, hi_f = drilled.result(Controller.FORCE_PI).run.band_N()
+    lo_o, hi_o = drilled.result(Controller.OPEN_LOOP).run.band_N()
+    assert hi_f - lo_f <= hi_o - lo_o
+
+
+def test_drilling_load_cell_band_within_the_paper(panel_reports):
+    """With the drilling source of ``simulation/contact.py`` (30 Hz, 6.5 m/s² at the pad, its rationale there)."""
+    drilled, _ = panel_reports
+    assert drilled.drilling == DrillingVibration()
+    lo, hi = drilled.result(Controller.FORCE_PI).run.band_N()
+    assert -PAPER_BAND_TEST_N <= lo and hi <= PAPER_BAND_TEST_N
