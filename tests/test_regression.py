@@ -8,7 +8,8 @@ Regenerate after a deliberate model change with
 ``srl-plan check --write-golden tests/golden/peaks.json``.
 
 The task library is planned once per session (the ``library`` fixture of conftest.py); every
-test that needs it lives in this file so that ``pytest -n 2 --dist loadfile`` plans it once.
+test that needs it lives in this file so that ``pytest -n 2 --dist loadfile`` plans it once: the
+panel task's force tracking on the coupled arm too (at the end).
 """
 
 import json
