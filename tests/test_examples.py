@@ -17,6 +17,20 @@ EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 STANDALONE = "allocate_torques"
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _examples_cache(tmp_path_factory):
+    """The examples plan as a user's scripts do: with a disk cache (a folder of their own, empty at the
+    start), so on compiled functions where a compiler exists; their tasks share knot roles, compiled once."""
+    from srl_planner.planning import compiled
+
+    if compiled.compiler() is None:
+        yield
+        return
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SRL_CACHE", str(tmp_path_factory.mktemp("examples-cache")))
+        yield
+
+
 @pytest.mark.parametrize("script", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_example_runs(script, tmp_path, monkeypatch, capsys):
     if script.stem == STANDALONE:
