@@ -369,6 +369,36 @@ def test_external_url_check_finds_network_resources():
         external_urls('var ns = "http://www.w3.org/1999/xhtml"; fetch("data:application/octet-binary;base64,AA")') == []
     )
     assert external_urls('fetch("http://example.org/scene.bin")') == ["http://example.org/scene.bin"]
+    # attributes in any case, spaces around '=', data:/#/javascript: targets skipped; a URL after a
+    # protocol-relative one is still found
+    mixed = '<IMG Src = "a.png"><a HREF=\'#top\'><script sRc="data:x"></script><a href="javascript:f()">'
+    assert external_urls(mixed + "//cdn.example.com/x/http://example.net/y") == ["a.png", "http://example.net/y"]
+    # a character whose lower case is longer (offsets move): the same answer as in plain text
+    assert external_urls("\u0130" + mixed) == external_urls(mixed) == ["a.png"]
+
+
+def test_external_url_check_finds_all_one_case_insensitive_pattern_finds(rng):
+    """The fast scan finds every address one case-insensitive regular expression over the page finds
+    (and may find more: it also reads an attribute inside another's value)."""
+    import re
+
+    pattern = re.compile(r"""(?:src|href)\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
+
+    def attribute() -> str:  # a src/href in random case, spaces, a quote, a value (some skipped), maybe closed
+        name = "".join(c.upper() if rng.random() < 0.5 else c for c in rng.choice(["src", "href", "xsrc"]))
+        quote = rng.choice(["'", '"'])
+        value = rng.choice(["a.png", "data:x", "#top", "javascript:f()", "http://example.net/y", "src=", ""])
+        end = quote if rng.random() < 0.8 else ""
+        return f"{name}{' ' * int(rng.integers(0, 2))}={' ' * int(rng.integers(0, 2))}{quote}{value}{end}"
+
+    found_some = 0
+    for _ in range(300):
+        junk = list("<> ab/=\"'")
+        text = "".join(attribute() if rng.random() < 0.3 else rng.choice(junk) for _ in range(int(rng.integers(0, 12))))
+        expected = set(pattern.findall(text))
+        assert expected <= set(external_urls(text)), text
+        found_some += bool(expected)
+    assert found_some > 30  # the draws do hold attributes
 
 
 def test_export_html_needs_an_existing_folder(wearer, short_trajectory, tmp_path):
@@ -455,7 +485,7 @@ def test_browser_tests_skip_without_chromium_but_fail_in_ci(monkeypatch):
         browser_util.chromium_or_skip()
 
 
-def test_view_plans_a_real_task(capsys):
+def test_view_plans_a_real_task(capsys, planned_as_a_user):
     from srl_planner.core.resources import tasks_dir
 
     code = cli.main(["view", str(tasks_dir() / "light_panel_hold.toml"), "--no-browser", "--duration-s", "0.2"])

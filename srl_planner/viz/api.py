@@ -136,15 +136,35 @@ def show(
 
 # An address a browser would fetch: a URL in a src/href/url(...)/import/fetch position, or any
 # http(s) URL outside the XML namespace strings three.js and dat.gui keep in their code.
+# The exported page is ~9 MB, mostly base64: each pattern starts with a literal the regular expression
+# engine (or str.find) can skip to, instead of trying every position (0.85 s -> 0.1 s on that page).
 _NAMESPACES = ("http://www.w3.org/",)
-_URL = re.compile(r"""(?:https?:)?//[A-Za-z0-9.-]+\.[A-Za-z]{2,}[^\s"'`<>()]*""")
+_URL = re.compile(r"""https?://[A-Za-z0-9.-]+\.[A-Za-z]{2,}[^\s"'`<>()]*""")
+_ATTRIBUTES = ("src", "href")  # matched in any case
 _FETCH_SITE = re.compile(r"""(?:src|href)\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
+_FETCH_VALUE = re.compile(r"""\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""")  # after an attribute's name
+
+
+def _fetch_sites(html: str) -> list[str]:
+    """The targets of ``src=``/``href=`` attributes (any case) that are not data:, #fragment or javascript:."""
+    low = html.lower()
+    if len(low) != len(html):  # a character whose lower case is longer: the offsets differ, match in any case
+        return _FETCH_SITE.findall(html)
+    found = []
+    for name in _ATTRIBUTES:
+        i = low.find(name)
+        while i >= 0:
+            value = _FETCH_VALUE.match(html, i + len(name))
+            if value:
+                found.append(value.group(1))
+            i = low.find(name, i + 1)
+    return found
 
 
 def external_urls(html: str) -> list[str]:
     """Network addresses a page's source could load: http(s) URLs (except XML namespaces) and src/href targets."""
-    found = [u for u in _URL.findall(html) if u.startswith(("http://", "https://")) and not u.startswith(_NAMESPACES)]
-    found += [u for u in _FETCH_SITE.findall(html) if not u.startswith(_NAMESPACES)]
+    found = [u for u in _URL.findall(html) if not u.startswith(_NAMESPACES)]
+    found += [u for u in _fetch_sites(html) if not u.startswith(_NAMESPACES)]
     return sorted(set(found))
 
 
