@@ -13,7 +13,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
-def json_run(tmp_path_factory):
+def json_run(tmp_path_factory, run_cache):
     out = tmp_path_factory.mktemp("act")
     import contextlib
     import io
@@ -24,6 +24,7 @@ def json_run(tmp_path_factory):
 
     buf = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(buf):
+        mp.setenv("SRL_CACHE", run_cache)  # the bench gains tuned once per run, as a user's are once per machine
         figures = record_figures(mp, actuation_plots)
         code = main(["actuator", "--out", str(out), "--json"])
     return code, buf.getvalue(), out, {f["name"]: f["axes"] for f in figures}
@@ -103,7 +104,7 @@ def test_bode_plots_name_the_margins_and_bandwidths_they_mark(json_run):
     assert line[1]["labels"][-1] == f"load-cell bandwidth {report['bandwidth_Hz']['compliant']:.2f} Hz (-3 dB)"
 
 
-def test_table_with_stiffer_hose(tmp_path, capsys, json_run):
+def test_table_with_stiffer_hose(tmp_path, capsys, json_run, planned_as_a_user):
     line = tmp_path / "stiff.toml"
     line.write_text("[line]\nk2_N_m = 1.1e6\n")
     assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o")]) == 0

@@ -34,7 +34,7 @@ def run(argv):
     return rc, out.getvalue(), err.getvalue()
 
 
-def test_plan_json_and_report_files(tmp_path):
+def test_plan_json_and_report_files(tmp_path, planned_as_a_user):
     rc, out, _ = run(["plan", str(tasks_dir() / "light_panel_hold.toml"), "--json", "--out", str(tmp_path)])
     assert rc == 0
     report = json.loads(out)
@@ -93,7 +93,7 @@ def test_plan_json_and_report_files(tmp_path):
     assert abs(p_peak - report["peaks"]["line_pressure_Pa"]["elbow-"]) <= 1e-6 * p_peak
 
 
-def test_plan_infeasible_exit_1_with_reasons(tmp_path):
+def test_plan_infeasible_exit_1_with_reasons(tmp_path, planned_as_a_user):
     # The folder holds an earlier feasible run's files: the infeasible run must not leave them.
     for name in ("plan.json", "tracking.png", "wearer_load.png"):
         (tmp_path / name).write_text("earlier run")
@@ -116,7 +116,7 @@ def test_plan_infeasible_exit_1_with_reasons(tmp_path):
     assert "srl-plan plan: planning heavy_panel_friction" in err  # a stage line on stderr
 
 
-def test_check_exit_codes(tmp_path):
+def test_check_exit_codes(tmp_path, planned_as_a_user):
     shutil.copy(tasks_dir() / "reach_too_fast.toml", tmp_path / "a_ok.toml")
     wrong = (tasks_dir() / "reach_too_fast.toml").read_text().replace('limits = ["joint_velocity"]', "")
     (tmp_path / "b_wrong.toml").write_text(wrong.replace("feasible = false", "feasible = true"))

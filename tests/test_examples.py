@@ -18,16 +18,11 @@ STANDALONE = "allocate_torques"
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _examples_cache(tmp_path_factory):
-    """The examples plan as a user's scripts do: with a disk cache (a folder of their own, empty at the
-    start), so on compiled functions where a compiler exists; their tasks share knot roles, compiled once."""
-    from srl_planner.planning import compiled
-
-    if compiled.compiler() is None:
-        yield
-        return
+def _examples_cache(run_cache):
+    """The examples plan as a user's scripts do: with the disk cache (the run's), so on compiled functions
+    where a compiler exists, and the library's tasks they plan come from the library's builds."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SRL_CACHE", str(tmp_path_factory.mktemp("examples-cache")))
+        mp.setenv("SRL_CACHE", run_cache)
         yield
 
 

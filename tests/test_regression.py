@@ -40,10 +40,10 @@ PAPER_BAND_TEST_N = 2.5  # [N] the load-cell loop's drilling band must stay with
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _library_cache(library_cache):
-    """The library's cache folder while this module's tests plan with its pipeline."""
+def _library_cache(run_cache):
+    """The library's cache folder (the run's) while this module's tests plan with its pipeline."""
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SRL_CACHE", library_cache)
+        mp.setenv("SRL_CACHE", run_cache)
         yield
 
 
