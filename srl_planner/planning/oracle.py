@@ -88,6 +88,8 @@ def local_stage(
     lam = ca.SX.sym("lam", g.shape[0])
     lag = sigma * c + ca.dot(lam, g)
     jac = ca.jacobian(g, y)
+    # The exact Hessian of the Lagrangian: a Gauss-Newton one (the cost's alone) solved the free reach in as
+    # many iterations but the contact holds in more (100-knot hold 5 against 4, the panel hold 16 against 12).
     hess, grad_lag = ca.hessian(lag, y)
     hr, hc = (np.array(v, dtype=np.int64) for v in hess.sparsity().get_triplet())
     hnz = hess.nonzeros()
