@@ -3,6 +3,8 @@ tracking, on the library's plan: ``tests/test_regression.py``)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import still_hold
@@ -121,6 +123,35 @@ def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
     assert arm_gains(loops, arm.params) == hold_gains
     assert len(calls) == 2  # both loops tuned again
     assert gain_cache.load(stored.name.split(".")[0]) is not None  # and the file rewritten whole
+
+
+def test_a_plan_moved_by_the_solvers_tolerance_reads_the_stored_gains(arm, q_panel, hold_gains, tmp_path, monkeypatch):
+    """The loops' operating point is rounded (``operating_point``): a hold whose posture and torques moved by
+    the solver's tolerance (another horizon, a warm start) keys the same stored gains; a real move does not."""
+    monkeypatch.setenv("SRL_CACHE", str(tmp_path))
+    monkeypatch.setenv("SRL_WORKERS", "1")
+    traj = _hold(arm, q_panel, FORCE_N)
+    first = TrackingSetup.build(arm, traj)
+    moved = replace(traj, q=traj.q + 3e-13, tau=traj.tau - 7e-11)  # as another horizon's re-solve moves them
+    with monkeypatch.context() as m:
+        m.setattr(tracking, "tune_arm_pi", _no_tuning)
+        again = TrackingSetup.build(arm, moved)
+    assert again.gains == first.gains and again.loops.digest() == first.loops.digest()
+    near = tracking.operating_point(traj.q[0], traj.tau[0])[0]
+    far = tracking.operating_point(traj.q[0] + np.array([2e-3, -1e-3]), traj.tau[0])[0]  # 2 mrad: its own loops
+    assert np.abs(far - near).max() > 9e-4
+
+
+def test_the_operating_point_is_on_its_grids_and_never_a_negative_zero():
+    q, tau = tracking.operating_point(np.array([0.1234567891, -4e-8]), np.array([-9.87654321, -3e-6]))
+    np.testing.assert_allclose(q, [0.123457, 0.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tau, [-9.8765, 0.0], rtol=0, atol=1e-15)
+    assert not np.signbit(q[1]) and not np.signbit(tau[1])
+    assert np.all(np.abs(q - np.round(q / tracking.OPERATING_POINT_RAD) * tracking.OPERATING_POINT_RAD) == 0)
+
+
+def _no_tuning(*args, **kwargs):
+    raise AssertionError("tuned again although the gains are stored")
 
 
 def test_a_prefetch_tunes_each_bench_loop_once_and_its_user_waits_for_it(arm, monkeypatch):
