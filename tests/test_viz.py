@@ -385,9 +385,21 @@ def test_external_url_check_finds_all_one_case_insensitive_pattern_finds(rng):
     pattern = re.compile(r"""(?:src|href)\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
 
     def attribute() -> str:  # a src/href in random case, spaces, a quote, a value (some skipped), maybe closed
-        name = "".join(c.upper() if rng.random() < 0.5 else c for c in rng.choice(["src", "href", "xsrc"]))
+        name = "".join(c.upper() if rng.random() < 0.5 else c for c in rng.choice(["src", "href", "xsrc", "\u017frc"]))
         quote = rng.choice(["'", '"'])
-        value = rng.choice(["a.png", "data:x", "#top", "javascript:f()", "http://example.net/y", "src=", ""])
+        value = rng.choice(
+            [
+                "a.png",
+                "data:x",
+                "DATA:x",
+                "#top",
+                "javascript:f()",
+                "JavaScript:f()",
+                "http://example.net/y",
+                "src=",
+                "",
+            ]
+        )
         end = quote if rng.random() < 0.8 else ""
         return f"{name}{' ' * int(rng.integers(0, 2))}={' ' * int(rng.integers(0, 2))}{quote}{value}{end}"
 
@@ -397,6 +409,7 @@ def test_external_url_check_finds_all_one_case_insensitive_pattern_finds(rng):
         text = "".join(attribute() if rng.random() < 0.3 else rng.choice(junk) for _ in range(int(rng.integers(0, 12))))
         expected = set(pattern.findall(text))
         assert expected <= set(external_urls(text)), text
+        assert not {u for u in external_urls(text) if u.lower().startswith(("data:", "javascript:", "#"))}, text
         found_some += bool(expected)
     assert found_some > 30  # the draws do hold attributes
 

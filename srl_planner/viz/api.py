@@ -142,13 +142,18 @@ _NAMESPACES = ("http://www.w3.org/",)
 _URL = re.compile(r"""https?://[A-Za-z0-9.-]+\.[A-Za-z]{2,}[^\s"'`<>()]*""")
 _ATTRIBUTES = ("src", "href")  # matched in any case
 _FETCH_SITE = re.compile(r"""(?:src|href)\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
-_FETCH_VALUE = re.compile(r"""\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""")  # after an attribute's name
+# after an attribute's name (the schemes skipped in any case, as in _FETCH_SITE)
+_FETCH_VALUE = re.compile(r"""\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
+_LONG_S = "\u017f"  # matches "s" under re.IGNORECASE, but is its own lower case
 
 
 def _fetch_sites(html: str) -> list[str]:
-    """The targets of ``src=``/``href=`` attributes (any case) that are not data:, #fragment or javascript:."""
+    """The targets of ``src=``/``href=`` attributes (any case) that are not data:, #fragment or javascript:.
+
+    Everything :data:`_FETCH_SITE` finds over the whole page (and also an attribute inside another's value).
+    """
     low = html.lower()
-    if len(low) != len(html):  # a character whose lower case is longer: the offsets differ, match in any case
+    if len(low) != len(html) or _LONG_S in html:  # offsets would move, or a match str.find cannot see
         return _FETCH_SITE.findall(html)
     found = []
     for name in _ATTRIBUTES:
