@@ -126,8 +126,8 @@ def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
 
 
 def test_a_plan_moved_by_the_solvers_tolerance_reads_the_stored_gains(arm, q_panel, hold_gains, tmp_path, monkeypatch):
-    """The loops' operating point is rounded (``operating_point``): a hold whose posture and torques moved by
-    the solver's tolerance (another horizon, a warm start) keys the same stored gains; a real move does not."""
+    """The loops' posture is rounded (``operating_point``): a hold whose posture and torques moved by the
+    solver's tolerance (another horizon, a warm start) keys the same stored gains; a real move does not."""
     monkeypatch.setenv("SRL_CACHE", str(tmp_path))
     monkeypatch.setenv("SRL_WORKERS", "1")
     traj = _hold(arm, q_panel, FORCE_N)
@@ -137,16 +137,15 @@ def test_a_plan_moved_by_the_solvers_tolerance_reads_the_stored_gains(arm, q_pan
         m.setattr(tracking, "tune_arm_pi", _no_tuning)
         again = TrackingSetup.build(arm, moved)
     assert again.gains == first.gains and again.loops.digest() == first.loops.digest()
-    near = tracking.operating_point(traj.q[0], traj.tau[0])[0]
-    far = tracking.operating_point(traj.q[0] + np.array([2e-3, -1e-3]), traj.tau[0])[0]  # 2 mrad: its own loops
+    near = tracking.operating_point(traj.q[0])
+    far = tracking.operating_point(traj.q[0] + np.array([2e-3, -1e-3]))  # 2 mrad away: its own loops
     assert np.abs(far - near).max() > 9e-4
 
 
-def test_the_operating_point_is_on_its_grids_and_never_a_negative_zero():
-    q, tau = tracking.operating_point(np.array([0.1234567891, -4e-8]), np.array([-9.87654321, -3e-6]))
+def test_the_operating_point_is_on_its_grid_and_never_a_negative_zero():
+    q = tracking.operating_point(np.array([0.1234567891, -4e-8]))
     np.testing.assert_allclose(q, [0.123457, 0.0], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(tau, [-9.8765, 0.0], rtol=0, atol=1e-15)
-    assert not np.signbit(q[1]) and not np.signbit(tau[1])
+    assert not np.signbit(q[1])
     assert np.all(np.abs(q - np.round(q / tracking.OPERATING_POINT_RAD) * tracking.OPERATING_POINT_RAD) == 0)
 
 

@@ -18,13 +18,13 @@ transfer: on the arm the load-cell loop's plant (normal-force correction to load
 has a lightly damped peak near 25 Hz (gain 3.4 at 24.7 Hz on the panel task, the arm in
 contact on its lines) with the clutch lag's phase on top, which bounds ``kp`` hard and leaves
 room for ``ki`` (the tuned loop is nearly a pure integrator). The linearisation is taken at the first sample
-of the measured window, its posture and torques rounded to :data:`OPERATING_POINT_RAD` and
-:data:`OPERATING_POINT_NM` (:func:`operating_point`). With the disk cache on (the default), the bench and the
-arm gains (with their margins) are kept on disk (:mod:`.gain_cache`, keyed by the loops' matrices at that
-point): a second plan of the same design and posture reads them instead of tuning again, with the same
-numbers to the last digit, also where the plan itself moved by the solver's tolerance (another horizon, a
-warm start: 1e-16 rad and 6e-13 N·m on the panel task with its hold 0.1 s shorter, which before the
-rounding meant a new key and 3 s of tuning).
+of the measured window, its posture rounded to :data:`OPERATING_POINT_RAD` (:func:`operating_point`; the
+torques enter only by their signs, which pick each joint's driving line). With the disk cache on (the default),
+the bench and the arm gains (with their margins) are kept on disk (:mod:`.gain_cache`, keyed by the loops'
+matrices at that point): a second plan of the same design and posture reads them instead of tuning again,
+with the same numbers to the last digit, also where the plan itself moved by the solver's tolerance (another
+horizon, a warm start: 1e-16 rad on the panel task with its hold 0.1 s shorter, which before the rounding
+meant a new key and 3 s of tuning).
 
 **Numbers** (:meth:`TrackingReport.to_json`), per controller, over the measured window (the
 holds after ``SETTLE_S``, :mod:`~srl_planner.simulation.reference`): ``band_N`` = [below,
@@ -71,10 +71,9 @@ __all__ = [
 ]
 
 GAIN_MARGIN_DB = 6.0  # [dB] least gain margin of a loop on the arm (as on the bench)
-# The loops' operating point on a grid far coarser than the solver's tolerance (a re-solve moves the planned
-# torques by ~1e-7 N·m at most) and far finer than the posture moves during a hold (the sway: ~1e-2 rad).
+# The loops' posture on a grid far coarser than the solver's tolerance (a re-solve moves the plan by ~1e-7
+# relative at most) and far finer than the posture moves during a hold (the sway: ~1e-2 rad).
 OPERATING_POINT_RAD = 1e-6  # [rad]
-OPERATING_POINT_NM = 1e-4  # [N·m]
 _RUN_ARRAYS = tuple(f.name for f in fields(Run) if f.name not in ("controller", "reference", "diverged"))
 
 
@@ -91,15 +90,13 @@ def arm_gains(
     return gain_cache.cached(parts, lambda: _tuned_json(loops, bench, sway_Hz), _tuned_of)
 
 
-def operating_point(q: np.ndarray, tau_Nm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The arm loops' operating point: ``q`` [rad] and ``tau_Nm`` [N·m] on their grids (module docstring).
+def operating_point(q: np.ndarray) -> np.ndarray:
+    """The arm loops' posture: ``q`` [rad] on the grid of :data:`OPERATING_POINT_RAD` (module docstring).
 
-    The grids are :data:`OPERATING_POINT_RAD` and :data:`OPERATING_POINT_NM`; ``+ 0.0`` turns a rounded
-    negative zero into zero, so the loops' matrices (the gains' key) do not depend on its sign.
+    ``+ 0.0`` turns a rounded negative zero into zero, so the loops' matrices (the gains' key) do not depend
+    on its sign.
     """
-    q_on = np.round(np.asarray(q, dtype=float) / OPERATING_POINT_RAD) * OPERATING_POINT_RAD
-    tau_on = np.round(np.asarray(tau_Nm, dtype=float) / OPERATING_POINT_NM) * OPERATING_POINT_NM
-    return q_on + 0.0, tau_on + 0.0
+    return np.round(np.asarray(q, dtype=float) / OPERATING_POINT_RAD) * OPERATING_POINT_RAD + 0.0
 
 
 def _tuned_json(loops: ArmLoops, bench: LineModel, sway_Hz: float | None) -> dict:
@@ -263,7 +260,7 @@ class TrackingSetup:
         )
         plant = CoupledArm(arm, params=params, contact=contact, wall_forward_m=float(pos[0] + offset), options=options)
         k = int(np.flatnonzero(reference.window)[0]) if np.any(reference.window) else len(reference) - 1
-        loops = ArmLoops(plant, *operating_point(reference.q[k], reference.tau_Nm[k]))
+        loops = ArmLoops(plant, operating_point(reference.q[k]), reference.tau_Nm[k])
         sway_Hz = mount_motion.frequency_Hz if mount_motion is not None else None
         return cls(arm, params, plant, reference, loops, arm_gains(loops, params, sway_Hz=sway_Hz))
 
