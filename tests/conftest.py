@@ -105,11 +105,15 @@ def library(run_cache) -> PlannedLibrary:
 
     With ``pytest -n 2 --dist loadfile`` each worker is its own session, so the tests that
     use it live in one file (``tests/test_regression.py``, which keeps ``$SRL_CACHE`` on the
-    library's folder while it runs) and the library is planned once.
+    library's folder while it runs) and the library is planned once. It plans as a new process does
+    (the built solvers in memory forgotten, then loaded from the folder): a test that planned one of its
+    tasks earlier in this process would otherwise warm-start the library's plan of it.
     """
     from srl_planner.pipeline import Pipeline
+    from srl_planner.planning import cache
     from srl_planner.tasks import load_task, task_files
 
+    cache.MEMORY.clear()
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SRL_CACHE", run_cache)
         pipeline = Pipeline()
