@@ -109,6 +109,10 @@ def check_animation_in_page(page: bu.DevToolsPage, traj, k: int, wearer) -> None
     page.evaluate("viewer.animator.seek(0); 1")
     assert page.evaluate(f"{_node('force')}.visible") is False  # no force at the start of the reach
     assert overlay_reading(page) == (round(float(traj.t[0]), 2), "reach")
+    # 4 ms before the press: the time reads the press's start, and so does the phase beside it
+    press = next(s for s in phase_spans(traj.t, traj.phase) if s.kind == "press")
+    page.evaluate(f"viewer.animator.seek({press.start_s - 0.004 - float(traj.t[0])}); 1")
+    assert overlay_reading(page) == (round(press.start_s, 2), "press")
     page.evaluate(f"viewer.animator.seek({float(traj.t[k] - traj.t[0])}); 1")
 
 

@@ -9,9 +9,9 @@ The script reads meshcat's animation clock on every browser frame: the largest `
 the player's actions (``viewer.animator.actions[i].time``, seconds from the first knot),
 which play, pause, reset and the time slider all move, plus the first knot's time. It shows
 
-* the time ``t = 3.00 s of 5.30 s`` and the phase ``phase 3 of 4: hold`` (from
+* the time ``t = 3.00 s of 5.30 s`` and the phase ``phase 3 of 4: hold`` at the time shown (from
   :func:`~srl_planner.core.phases.phase_spans`: a phase runs from its first knot to the
-  next phase's first knot);
+  next phase's first knot; 0.996 s reads ``1.00 s`` and the phase that starts at 1.00 s);
 * the colour bar of the link colours, stops sampled from
   :func:`~srl_planner.viz.style.torque_ratio_rgb` (piecewise linear in r, g, b, so the
   browser's linear blend between the stops is the map itself), ticks 0, 0.5, >= 1;
@@ -108,9 +108,10 @@ _SCRIPT = """
         var t = clock();
         if (t !== shown) {
             shown = t;
-            show(timeBox, "t = " + t.toFixed(2) + " s of " + data.t_end_s.toFixed(2) + " s");
-            if (data.phases.length > 0) {
-                var i = phaseIndex(t);
+            var t_text = t.toFixed(2);
+            show(timeBox, "t = " + t_text + " s of " + data.t_end_s.toFixed(2) + " s");
+            if (data.phases.length > 0) {  // the phase at the time shown (0.996 s reads "1.00 s": press, not reach)
+                var i = phaseIndex(parseFloat(t_text));
                 show(phaseBox, "phase " + (i + 1) + " of " + data.phases.length + ": " + data.phases[i].kind);
             }
             var parts = [];
