@@ -26,7 +26,7 @@ from srl_planner.actuation.loop_analysis import (
     spectral_radius,
     tight_loop_mode,
 )
-from srl_planner.actuation.pi_tuning import TUNING_GAIN_MARGIN_DB, evaluate_gains, pareto_front, tune_pi
+from srl_planner.actuation.pi_tuning import TUNING_GAIN_MARGIN_DB, evaluate_gains, pareto_front, tune_pi, tuned_pi_at
 from srl_planner.core.errors import InputError
 from srl_planner.core.params import SrlParams
 
@@ -101,6 +101,16 @@ def test_tuned_loop_keeps_the_gain_margin(model, tuned, controller):
     t = tuned[controller]
     assert t.margins.gain_margin_dB >= TUNING_GAIN_MARGIN_DB - 1e-3
     assert spectral_radius(model, controller, t.gains.scaled(10 ** (TUNING_GAIN_MARGIN_DB / 20) * 0.999)) < 1.0
+
+
+@pytest.mark.parametrize("controller", PI)
+def test_the_report_of_stored_gains_is_the_tuning_s_own(model, tuned, controller):
+    """``tuned_pi_at`` on the gains ``tune_pi`` found (as ``srl-plan actuator`` reads them from the gain store)
+    gives back every figure of the tuning, to the last bit; other gains give other figures."""
+    assert tuned_pi_at(model, controller, tuned[controller].gains) == tuned[controller]
+    other = tuned_pi_at(model, controller, tuned[controller].gains.scaled(0.5))
+    assert other.point.objective != tuned[controller].point.objective
+    assert other.margins.gain_margin_dB > tuned[controller].margins.gain_margin_dB  # half the gains: more margin
 
 
 @pytest.mark.parametrize("controller", PI)

@@ -45,6 +45,7 @@ __all__ = [
     "ParetoPoint",
     "evaluate_gains",
     "tune_pi",
+    "tuned_pi_at",
     "pareto_front",
 ]
 
@@ -206,12 +207,38 @@ def tune_pi(
         SolverError: no gains in the search box keep the margin.
 
     """
+    experiment = _experiment(model, controller, gain_margin_dB, reference)
+    return _tuned(experiment, _optimise(experiment, gain_margin_dB), gain_margin_dB)
+
+
+def tuned_pi_at(
+    model: LineModel,
+    controller: Controller,
+    gains: PIGains,
+    gain_margin_dB: float = TUNING_GAIN_MARGIN_DB,
+    reference: ExperimentReference | None = None,
+) -> TunedPI:
+    """What :func:`tune_pi` reports, for the gains it found (stored, e.g. :mod:`srl_planner.wearer.bench_gains`).
+
+    Equal to ``tune_pi(model, controller, gain_margin_dB, reference)`` when ``gains`` are its gains: the same
+    figures without the search (one run of the experiment instead of about a hundred).
+    """
+    experiment = _experiment(model, controller, gain_margin_dB, reference)
+    return _tuned(experiment, experiment.evaluate(gains), gain_margin_dB)
+
+
+def _experiment(
+    model: LineModel, controller: Controller, gain_margin_dB: float, reference: ExperimentReference | None
+) -> _Experiment:
     measured_signal(controller)
     if not (math.isfinite(gain_margin_dB) and gain_margin_dB >= 0.0):
         raise InputError(f"gain_margin_dB = {gain_margin_dB!r} must be finite and >= 0 [dB]")
-    experiment = _Experiment(model, controller, reference)
-    point = _optimise(experiment, gain_margin_dB)
-    gains = point.gains
+    return _Experiment(model, controller, reference)
+
+
+def _tuned(experiment: _Experiment, point: TuningPoint, gain_margin_dB: float) -> TunedPI:
+    """The tuned loop's report: its margins, its largest stable gain and its figures on the experiment."""
+    model, controller, gains = experiment.model, experiment.controller, point.gains
     g_max = max_stable_gain(model, controller, gains)
     rule = (
         f"kp, ki free: least RMS error on the step + chirp reference (each relative to the open loop's),"

@@ -37,10 +37,11 @@ from ..actuation.loop_analysis import (
     max_stable_gain,
     tight_loop_mode,
 )
-from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tune_pi
+from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tuned_pi_at
 from ..core.errors import InputError
 from ..core.params import SrlParams
 from ..report.plan_document import round_times
+from ..wearer.bench_gains import bench_gains
 
 __all__ = ["add_arguments", "run", "actuator_report", "PAPER"]
 
@@ -107,7 +108,7 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], Actua
     bw_k2 = {name: force_bandwidth(m, Signal.K2_FORCE) for name, m in cases}
 
     m = models.compliant
-    tuned = {c: tune_pi(m, c) for c in _PI}
+    tuned = {c: tuned_pi_at(m, c, bench_gains(m, c)) for c in _PI}  # the gains tuned once per line, then stored
     pareto = {c: pareto_front(m, c, grid=9) for c in _PI}
     p_max = {c: max_stable_gain(m, c, PIGains(1.0, 0.0)) for c in _PI}
     p_max_cont = {c: continuous_max_stable_gain(m, c) for c in _PI}
