@@ -107,11 +107,8 @@ def test_stored_gains_are_the_fresh_ones_and_a_corrupted_file_is_retuned(
     assert arm_gains(loops, arm.params) == hold_gains  # tuned (no file yet) and stored
     (stored,) = tmp_path.glob("*.gains.json")
 
-    def no_tuning(*args, **kwargs):
-        raise AssertionError("tuned again although the gains are stored")
-
     with monkeypatch.context() as m:
-        m.setattr(tracking, "tune_arm_pi", no_tuning)
+        m.setattr(tracking, "tune_arm_pi", _no_tuning)
         assert arm_gains(loops, arm.params) == hold_gains  # from the file, bit for bit
     calls = []
     real = tracking.tune_arm_pi

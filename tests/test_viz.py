@@ -380,9 +380,7 @@ def test_external_url_check_finds_network_resources():
 def test_external_url_check_finds_all_one_case_insensitive_pattern_finds(rng):
     """The fast scan finds every address one case-insensitive regular expression over the page finds
     (and may find more: it also reads an attribute inside another's value)."""
-    import re
-
-    pattern = re.compile(r"""(?:src|href)\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
+    from srl_planner.viz.api import _FETCH_SITE as pattern  # the one case-insensitive pattern (its fallback)
 
     def attribute() -> str:  # a src/href in random case, spaces, a quote, a value (some skipped), maybe closed
         name = "".join(c.upper() if rng.random() < 0.5 else c for c in rng.choice(["src", "href", "xsrc", "\u017frc"]))
@@ -407,9 +405,9 @@ def test_external_url_check_finds_all_one_case_insensitive_pattern_finds(rng):
     for _ in range(300):
         junk = list("<> ab/=\"'")
         text = "".join(attribute() if rng.random() < 0.3 else rng.choice(junk) for _ in range(int(rng.integers(0, 12))))
-        expected = set(pattern.findall(text))
-        assert expected <= set(external_urls(text)), text
-        assert not {u for u in external_urls(text) if u.lower().startswith(("data:", "javascript:", "#"))}, text
+        expected, found = set(pattern.findall(text)), set(external_urls(text))
+        assert expected <= found, text
+        assert not {u for u in found if u.lower().startswith(("data:", "javascript:", "#"))}, text
         found_some += bool(expected)
     assert found_some > 30  # the draws do hold attributes
 

@@ -141,9 +141,9 @@ def show(
 _NAMESPACES = ("http://www.w3.org/",)
 _URL = re.compile(r"""https?://[A-Za-z0-9.-]+\.[A-Za-z]{2,}[^\s"'`<>()]*""")
 _ATTRIBUTES = ("src", "href")  # matched in any case
-_FETCH_SITE = re.compile(r"""(?:src|href)\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
-# after an attribute's name (the schemes skipped in any case, as in _FETCH_SITE)
+# an attribute's value after its name (data:, #fragment and javascript: skipped, in any case)
 _FETCH_VALUE = re.compile(r"""\s*=\s*["'](?!data:|#|javascript:)([^"']+)["']""", re.IGNORECASE)
+_FETCH_SITE = re.compile(f"(?:{'|'.join(_ATTRIBUTES)}){_FETCH_VALUE.pattern}", re.IGNORECASE)  # the whole page's
 _LONG_S = "\u017f"  # matches "s" under re.IGNORECASE, but is its own lower case
 
 
