@@ -327,3 +327,100 @@ def test_the_workspace_screen_reads_only_the_pinned_knots():
     rows, _, _ = outside_annulus(arm, knots)
     sliding = knots.contact_mask.any(axis=1) & ~knots.contact_mask.all(axis=1)
     assert sliding.any() and not sliding[rows].any() and knots.contact_mask[rows].all()
+
+
+def _lean_and_full(planner: Planner, problem: PlanningProblem):
+    full = planner.config_for(problem)
+    lean = full.primary()
+    assert lean != full and not lean.every_interval_wall_rows and full.every_interval_wall_rows
+    return lean, full
+
+
+def test_the_interval_rows_left_out_are_checked_as_the_full_structure_writes_them(arm):
+    """``interval_wall_depth`` on a random motion equals the deepest of the full structure's own rows there.
+
+    The primary structure keeps the rows inside the free intervals next to contact only; the check
+    evaluates the others. Reference: the full structure's stage functions (CasADi, the same rows the
+    solver would carry) at every interval the primary structure leaves out.
+    """
+    from srl_planner.model.symbolic import SymbolicArm
+    from srl_planner.planning.layout import KNOT, STAGE, STATE_SIZE
+    from srl_planner.planning.transcription import (
+        SUBKNOT_FRACTIONS,
+        interval_wall_depth,
+        stage_function,
+        stage_keys,
+    )  # fmt: skip
+
+    planner = Planner(arm, knots_per_second=KPS)
+    problem = dataclasses.replace(PRESS_HOLD, wall_forward_m=0.5)  # a nearer wall: some random points go past it
+    lean, full = _lean_and_full(planner, problem)
+    task = planner._task(problem, full, np.array(Q_REST_V1))
+    rng = np.random.default_rng(7)
+    n = full.n_intervals
+    nz = STAGE.size
+    posture = np.tile(np.r_[-0.6, 1.2, np.zeros(nz - 2)], n + 1)[: nz * n + STATE_SIZE]  # q about (-0.6, 1.2)
+    x = posture + rng.normal(scale=0.6, size=posture.size)
+    sym = SymbolicArm(arm)
+    G = task.p[: task.p.size - KNOT.size * (n + 1)]
+    PK = task.p[G.size :].reshape(n + 1, KNOT.size)
+    checked = full.free_intervals() & ~lean.wall_rows_between_knots()
+    assert checked.sum() > 10 and (full.free_intervals() & ~checked).sum() >= 1  # the interval before contact
+    inside = len(SUBKNOT_FRACTIONS) * 2  # elbow and end-effector at each fraction
+    keys, lean_keys = stage_keys(full), stage_keys(lean)
+    reference = np.full(n, -np.inf)
+    for k in np.flatnonzero(checked):
+        assert keys[k].walls_inside and not lean_keys[k].walls_inside
+        args = (x[nz * k : nz * (k + 1)], x[nz * (k + 1) : nz * (k + 1) + STATE_SIZE], PK[k], G)
+        rows, rows_lean = (
+            np.array(stage_function(c, sym, key)[0](*args)).ravel()
+            for c, key in ((full, keys[k]), (lean, lean_keys[k]))
+        )
+        # The full stage is the lean one with the interval's rows inserted: find them, check the rest is equal.
+        i = next((i for i, (a, b) in enumerate(zip(rows, rows_lean, strict=False)) if a != b), rows_lean.size)
+        assert rows.size == rows_lean.size + inside
+        np.testing.assert_array_equal(np.r_[rows[:i], rows[i + inside :]], rows_lean)
+        reference[k] = rows[i : i + inside].max()
+    depth, where = interval_wall_depth(lean, sym, x, task.knots, problem.wall_forward_m)
+    assert depth > 0.0  # the random motion crosses the wall inside some interval
+    assert depth == pytest.approx(reference.max(), abs=1e-12) and where == int(np.argmax(reference))
+
+
+def test_the_primary_solve_stands_only_where_the_rows_it_left_out_hold(arm, monkeypatch):
+    """The lean structure's plan when its left-out rows hold; otherwise the full structure solves from it.
+
+    Forcing the check to fail (tolerance -1 m) runs the full structure from the lean solution: it lands
+    on the full structure's own plan (solved from the guess with the lean step switched off).
+    """
+    from srl_planner.planning import planner as planner_module
+    from srl_planner.planning.config import TranscriptionConfig
+    from srl_planner.planning.solve import SolverName
+
+    monkeypatch.setattr(cache, "MEMORY", {})
+    planner = Planner(arm, knots_per_second=KPS, warm_start=False)
+    lean, full = _lean_and_full(planner, PRESS_HOLD)
+    keys = {c: planner._key(c, SolverName.FATROP) for c in (lean, full)}
+    out = planner.solve(PRESS_HOLD)
+    assert out.feasible and out.verification.passed and out.stats.solver == "fatrop"
+    assert set(cache.MEMORY) == {keys[lean]}  # the full structure was never built
+    monkeypatch.setattr(planner_module, "INTERVAL_WALL_TOLERANCE_M", -1.0)
+    forced = Planner(arm, knots_per_second=KPS, warm_start=False).solve(PRESS_HOLD)
+    assert set(cache.MEMORY) == {keys[lean], keys[full]}
+    assert forced.feasible and forced.verification.passed and forced.stats.iterations > out.stats.iterations
+    monkeypatch.setattr(TranscriptionConfig, "primary", lambda self: self)
+    reference = Planner(arm, knots_per_second=KPS, warm_start=False).solve(PRESS_HOLD)
+    np.testing.assert_allclose(forced.trajectory.q, reference.trajectory.q, atol=1e-6)
+    np.testing.assert_allclose(out.trajectory.tau, reference.trajectory.tau, atol=1e-4)
+
+
+def test_ipopt_solves_the_task_structure_itself(arm, monkeypatch):
+    """The fallback solver carries every interval row: only the task's own structure is built for it."""
+    from srl_planner.planning.solve import SolverName
+
+    monkeypatch.setattr(cache, "MEMORY", {})
+    planner = Planner(arm, knots_per_second=KPS, solver="ipopt", warm_start=False)
+    full = planner.config_for(PRESS_HOLD)
+    assert planner.structure_key(PRESS_HOLD) == full != full.primary()
+    out = planner.solve(PRESS_HOLD)
+    assert out.feasible and out.verification.passed and out.stats.solver == "ipopt"
+    assert set(cache.MEMORY) == {planner._key(full, SolverName.IPOPT)}

@@ -32,7 +32,7 @@ def compiled_once(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SRL_CACHE", str(folder))
         planner = Planner(Arm.default(), knots_per_second=KPS)
-        compiled_stages(planner.config_for(_press_hold(0.5)), planner.symbolic, triu=False)
+        compiled_stages(planner.structure_key(_press_hold(0.5)), planner.symbolic, triu=False)
     return folder
 
 
@@ -63,7 +63,7 @@ def test_another_horizon_compiles_no_stage_again_and_plans_as_interpreted(folder
     first = Planner(arm, knots_per_second=KPS, disk_cache=True, warm_start=False).solve(_press_hold(0.5))
     assert first.feasible and first.verification.passed and _stage_files(folder) == stored
     longer = _press_hold(0.8)
-    config = Planner(arm, knots_per_second=KPS).config_for(longer)
+    config = Planner(arm, knots_per_second=KPS).structure_key(longer)
     stages = compiled_stages(config, Planner(arm, knots_per_second=KPS).symbolic, triu=False)
     assert not any(s.compiled_now for s in stages.values())
     cache.MEMORY.clear()
@@ -78,7 +78,7 @@ def test_another_horizon_compiles_no_stage_again_and_plans_as_interpreted(folder
 
 
 def first_config(arm):
-    return Planner(arm, knots_per_second=KPS).config_for(_press_hold(0.5))
+    return Planner(arm, knots_per_second=KPS).structure_key(_press_hold(0.5))
 
 
 @pytest.mark.parametrize("plugin, relaxed", [("fatrop", False), ("ipopt", True)])
@@ -86,6 +86,7 @@ def test_the_assembly_on_compiled_stages_equals_the_one_on_symbolic_stages(folde
     """Every nlp_* output, on the stages' externals against the per-knot SX functions, at a random point."""
     planner = Planner(Arm.default(), knots_per_second=KPS, solver=plugin)
     config = planner.config_for(_press_hold(0.5), relaxed=relaxed)
+    config = config if relaxed else config.primary()  # the structure the primary solve runs on
     stages = compiled_stages(config, planner.symbolic, triu=plugin == "ipopt")
     on_stages, lbg, ubg = build_oracle(config, planner.symbolic, plugin, stages=lambda k: stages[k].local)
     symbolic, lbg_sx, ubg_sx = build_oracle(config, planner.symbolic, plugin)
@@ -108,7 +109,7 @@ def test_the_assembly_on_compiled_stages_equals_the_one_on_symbolic_stages(folde
 
 def test_a_damaged_stage_is_compiled_again_never_linked(folder):
     planner = Planner(Arm.default(), knots_per_second=KPS)
-    config = planner.config_for(_press_hold(0.5))
+    config = planner.structure_key(_press_hold(0.5))
     key = stage_keys(config)[1]
     h = stage_hash(config, key, triu=False)
     obj = folder / f"{h}.o"

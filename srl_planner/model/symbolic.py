@@ -33,6 +33,7 @@ RNEA treats gravity: as a base acceleration ``a_0 = a_base - gravity``.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from dataclasses import dataclass
 
@@ -206,6 +207,16 @@ class SymbolicArm:
             R_world.append(R_parent @ R_rel)
             p_world.append(p_parent + R_parent @ values[i].placement_p)
         return R_world, p_world
+
+    @functools.cached_property
+    def link_forward(self) -> ca.Function:
+        """``link_forward(q, theta)``: the forward coordinate [m] of each point of :meth:`joint_positions_expr`.
+
+        ``q`` (2, M) [rad], one configuration per column; returns (points, M) in the mount frame.
+        """
+        q, theta = ca.SX.sym("q", self.nv), ca.SX.sym("theta", self.design_size)
+        forward = ca.vertcat(*(p[0] for p in self.joint_positions_expr(q, theta)))
+        return ca.Function("link_forward", [q, theta], [forward])
 
     def ee_position_expr(self, q, theta=None) -> ca.SX:
         """(forward, up) [m] of ``srl_ee`` in the mount frame."""

@@ -21,6 +21,7 @@ and velocity: sticking contact, the reach's and each stroke's last knot),
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ __all__ = [
     "Contact",
     "Ramp",
     "Role",
+    "CONTACT_ROLES",
     "Segment",
     "TranscriptionConfig",
     "KnotValues",
@@ -74,6 +76,9 @@ class Role(enum.IntEnum):
     REST_END = 5
 
 
+CONTACT_ROLES = (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE)  # the knots whose end-effector is on its wall point
+
+
 @dataclass(frozen=True)
 class Segment:
     """A stretch of the grid with one contact mode (a release is two segments)."""
@@ -99,6 +104,10 @@ class TranscriptionConfig:
         design_size: length of the arm's design vector (a parameter of the problem).
         jerk_weight: weight of the jerk term [s^5/rad²].
         slack_weight: exact-penalty weight of the slacks (relaxed only).
+        every_interval_wall_rows: the links are kept out of the wall inside every free interval by
+            constraint rows (``True``), or only inside the free intervals that begin or end at a
+            contact knot, the others checked after the solve
+            (:func:`.transcription.interval_wall_depth`; the primary solve, policy in :mod:`.solve`).
     """
 
     segments: tuple[Segment, ...]
@@ -109,6 +118,7 @@ class TranscriptionConfig:
     design_size: int
     jerk_weight: float = JERK_WEIGHT
     slack_weight: float = SLACK_WEIGHT
+    every_interval_wall_rows: bool = True
 
     @property
     def n_intervals(self) -> int:
@@ -117,10 +127,27 @@ class TranscriptionConfig:
 
     def with_relaxed(self, relaxed: bool) -> TranscriptionConfig:
         """The same structure, plain or relaxed."""
-        return TranscriptionConfig(
-            self.segments, self.has_panel, self.starts_in_contact, relaxed, self.arm_structure,
-            self.design_size, self.jerk_weight, self.slack_weight,
-        )  # fmt: skip
+        return dataclasses.replace(self, relaxed=relaxed)
+
+    def with_every_interval_wall_rows(self, every: bool) -> TranscriptionConfig:
+        """The same structure with the wall rows inside every free interval, or only next to contact."""
+        return dataclasses.replace(self, every_interval_wall_rows=every)
+
+    def primary(self) -> TranscriptionConfig:
+        """The structure of the planner's primary solve: the interval rows only next to contact.
+
+        This structure itself where that leaves no row out (no free interval away from contact).
+        """
+        lean = self.with_every_interval_wall_rows(False)
+        return lean if (lean.wall_rows_between_knots() != self.free_intervals()).any() else self
+
+    def wall_rows_between_knots(self) -> np.ndarray:
+        """(N,) bool: the free intervals whose inside carries wall rows (:attr:`every_interval_wall_rows`)."""
+        free = self.free_intervals()
+        if self.every_interval_wall_rows:
+            return free
+        contact = np.isin(self.roles(), CONTACT_ROLES)
+        return free & (contact[:-1] | contact[1:])
 
     def knot_segments(self) -> tuple[np.ndarray, np.ndarray]:
         """Per knot: index of its segment, and its fraction through the segment (knot 0: segment 0, 0)."""

@@ -30,7 +30,14 @@ from .solve import (
     run_solver,
 )  # fmt: skip
 from .trajectory import Trajectory
-from .transcription import unpack, variable_bounds, with_slacks, without_slacks
+from .transcription import (
+    INTERVAL_WALL_TOLERANCE_M,
+    interval_wall_depth,
+    unpack,
+    variable_bounds,
+    with_slacks,
+    without_slacks,
+)  # fmt: skip
 from .verify import FRICTION_FAILURE, TORQUE_TOLERANCE_NM, Verification, verify
 
 __all__ = ["Planner", "PlanOutcome", "PlanStats", "DEFAULT_Q_REST", "TORQUE_TOLERANCE_NM"]
@@ -142,8 +149,9 @@ class Planner:
         )
 
     def structure_key(self, problem: PlanningProblem) -> TranscriptionConfig:
-        """The structure ``problem`` is solved on (equal keys share one built solver)."""
-        return self.config_for(problem)
+        """The structure ``problem``'s primary solve starts on (equal keys share one built solver)."""
+        config = self.config_for(problem)
+        return config.primary() if self.solver_name is SolverName.FATROP and not _slides(config) else config
 
     @property
     def _probe(self) -> dict:
@@ -241,22 +249,18 @@ class Planner:
             run = SolveRun(guess, False, "not_solved_static_overload", 0, 0.0, 0.0, float("nan"))
             stats = PlanStats(run.status, False, 0, 0.0, 0.0, 0.0, primary.value, False)
             return self._diagnose(task, guess, stats, friction, primary, run, (overload,))
-        built, cached = self._built(config, primary)
-        if self.log:
-            self.log("solving")
-        warm = self.warm_start and built.last_x is not None
-        run = self._run(built, task, built.last_x if warm else guess)
-        iters, wall, cpu = run.iterations, run.wall_s, run.cpu_s
-        if warm and not run.success:  # a previous task's solution can be a poor start: retry from the guess
-            run = self._run(built, task, guess)
-            iters, wall, cpu = iters + run.iterations, wall + run.wall_s, cpu + run.cpu_s
+        built, cached, runs = self._primary(task, primary, guess)
+        run = runs[-1]
+        iters, wall, cpu = sum(r.iterations for r in runs), sum(r.wall_s for r in runs), sum(r.cpu_s for r in runs)
         notes: tuple[str, ...] = ()
         if not run.success and primary is SolverName.FATROP and run.iterations > 0:
             # fatrop ran and did not converge: IPOPT from the same start (step 1 of the policy)
             notes = (f"fatrop did not converge ({run.status}); IPOPT solved the task from the same start",)
-            built, cached = self._built(config, SolverName.IPOPT)
-            failed, run = run, self._run(built, task, guess)
-            iters, wall, cpu = iters + run.iterations, wall + run.wall_s, cpu + run.cpu_s
+            failed = run
+            built, cached, runs = self._primary(task, SolverName.IPOPT, guess, warm=False)
+            run = runs[-1]
+            iters += sum(r.iterations for r in runs)
+            wall, cpu = wall + sum(r.wall_s for r in runs), cpu + sum(r.cpu_s for r in runs)
             primary = SolverName.IPOPT
             if run.success:
                 self._remember_fatrop_failed(config)  # this structure goes straight to IPOPT from now on
@@ -268,6 +272,52 @@ class Planner:
             if outcome is not None:
                 return outcome
         return self._diagnose(task, guess, stats, friction, primary, run, notes)
+
+    def _primary(
+        self, task: _Task, solver: SolverName, guess: np.ndarray, warm: bool = True
+    ) -> tuple[cache.Built, bool, list[SolveRun]]:
+        """Step 1's solve with ``solver``: the built solver it ended on, whether it was in memory, its runs.
+
+        fatrop solves on the structure whose free intervals carry wall rows inside only next to a
+        contact knot (:meth:`.config.TranscriptionConfig.primary`), a relaxation of the task's: its
+        solution stands when the rows it leaves out hold there (:func:`.transcription.interval_wall_depth`),
+        for it then solves the task's structure too; otherwise the task's structure solves from it.
+        IPOPT, the fallback, solves the task's structure itself. A failed solve is returned as it is
+        (the policy's fallbacks take over). ``warm``: start from the structure's last solution when
+        there is one (else the guess).
+        """
+        config, start = task.config, None
+        lean = config.primary() if solver is SolverName.FATROP else config
+        runs: list[SolveRun] = []
+        if lean != config:
+            built, cached = self._built(lean, solver)
+            runs += self._first_solve(built, task, guess, warm=warm)
+            if not runs[-1].success:
+                return built, cached, runs
+            x = runs[-1].x
+            depth, _ = interval_wall_depth(lean, self.symbolic, x, task.knots, task.problem.wall_forward_m)
+            if depth <= INTERVAL_WALL_TOLERANCE_M:
+                return built, cached, runs
+            built.last_x, start = x, x  # the next task of this structure starts from it too
+        built, cached = self._built(config, solver)
+        return built, cached, runs + self._first_solve(built, task, guess, start, warm=warm)
+
+    def _first_solve(
+        self, built: cache.Built, task: _Task, guess: np.ndarray, start: np.ndarray | None = None, warm: bool = True
+    ) -> list[SolveRun]:
+        """One structure's solve: from ``start``, else its last solution (``warm``), else ``guess``.
+
+        A start other than the guess that fails is retried once from the guess (a previous task's
+        solution can be a poor start).
+        """
+        if start is None and warm and self.warm_start:
+            start = built.last_x
+        if self.log:
+            self.log("solving")
+        runs = [self._run(built, task, guess if start is None else start)]
+        if start is not None and not runs[0].success:
+            runs.append(self._run(built, task, guess))
+        return runs
 
     def _unreachable(self, task: _Task, postures: ContactPostures) -> PlanOutcome | None:
         """The verdict of a task no motion can do (:mod:`.screens`), before anything is built."""

@@ -14,7 +14,14 @@ solve (:mod:`.screens`).
 1. The primary solver (:data:`DEFAULT_SOLVER` unless the caller picks one; IPOPT for a task
    with a sliding stroke, where fatrop stalls) solves the task, warm-started from the last
    solution of the same structure when there is one; a failed warm start is retried once from
-   the initial guess. Where fatrop ran and did not converge (it can stall where contacts pin the
+   the initial guess. fatrop solves first the task's structure with the links' wall rows inside
+   the free intervals kept only next to contact (:meth:`~.config.TranscriptionConfig.primary`):
+   that solution stands when the rows it left out hold at it
+   (:func:`~.transcription.interval_wall_depth`, within
+   :data:`~.transcription.INTERVAL_WALL_TOLERANCE_M`), for it then solves the task's structure
+   too; otherwise the task's structure solves from it. IPOPT solves the task's structure itself
+   (on the rows left out, a genuinely infeasible task took it 115 iterations and 21 s instead of
+   73 and 1.3 s). Where fatrop ran and did not converge (it can stall where contacts pin the
    state, e.g. on fine grids), IPOPT solves the task from the same initial guess, and that
    structure goes to IPOPT from then on (with the disk cache, in later processes too: a marker
    beside the built solvers, :func:`.cache.mark_failed`). The primary solve stops at

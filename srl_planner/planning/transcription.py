@@ -28,7 +28,11 @@ Links out of the wall, over the whole motion: every point of both links stays
 on the wearer's side of the wall plane, ``forward + mount - wall <= 0``, at
 every knot and at :data:`SUBKNOT_FRACTIONS` of every free interval (the cubic
 above, the mount by its Taylor polynomial from the knot), so the free motion
-cannot cross the wall between knots. The links are straight segments from
+cannot cross the wall between knots. A structure may carry the rows inside
+a free interval only where it begins or ends at a contact knot (where the
+end-effector arrives at the wall and they hold it back); the planner's primary
+solve uses it and checks the left-out rows after the solve
+(:func:`interval_wall_depth`; policy in :mod:`.solve`). The links are straight segments from
 the shoulder (behind the wall) to the elbow and the end-effector, so those two
 points bound every point of both. The end-effector is excepted at contact
 knots (the contact point itself). Between two contact knots the posture is
@@ -56,17 +60,18 @@ import casadi as ca
 import numpy as np
 
 from ..model.symbolic import SymbolicArm
-from .config import Role, TranscriptionConfig
+from .config import CONTACT_ROLES, KnotValues, Role, TranscriptionConfig
 from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout, stage_layout, state_size
 
 __all__ = [
     "Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS", "last_knot",
-    "with_slacks", "without_slacks", "StageKey", "stage_keys",
+    "with_slacks", "without_slacks", "StageKey", "stage_keys", "interval_wall_depth", "INTERVAL_WALL_TOLERANCE_M",
 ]  # fmt: skip
 
 _INF = np.inf
 SUBKNOT_FRACTIONS = (0.25, 0.5, 0.75)  # where inside each free interval the links are kept out of the wall
-_CONTACT_ROLES = (Role.INIT_CONTACT, Role.FIXED, Role.SLIDE)
+# [m] how far past the wall a left-out interval row may be for the solution to stand (interval_wall_depth)
+INTERVAL_WALL_TOLERANCE_M = 1e-9
 # [rad] the relaxed problem widens a joint range by at most a quarter turn (assumption): beyond it a
 # joint would swing the link round through the wearer (e.g. the shoulder backwards past the wall).
 MAX_RANGE_SLACK_RAD = np.pi / 2
@@ -74,20 +79,27 @@ MAX_RANGE_SLACK_RAD = np.pi / 2
 
 @dataclass(frozen=True)
 class StageKey:
-    """What a knot's rows depend on: its role, whether the intervals after and before it are free, last."""
+    """What a knot's rows depend on: its role, whether the intervals after and before it are free, last.
+
+    ``walls_inside``: the interval after it carries the wall rows at :data:`SUBKNOT_FRACTIONS`
+    (:meth:`.config.TranscriptionConfig.wall_rows_between_knots`).
+    """
 
     role: Role
     free_after: bool = False
     free_before: bool = False
     last: bool = False
+    walls_inside: bool = False
 
 
 def stage_keys(config: TranscriptionConfig) -> list[StageKey]:
     """The :class:`StageKey` of every knot ``0..N`` (equal keys share one stage function)."""
     roles, free, n = config.roles(), config.free_intervals(), config.n_intervals
+    inside = config.wall_rows_between_knots()
     return [
-        StageKey(Role(roles[k]), k < n and bool(free[k]), k > 0 and bool(free[k - 1]), k == n) for k in range(n + 1)
-    ]
+        StageKey(Role(roles[k]), k < n and bool(free[k]), k > 0 and bool(free[k - 1]), k == n, bool(inside[k]))
+        for k in range(n)
+    ] + [StageKey(Role(roles[n]), False, n > 0 and bool(free[n - 1]), True)]
 
 
 def _stage(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey):
@@ -156,9 +168,9 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey):
         depth = point[0] + mount[0] - P["wall"]
         add(depth - S["wall"] if relaxed else depth, -_INF, 0.0)
 
-    for point in points[:-1] if role in _CONTACT_ROLES else points:  # the contact point itself is excepted
+    for point in points[:-1] if role in CONTACT_ROLES else points:  # the contact point itself is excepted
         out_of_wall(point, K["m"])
-    if free_interval:  # inside the interval: the cubic, the mount's Taylor polynomial
+    if key.walls_inside:  # inside the interval: the cubic, the mount's Taylor polynomial
         for frac in SUBKNOT_FRACTIONS:
             dt = frac * h
             q_sub = q + dt * v + dt**2 / 2 * a + dt**3 / 6 * j
@@ -186,7 +198,7 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey):
     elif role is Role.REST_END:
         add(q - P["q_rest"], 0.0, 0.0)
         add(v, 0.0, 0.0)
-    if role in _CONTACT_ROLES and (key.free_before or (key.free_after and not last)):
+    if role in CONTACT_ROLES and (key.free_before or (key.free_after and not last)):
         # Arriving at (leaving) the wall point at rest in the world, the end-effector's depth is
         # acc_n dt²/2 to leading order: its acceleration along the normal must point away from the wall,
         # a necessary condition the rows inside the free interval cannot see at small dt.
@@ -194,7 +206,10 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey):
         for acc in ([Z["a_prev"]] if key.free_before else []) + ([Z["a"]] if key.free_after and not last else []):
             add((ca.jacobian(jac @ v, q) @ v + jac @ acc)[0] + K["mdd"][0], -_INF, 0.0)
     inputs = [z, pk, pg] if last else [z, x_next, pk, pg]
-    flags = ("_after" if free_interval else "") + ("_before" if key.free_before else "") + ("_last" if last else "")
+    flags = (
+        ("_after" if free_interval else "") + ("_checked" if free_interval and not key.walls_inside else "")
+        + ("_before" if key.free_before else "") + ("_last" if last else "")
+    )  # fmt: skip
     name = f"stage_{role.name.lower()}{flags}"
     fn = ca.Function(name, inputs, [ca.vertcat(*rows)])
     return fn, np.array(lb), np.array(ub)
@@ -313,6 +328,39 @@ def unpack(config: TranscriptionConfig, x: np.ndarray):
     jerk = field("jerk", np.zeros(2))
     slacks = last[STATE_SIZE:] if config.relaxed else np.zeros(0)
     return q, v, ap, a, jerk, slacks
+
+
+def interval_wall_depth(
+    config: TranscriptionConfig, sym: SymbolicArm, x: np.ndarray, knots: KnotValues, wall_forward_m: float
+) -> tuple[float, int]:
+    """The deepest link point past the wall at the interval rows ``config`` leaves out, at solution ``x``.
+
+    The very rows of :func:`_stage` (the interval's cubic and the mount's Taylor polynomial at
+    :data:`SUBKNOT_FRACTIONS`, the link points of ``sym`` at the planner's design) on the free
+    intervals whose inside carries no rows
+    (:meth:`~.config.TranscriptionConfig.wall_rows_between_knots`). A solution within
+    :data:`INTERVAL_WALL_TOLERANCE_M` of those rows satisfies every row of the structure with rows
+    in every interval: it is that structure's solution too (its feasible set is the smaller one).
+
+    Returns:
+        ``(depth [m], interval)``: positive past the wall; ``(-inf, -1)`` when no interval is left out.
+    """
+    checked = np.flatnonzero(config.free_intervals() & ~config.wall_rows_between_knots())
+    if checked.size == 0:
+        return -np.inf, -1
+    q, v, _, a, jerk, _ = unpack(config, x)
+    q, v, a, jerk = q[checked], v[checked], a[checked], jerk[checked]
+    h = knots.h[checked]
+    m, md, mdd = (values[checked, 0] for values in (knots.mount, knots.mount_velocity, knots.mount_acceleration))
+    design = sym.design_vector()
+    worst = np.full(checked.size, -np.inf)
+    for frac in SUBKNOT_FRACTIONS:
+        dt = frac * h
+        q_sub = q + dt[:, None] * v + dt[:, None] ** 2 / 2 * a + dt[:, None] ** 3 / 6 * jerk
+        forward = np.asarray(sym.link_forward(q_sub.T, design))  # (points, M)
+        worst = np.maximum(worst, np.max(forward, axis=0) + m + dt * md + dt**2 / 2 * mdd - wall_forward_m)
+    i = int(np.argmax(worst))
+    return float(worst[i]), int(checked[i])
 
 
 def without_slacks(config: TranscriptionConfig, x: np.ndarray) -> np.ndarray:
