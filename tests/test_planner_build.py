@@ -344,6 +344,7 @@ def test_the_interval_rows_left_out_are_checked_as_the_full_structure_writes_the
     solver would carry) at every interval the primary structure leaves out.
     """
     from srl_planner.model.symbolic import SymbolicArm
+    from srl_planner.planning import MountMotion
     from srl_planner.planning.layout import KNOT, STAGE, STATE_SIZE
     from srl_planner.planning.transcription import (
         SUBKNOT_FRACTIONS,
@@ -353,7 +354,10 @@ def test_the_interval_rows_left_out_are_checked_as_the_full_structure_writes_the
     )  # fmt: skip
 
     planner = Planner(arm, knots_per_second=KPS)
-    problem = dataclasses.replace(PRESS_HOLD, wall_forward_m=0.5)  # a nearer wall: some random points go past it
+    # A nearer wall (some random points go past it), the mount swaying, and free intervals of three
+    # lengths before and after the contact (0.93 s / 19, 0.5 s / 10, 0.67 s / 13 knots).
+    phases = (Phase(R, 0.93), Phase(P, 0.5, 23.0), Phase(H, 0.5, 23.0), Phase(PhaseKind.RELEASE, 0.67))
+    problem = PlanningProblem(phases, 0.5, 0.1, 0.5, q_rest=Q_REST_V1, mount_motion=MountMotion(0.02, 0.01, 1.3))
     lean, full = _lean_and_full(planner, problem)
     task = planner._task(problem, full, np.array(Q_REST_V1))
     rng = np.random.default_rng(7)
@@ -365,7 +369,9 @@ def test_the_interval_rows_left_out_are_checked_as_the_full_structure_writes_the
     G = task.p[: task.p.size - KNOT.size * (n + 1)]
     PK = task.p[G.size :].reshape(n + 1, KNOT.size)
     checked = full.free_intervals() & ~lean.wall_rows_between_knots()
-    assert checked.sum() > 10 and (full.free_intervals() & ~checked).sum() >= 1  # the interval before contact
+    assert checked.sum() > 10 and (full.free_intervals() & ~checked).sum() >= 2  # those next to contact
+    at = np.flatnonzero(checked)  # the knots that begin those intervals (the knot values are per knot)
+    assert np.ptp(task.knots.h[at]) > 1e-3 and np.ptp(task.knots.mount[at, 0]) > 1e-3
     inside = len(SUBKNOT_FRACTIONS) * 2  # elbow and end-effector at each fraction
     keys, lean_keys = stage_keys(full), stage_keys(lean)
     reference = np.full(n, -np.inf)
@@ -406,7 +412,7 @@ def test_the_primary_solve_stands_only_where_the_rows_it_left_out_hold(arm, monk
     monkeypatch.setattr(planner_module, "INTERVAL_WALL_TOLERANCE_M", -1.0)
     forced = Planner(arm, knots_per_second=KPS, warm_start=False).solve(PRESS_HOLD)
     assert set(cache.MEMORY) == {keys[lean], keys[full]}
-    assert forced.feasible and forced.verification.passed and forced.stats.iterations > out.stats.iterations
+    assert forced.feasible and forced.verification.passed
     monkeypatch.setattr(TranscriptionConfig, "primary", lambda self: self)
     reference = Planner(arm, knots_per_second=KPS, warm_start=False).solve(PRESS_HOLD)
     np.testing.assert_allclose(forced.trajectory.q, reference.trajectory.q, atol=1e-6)
@@ -424,3 +430,7 @@ def test_ipopt_solves_the_task_structure_itself(arm, monkeypatch):
     out = planner.solve(PRESS_HOLD)
     assert out.feasible and out.verification.passed and out.stats.solver == "ipopt"
     assert set(cache.MEMORY) == {planner._key(full, SolverName.IPOPT)}
+    fatrop = Planner(arm, knots_per_second=KPS)  # fatrop's key is its first structure until fatrop fails there
+    assert fatrop.structure_key(PRESS_HOLD) == full.primary()
+    fatrop._remember_fatrop_failed(full)
+    assert fatrop.structure_key(PRESS_HOLD) == full

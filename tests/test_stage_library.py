@@ -81,12 +81,17 @@ def first_config(arm):
     return Planner(arm, knots_per_second=KPS).structure_key(_press_hold(0.5))
 
 
-@pytest.mark.parametrize("plugin, relaxed", [("fatrop", False), ("ipopt", True)])
-def test_the_assembly_on_compiled_stages_equals_the_one_on_symbolic_stages(folder, plugin, relaxed):
-    """Every nlp_* output, on the stages' externals against the per-knot SX functions, at a random point."""
+@pytest.mark.parametrize(
+    "plugin, relaxed, primary", [("fatrop", False, True), ("fatrop", False, False), ("ipopt", True, False)]
+)
+def test_the_assembly_on_compiled_stages_equals_the_one_on_symbolic_stages(folder, plugin, relaxed, primary):
+    """Every nlp_* output, on the stages' externals against the per-knot SX functions, at a random point.
+
+    ``primary``: fatrop's first structure (:meth:`~.config.TranscriptionConfig.primary`), else the task's.
+    """
     planner = Planner(Arm.default(), knots_per_second=KPS, solver=plugin)
     config = planner.config_for(_press_hold(0.5), relaxed=relaxed)
-    config = config if relaxed else config.primary()  # the structure the primary solve runs on
+    config = config.primary() if primary else config
     stages = compiled_stages(config, planner.symbolic, triu=plugin == "ipopt")
     on_stages, lbg, ubg = build_oracle(config, planner.symbolic, plugin, stages=lambda k: stages[k].local)
     symbolic, lbg_sx, ubg_sx = build_oracle(config, planner.symbolic, plugin)

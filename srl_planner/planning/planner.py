@@ -151,7 +151,8 @@ class Planner:
     def structure_key(self, problem: PlanningProblem) -> TranscriptionConfig:
         """The structure ``problem``'s primary solve starts on (equal keys share one built solver)."""
         config = self.config_for(problem)
-        return config.primary() if self.solver_name is SolverName.FATROP and not _slides(config) else config
+        fatrop = self.solver_name is SolverName.FATROP and not (_slides(config) or self._fatrop_failed(config))
+        return config.primary() if fatrop else config
 
     @property
     def _probe(self) -> dict:
@@ -249,7 +250,7 @@ class Planner:
             run = SolveRun(guess, False, "not_solved_static_overload", 0, 0.0, 0.0, float("nan"))
             stats = PlanStats(run.status, False, 0, 0.0, 0.0, 0.0, primary.value, False)
             return self._diagnose(task, guess, stats, friction, primary, run, (overload,))
-        built, cached, runs = self._primary(task, primary, guess)
+        built, cached, build_s, runs = self._primary(task, primary, guess)
         run = runs[-1]
         iters, wall, cpu = sum(r.iterations for r in runs), sum(r.wall_s for r in runs), sum(r.cpu_s for r in runs)
         notes: tuple[str, ...] = ()
@@ -257,7 +258,7 @@ class Planner:
             # fatrop ran and did not converge: IPOPT from the same start (step 1 of the policy)
             notes = (f"fatrop did not converge ({run.status}); IPOPT solved the task from the same start",)
             failed = run
-            built, cached, runs = self._primary(task, SolverName.IPOPT, guess, warm=False)
+            built, cached, build_s, runs = self._primary(task, SolverName.IPOPT, guess, warm=False)
             run = runs[-1]
             iters += sum(r.iterations for r in runs)
             wall, cpu = wall + sum(r.wall_s for r in runs), cpu + sum(r.cpu_s for r in runs)
@@ -266,7 +267,7 @@ class Planner:
                 self._remember_fatrop_failed(config)  # this structure goes straight to IPOPT from now on
             else:
                 notes = (f"fatrop did not converge ({failed.status}), nor did IPOPT from the same start",)
-        stats = PlanStats(run.status, run.success, iters, wall, cpu, built.build_time_s, primary.value, cached)
+        stats = PlanStats(run.status, run.success, iters, wall, cpu, build_s, primary.value, cached)
         if run.success:
             outcome = self._accept(built, task, run.x, stats, friction, notes)
             if outcome is not None:
@@ -275,9 +276,11 @@ class Planner:
 
     def _primary(
         self, task: _Task, solver: SolverName, guess: np.ndarray, warm: bool = True
-    ) -> tuple[cache.Built, bool, list[SolveRun]]:
-        """Step 1's solve with ``solver``: the built solver it ended on, whether it was in memory, its runs.
+    ) -> tuple[cache.Built, bool, float, list[SolveRun]]:
+        """Step 1's solve with ``solver``: its built solver, all in memory?, build time [s], runs.
 
+        Returned: the built solver it ended on, whether every structure it used was in memory, their
+        build (or load) time, and its runs.
         fatrop solves on the structure whose free intervals carry wall rows inside only next to a
         contact knot (:meth:`.config.TranscriptionConfig.primary`), a relaxation of the task's: its
         solution stands when the rows it leaves out hold there (:func:`.transcription.interval_wall_depth`),
@@ -289,18 +292,21 @@ class Planner:
         config, start = task.config, None
         lean = config.primary() if solver is SolverName.FATROP else config
         runs: list[SolveRun] = []
+        in_memory, build_s = True, 0.0
         if lean != config:
-            built, cached = self._built(lean, solver)
+            built, in_memory = self._built(lean, solver)
+            build_s = built.build_time_s
             runs += self._first_solve(built, task, guess, warm=warm)
             if not runs[-1].success:
-                return built, cached, runs
+                return built, in_memory, build_s, runs
             x = runs[-1].x
             depth, _ = interval_wall_depth(lean, self.symbolic, x, task.knots, task.problem.wall_forward_m)
             if depth <= INTERVAL_WALL_TOLERANCE_M:
-                return built, cached, runs
+                return built, in_memory, build_s, runs
             built.last_x, start = x, x  # the next task of this structure starts from it too
         built, cached = self._built(config, solver)
-        return built, cached, runs + self._first_solve(built, task, guess, start, warm=warm)
+        runs += self._first_solve(built, task, guess, start, warm=warm)
+        return built, in_memory and cached, build_s + built.build_time_s, runs
 
     def _first_solve(
         self, built: cache.Built, task: _Task, guess: np.ndarray, start: np.ndarray | None = None, warm: bool = True
