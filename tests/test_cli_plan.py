@@ -35,8 +35,8 @@ def run(argv):
 
 
 def test_plan_json_and_report_files(tmp_path, planned_as_a_user):
-    rc, out, _ = run(["plan", str(tasks_dir() / "light_panel_hold.toml"), "--json", "--out", str(tmp_path)])
-    assert rc == 0
+    rc, out, err = run(["plan", str(tasks_dir() / "light_panel_hold.toml"), "--json", "--out", str(tmp_path)])
+    assert rc == 0, err
     report = json.loads(out)
     assert {"task", "feasible", "violations", "peaks", "solve_time_s"} <= set(report)
     assert report["feasible"] is True and report["violations"] == []
