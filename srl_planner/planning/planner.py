@@ -281,6 +281,7 @@ class Planner:
 
         Returned: the built solver it ended on, whether every structure it used was in memory, their
         build (or load) time, and its runs.
+
         fatrop solves on the structure whose free intervals carry wall rows inside only next to a
         contact knot (:meth:`.config.TranscriptionConfig.primary`), a relaxation of the task's: its
         solution stands when the rows it leaves out hold there (:func:`.transcription.interval_wall_depth`),
