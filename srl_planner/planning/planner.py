@@ -151,8 +151,7 @@ class Planner:
     def structure_key(self, problem: PlanningProblem) -> TranscriptionConfig:
         """The structure ``problem``'s primary solve starts on (equal keys share one built solver)."""
         config = self.config_for(problem)
-        fatrop = self.solver_name is SolverName.FATROP and not (_slides(config) or self._fatrop_failed(config))
-        return config.primary() if fatrop else config
+        return _first_structure(config, self._first_solver(config))
 
     @property
     def _probe(self) -> dict:
@@ -162,6 +161,12 @@ class Planner:
     def _key(self, config: TranscriptionConfig, solver: SolverName) -> str:
         """The cache key of ``config``'s solver ``solver`` with this planner's options."""
         return solver_key(config, solver, self._probe, self.disk_cache)
+
+    def _first_solver(self, config: TranscriptionConfig) -> SolverName:
+        """The solver step 1 of the policy starts with on ``config`` (:mod:`.solve`)."""
+        if _slides(config) or (self.solver_name is SolverName.FATROP and self._fatrop_failed(config)):
+            return SolverName.IPOPT
+        return self.solver_name
 
     def _fatrop_failed(self, config: TranscriptionConfig) -> bool:
         """Whether fatrop ran on ``config`` and did not converge, in this process or (disk cache) an earlier one."""
@@ -238,9 +243,7 @@ class Planner:
         unreachable = self._unreachable(task, postures)
         if unreachable is not None:
             return unreachable
-        primary = self.solver_name
-        if _slides(config) or (primary is SolverName.FATROP and self._fatrop_failed(config)):
-            primary = SolverName.IPOPT
+        primary = self._first_solver(config)
         guess = initial_guess(self.arm, config, problem, task.knots, q_rest)
         friction = None
         if problem.panel_mass_kg > 0.0:
@@ -291,7 +294,7 @@ class Planner:
         there is one (else the guess).
         """
         config, start = task.config, None
-        lean = config.primary() if solver is SolverName.FATROP else config
+        lean = _first_structure(config, solver)
         runs: list[SolveRun] = []
         in_memory, build_s = True, 0.0
         if lean != config:
@@ -445,3 +448,8 @@ class Planner:
 def _slides(config: TranscriptionConfig) -> bool:
     """Whether ``config`` has a sliding stroke, where fatrop stalls: IPOPT at once (policy steps 1 and 3)."""
     return Role.SLIDE in set(config.roles().tolist())
+
+
+def _first_structure(config: TranscriptionConfig, solver: SolverName) -> TranscriptionConfig:
+    """The structure ``solver`` first solves ``config``'s task on: fatrop the primary one, IPOPT the task's own."""
+    return config.primary() if solver is SolverName.FATROP else config

@@ -77,6 +77,15 @@ INTERVAL_WALL_TOLERANCE_M = 1e-9
 MAX_RANGE_SLACK_RAD = np.pi / 2
 
 
+def _inside_interval(dt, q, v, a, jerk, m, md, mdd):
+    """The joint angles and the mount ``dt`` [s] past a knot: the interval's cubic, the mount's Taylor polynomial.
+
+    Symbolic (the rows inside a free interval, :func:`_stage`) or numeric (their check,
+    :func:`interval_wall_depth`) alike.
+    """
+    return q + dt * v + dt**2 / 2 * a + dt**3 / 6 * jerk, m + dt * md + dt**2 / 2 * mdd
+
+
 @dataclass(frozen=True)
 class StageKey:
     """What a knot's rows depend on: its role, whether the intervals after and before it are free, last.
@@ -173,8 +182,7 @@ def _stage(config: TranscriptionConfig, sym: SymbolicArm, key: StageKey):
     if key.walls_inside:  # inside the interval: the cubic, the mount's Taylor polynomial
         for frac in SUBKNOT_FRACTIONS:
             dt = frac * h
-            q_sub = q + dt * v + dt**2 / 2 * a + dt**3 / 6 * j
-            m_sub = K["m"] + dt * K["md"] + dt**2 / 2 * K["mdd"]
+            q_sub, m_sub = _inside_interval(dt, q, v, a, j, K["m"], K["md"], K["mdd"])
             for point in sym.joint_positions_expr(q_sub, P["design"]):
                 out_of_wall(point, m_sub)
     ee = points[-1]
@@ -350,15 +358,14 @@ def interval_wall_depth(
         return -np.inf, -1
     q, v, _, a, jerk, _ = unpack(config, x)
     q, v, a, jerk = q[checked], v[checked], a[checked], jerk[checked]
-    h = knots.h[checked]
-    m, md, mdd = (values[checked, 0] for values in (knots.mount, knots.mount_velocity, knots.mount_acceleration))
+    h = knots.h[checked, None]
+    mount = tuple(values[checked, :1] for values in (knots.mount, knots.mount_velocity, knots.mount_acceleration))
     design = sym.design_vector()
     worst = np.full(checked.size, -np.inf)
     for frac in SUBKNOT_FRACTIONS:
-        dt = frac * h
-        q_sub = q + dt[:, None] * v + dt[:, None] ** 2 / 2 * a + dt[:, None] ** 3 / 6 * jerk
+        q_sub, m_sub = _inside_interval(frac * h, q, v, a, jerk, *mount)  # (M, 2), (M, 1) forward
         forward = np.asarray(sym.link_forward(q_sub.T, design))  # (points, M)
-        worst = np.maximum(worst, np.max(forward, axis=0) + m + dt * md + dt**2 / 2 * mdd - wall_forward_m)
+        worst = np.maximum(worst, np.max(forward, axis=0) + m_sub[:, 0] - wall_forward_m)
     i = int(np.argmax(worst))
     return float(worst[i]), int(checked[i])
 
