@@ -369,7 +369,7 @@ def test_controllers_follow_the_interface(panel_setup):
         assert isinstance(controller, ForceController) and controller.name == c.value
     assert isinstance(panel_setup.controller(Controller.PRESSURE_PI), LineLoopController)
     assert not isinstance(panel_setup.controller(Controller.FORCE_PI), LineLoopController)
-    assert set(Measurement.__dataclass_fields__) >= {
+    assert set(Measurement._fields) >= {
         "t_s", "q", "v", "force_N", "pressure_Pa", "mount_offset_m", "mount_velocity_m_s", "mount_acceleration_m_s2"
     }  # fmt: skip
 

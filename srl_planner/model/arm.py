@@ -141,6 +141,10 @@ class Arm:
     def in_range(self, q) -> bool:
         """Whether ``q`` [rad] is inside both joint ranges."""
         q = np.asarray(q, dtype=float)
+        if q.shape == (2,):  # one configuration, the common case (each IK branch): in floats
+            (q0, q1), (lo0, lo1), (hi0, hi1) = q.tolist(), self.lower.tolist(), self.upper.tolist()
+            tol = RANGE_TOLERANCE_RAD
+            return lo0 - tol <= q0 <= hi0 + tol and lo1 - tol <= q1 <= hi1 + tol
         return bool(np.all(q >= self.lower - RANGE_TOLERANCE_RAD) and np.all(q <= self.upper + RANGE_TOLERANCE_RAD))
 
     # -- kinematics --------------------------------------------------------

@@ -67,6 +67,13 @@ def _planar_to_3d(x) -> np.ndarray:
     return np.array([x[0], 0.0, x[1]], dtype=float)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors: ``np.cross``'s products and differences, without its 30 us of overhead."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 class ArmDynamics:
     """Inverse dynamics and mount wrench of one arm model.
 
@@ -88,19 +95,26 @@ class ArmDynamics:
         self.ee_joint = int(self.model.frames[self.ee_frame_id].parentJoint)
         self.shoulder = self.model.getJointId("shoulder")
         self.fixed = model.inertias[0]  # the part fixed at the mount
-        self._fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
+        self._fixed_mass, self._fixed_lever = float(self.fixed.mass), np.array(self.fixed.lever)
+        # Reused each pass (the objects' construction cost more than the pass itself).
+        self._fext = pin.StdVec_Force()
+        for _ in range(self.model.njoints):
+            self._fext.append(pin.Force.Zero())
+        self._gravity_motion = pin.Motion.Zero()
+        self._force_on_arm = pin.Force.Zero()
+        self._at_ee = pin.SE3.Identity()
 
     def _rnea(self, q, v, a, force_on_env, a_base) -> np.ndarray:
         """One RNEA pass with gravity ``g - a_base`` and ``-f`` at ``srl_ee``; returns ``g - a_base``."""
         g_eff = self.gravity - _planar_to_3d(a_base)
         model, data = self.model, self.data
-        model.gravity = pin.Motion(g_eff, np.zeros(3))
+        self._gravity_motion.linear = g_eff
+        model.gravity = self._gravity_motion
         pin.framesForwardKinematics(model, data, q)
-        force_on_arm = pin.Force(-_planar_to_3d(force_on_env), np.zeros(3))
-        at_ee = pin.SE3(np.eye(3), data.oMf[self.ee_frame_id].translation)
-        fext = list(self._fext)
-        fext[self.ee_joint] = data.oMi[self.ee_joint].actInv(at_ee.act(force_on_arm))
-        pin.rnea(model, data, q, v, a, fext)
+        self._force_on_arm.linear = -_planar_to_3d(force_on_env)
+        self._at_ee.translation = data.oMf[self.ee_frame_id].translation  # the frame at the pad, world axes
+        self._fext[self.ee_joint] = data.oMi[self.ee_joint].actInv(self._at_ee.act(self._force_on_arm))
+        pin.rnea(model, data, q, v, a, self._fext)
         return g_eff
 
     def inverse_dynamics(self, q, v, a, force_on_env=(0.0, 0.0), a_base=(0.0, 0.0)) -> np.ndarray:
@@ -120,11 +134,10 @@ class ArmDynamics:
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
         g_eff = self._rnea(q, v, a, force_on_env, a_base)
         supplied = self.data.oMi[self.shoulder].act(self.data.f[self.shoulder])
-        m0, c0 = self.fixed.mass, self.fixed.lever
-        fixed_force = -m0 * g_eff
+        fixed_force = -self._fixed_mass * g_eff
         return MountWrench(
             force_N=-supplied.linear - fixed_force,
-            moment_Nm=-supplied.angular - np.cross(c0, fixed_force),
+            moment_Nm=-supplied.angular - _cross(self._fixed_lever, fixed_force),
         )
 
 

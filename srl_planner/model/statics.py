@@ -94,6 +94,13 @@ class PlanarStatics:
     mount_moment_y: Any
 
 
+def _planar_position(chain: PlanarChain, q1, q2, cos: Callable, sin: Callable) -> tuple[tuple, tuple]:
+    """End-effector ``(x, z)`` [m] and ``(cos q1, sin q1, cos q12, sin q12)`` (as :func:`planar_statics`)."""
+    c1, s1 = cos(q1), sin(q1)
+    c12, s12 = cos(q1 + q2), sin(q1 + q2)
+    return (chain.l1 * c1 + chain.l2 * c12, chain.l1 * s1 + chain.l2 * s12), (c1, s1, c12, s12)
+
+
 def planar_statics(chain: PlanarChain, q1, q2, f=(0.0, 0.0), *, cos: Callable = np.cos, sin: Callable = np.sin):
     """:class:`PlanarStatics` at angles ``q1``, ``q2`` [rad] pushing ``f`` (forward, up) [N].
 
@@ -101,9 +108,7 @@ def planar_statics(chain: PlanarChain, q1, q2, f=(0.0, 0.0), *, cos: Callable = 
     is elementwise arithmetic, valid for scalars, numpy arrays and CasADi expressions.
     """
     c = chain
-    c1, s1 = cos(q1), sin(q1)
-    c12, s12 = cos(q1 + q2), sin(q1 + q2)
-    x, z = c.l1 * c1 + c.l2 * c12, c.l1 * s1 + c.l2 * s12
+    (x, z), (c1, s1, c12, s12) = _planar_position(chain, q1, q2, cos, sin)
     J = ((-z, -c.l2 * s12), (x, c.l2 * c12))
     g2 = c.g * c.m2 * c.c2 * c12
     g1 = c.g * (c.m1 * c.c1 + c.m2 * c.l1) * c1 + g2
@@ -133,7 +138,8 @@ def _statics(arm, q, f=(0.0, 0.0)) -> PlanarStatics:
 
 def forward_kinematics_batch(arm, q) -> np.ndarray:
     """End-effector (forward, up) [m] for configurations ``q`` (N, 2) [rad] -> (N, 2)."""
-    return np.stack(_statics(arm, q).ee, axis=1)
+    q = _configurations(q)
+    return np.stack(_planar_position(arm.chain, q[:, 0], q[:, 1], np.cos, np.sin)[0], axis=1)
 
 
 def jacobian_batch(arm, q) -> np.ndarray:

@@ -56,6 +56,7 @@ def initial_guess(
     q = np.zeros((N + 1, 2))
     q[0] = q_contact0 if config.starts_in_contact else q_rest
     prev = q_contact0
+    postures: dict[tuple[float, float, float], np.ndarray] = {}  # (height, near) -> posture: a hold repeats one
     for k in range(1, N + 1):
         s = config.segments[seg_of[k]]
         fr = float(frac[k])
@@ -67,7 +68,10 @@ def initial_guess(
             continue
         else:
             yk = start + (end - start) * (fr if s.contact is Contact.SLIDE else 1.0)
-            q[k] = contact_posture(arm, np.array([problem.wall_forward_m, yk]), prev)
+            key = (float(yk), float(prev[0]), float(prev[1]))
+            if key not in postures:
+                postures[key] = contact_posture(arm, np.array([problem.wall_forward_m, yk]), prev)
+            q[k] = postures[key]
         prev = q[k] if s.contact is not Contact.FREE else q_contact0
     h = knots.h[:N]
     v = np.zeros_like(q)

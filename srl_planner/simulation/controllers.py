@@ -27,8 +27,7 @@ Controllers (the paper's Fig. 8, on the arm):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
@@ -41,9 +40,10 @@ from .reference import ContactReference
 __all__ = ["Measurement", "ForceController", "LineLoopController", "OpenLoop", "LoadCellPI", "PressurePI"]
 
 
-@dataclass(frozen=True)
-class Measurement:
+class Measurement(NamedTuple):
     """What the controller reads at one tick (the arrays are views into the run's logs: do not modify, copy to keep).
+
+    A named tuple (immutable): built 1.5 k times a simulated second, at a quarter of a frozen dataclass's cost.
 
     Attributes:
         t_s: time [s] (task clock).
@@ -195,16 +195,19 @@ class PressurePI(_Planned):
     def clutch_force_command_N(self, measurement: Measurement, reference_force_N: np.ndarray) -> np.ndarray:
         """PI per line on ``A_slave (P_ref - P)`` [N]."""
         kp, ki, dt, area, top = self.gains.kp, self.gains.ki_per_s, self._dt, self._area, self._max
+        reference = [float(f) for f in reference_force_N]
         if self._integral is None:  # bumpless start: the integrators hold the first references
-            self._integral = [float(f) / ki if ki > 0.0 else 0.0 for f in reference_force_N]
-        out = np.empty(4)
-        for i in range(4):
-            e = float(reference_force_N[i]) - area * float(measurement.pressure_Pa[i])
-            s = self._integral[i] + e * dt
+            self._integral = [f / ki if ki > 0.0 else 0.0 for f in reference]
+        integral = self._integral
+        out = [0.0, 0.0, 0.0, 0.0]
+        pressures = np.asarray(measurement.pressure_Pa).tolist()
+        for i, (f_ref, pressure) in enumerate(zip(reference, pressures, strict=True)):
+            e = f_ref - area * pressure
+            s = integral[i] + e * dt
             u = kp * e + ki * s
             if (u > top and e > 0.0) or (u < 0.0 and e < 0.0):
-                u = kp * e + ki * self._integral[i]
+                u = kp * e + ki * integral[i]
             else:
-                self._integral[i] = s
+                integral[i] = s
             out[i] = min(max(u, 0.0), top)
-        return out
+        return np.array(out)

@@ -165,6 +165,8 @@ class CoupledArm:
         self._gravity = self.model.gravity  # held reference: its linear part is set every step (g - a_mount)
         self._steps: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._gravity_buffer = np.zeros(3)
+        c = self.contact  # frozen: its numbers, read once for the steps
+        self._wall = (c.k_N_m, c.b_Ns_m, c.sticks, c.tangential_k_N_m, c.tangential_b_Ns_m, c.friction)
         self._w = np.zeros(self.n + 8)  # [z, F_cmd, N0, N1] of one step
 
     # -- kinematics and dynamics at a state ----------------------------------------
@@ -272,7 +274,7 @@ class CoupledArm:
         (world up [m]) after a slip, and the rates [N/s] at which the mount and the drilling
         change the two forces at a still arm (the first-order hold of the remainder).
         """
-        c = self.contact
+        k, b, sticks, kt, bt, mu = self._wall
         J6 = pin.computeFrameJacobian(self.model, self.data, z[0:2], self.ee, pin.LOCAL_WORLD_ALIGNED)
         (jf0, jf1), _, (ju0, ju1) = J6[0:3].tolist()
         if self._position_from_jacobian:
@@ -286,22 +288,22 @@ class CoupledArm:
         delta = pf - self.wall_forward_m + env[0] + env[6]
         f_n = df_n = df_t = 0.0
         if delta > 0.0:
-            f_n = c.k_N_m * delta + c.b_Ns_m * (vf + env[2] + env[7])
+            f_n = k * delta + b * (vf + env[2] + env[7])
             if f_n < 0.0:
                 f_n = 0.0
             else:
-                df_n = c.k_N_m * (env[2] + env[7]) + c.b_Ns_m * (env[4] + env[8])
+                df_n = k * (env[2] + env[7]) + b * (env[4] + env[8])
         up = pu + env[1]  # pad height in the world (relative to the standing mount)
         f_t = 0.0
-        if f_n > 0.0 and c.sticks:
+        if f_n > 0.0 and sticks:
             rate = vu + env[3]
-            f_t = c.tangential_k_N_m * (up - anchor_m) + c.tangential_b_Ns_m * rate
-            limit = c.friction * f_n
+            f_t = kt * (up - anchor_m) + bt * rate
+            limit = mu * f_n
             if abs(f_t) > limit:
                 f_t = math.copysign(limit, f_t)
-                anchor_m = up - (f_t - c.tangential_b_Ns_m * rate) / c.tangential_k_N_m
+                anchor_m = up - (f_t - bt * rate) / kt
             else:
-                df_t = c.tangential_k_N_m * env[3] + c.tangential_b_Ns_m * env[5]
+                df_t = kt * env[3] + bt * env[5]
         else:
             anchor_m = up
         return f_n, f_t, delta, J6, anchor_m, df_n, df_t

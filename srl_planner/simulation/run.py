@@ -160,11 +160,9 @@ def simulate(
         m = Measurement(t[k], Z[k, 0:2], Z[k, 2:4], f_n, P[k], offset[k], velocity[k], acceleration[k])
         tau = controller.joint_torque_demand(m)
         TAU[k] = tau
-        ALLOC[k] = fast.allocate(float(tau[0]), float(tau[1]))
-        if line_loop is not None:
-            CMD[k] = line_loop(m, ALLOC[k])
-        else:
-            CMD[k] = ALLOC[k]
+        alloc = fast.allocate(float(tau[0]), float(tau[1]))
+        ALLOC[k] = alloc
+        CMD[k] = alloc if line_loop is None else line_loop(m, alloc)
         command = CMD[k]
         z, anchor = plant.advance(z, command, rows, anchor, forces)
         if not abs(f_n) < DIVERGED_N or (k % 64 == 0 and not np.all(np.isfinite(z))):
