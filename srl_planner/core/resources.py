@@ -9,6 +9,7 @@ distribution's own file list, never through a machine path.
 
 from __future__ import annotations
 
+import csv
 import functools
 from importlib import metadata
 from pathlib import Path
@@ -45,8 +46,10 @@ def example_robot_data_dir() -> Path:
     except metadata.PackageNotFoundError:
         raise SrlError("example-robot-data is not installed: pip install example-robot-data") from None
     marker = "example-robot-data/robots/human_description/robots/human.urdf"
-    for entry in dist.files or ():
-        if str(entry).replace("\\", "/").endswith(marker):
+    # The RECORD read as CSV rows of text: ``dist.files`` makes a path object of each of its thousand rows (15 ms).
+    for row in csv.reader((dist.read_text("RECORD") or "").splitlines()):
+        entry = row[0] if row else ""
+        if entry.replace("\\", "/").endswith(marker):
             urdf = Path(dist.locate_file(entry)).resolve()
             return urdf.parents[2]
     raise SrlError("the installed example-robot-data has no human_description/robots/human.urdf")

@@ -18,6 +18,7 @@ read or write the folder falls back to computing (the value is the same either w
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Callable
@@ -62,12 +63,17 @@ def _source_digest() -> str:
     return _DIGEST[0]
 
 
-def gains_key(*parts) -> str:
-    """SHA-256 of the format, the numeric libraries' versions, the tuning sources and ``parts`` (reprs)."""
+@functools.cache
+def _versions() -> tuple[str, ...]:
+    """The installed numpy, scipy and python-control versions (read once: 3 ms a lookup)."""
     from importlib.metadata import version  # not ``import control``: that would load matplotlib
 
-    versions = tuple(version(name) for name in ("numpy", "scipy", "control"))
-    text = repr((FORMAT, versions, _source_digest(), parts))
+    return tuple(version(name) for name in ("numpy", "scipy", "control"))
+
+
+def gains_key(*parts) -> str:
+    """SHA-256 of the format, the numeric libraries' versions, the tuning sources and ``parts`` (reprs)."""
+    text = repr((FORMAT, _versions(), _source_digest(), parts))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
