@@ -102,11 +102,11 @@ def contact_postures(arm: Arm, knots: KnotValues) -> ContactPostures:
 
 
 @dataclass(frozen=True)
-class _Grid:
+class _Axes:
+    """The grid's cell centres along each joint range, and the Lipschitz bound of a cell."""
+
     q1: np.ndarray
     q2: np.ndarray
-    elbow: np.ndarray  # (n1, n2) forward [m] in the mount frame
-    ee: np.ndarray
     lipschitz_m: float  # bound of |depth(q) - depth(centre)| over a cell [m]
 
     def index(self, q) -> tuple[int, int]:
@@ -115,20 +115,40 @@ class _Grid:
         return i, j
 
 
+@dataclass(frozen=True)
+class _Grid(_Axes):
+    elbow: np.ndarray  # (n1, n2) forward [m] in the mount frame
+    ee: np.ndarray
+
+
 _GRIDS: dict[tuple, _Grid] = {}
 
 
-def _grid(arm: Arm) -> _Grid:
+def _key(arm: Arm) -> tuple:
     c = arm.chain
-    key = (c.l1, c.l2, *arm.lower, *arm.upper)
+    return (c.l1, c.l2, *arm.lower, *arm.upper)
+
+
+def _axes(arm: Arm) -> _Axes:
+    c = arm.chain
+    q1 = np.arange(arm.lower[0], arm.upper[0] + GRID_STEP_RAD / 2, GRID_STEP_RAD)
+    q2 = np.arange(arm.lower[1], arm.upper[1] + GRID_STEP_RAD / 2, GRID_STEP_RAD)
+    return _Axes(q1, q2, (c.l1 + c.l2) * GRID_STEP_RAD / 2 + c.l2 * GRID_STEP_RAD / 2)
+
+
+def _forward_m(arm: Arm, q1: np.ndarray, q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(elbow, end-effector) forward [m] in the mount frame at the cell centres ``(q1, q2)`` (same shapes)."""
+    ee = forward_kinematics_batch(arm, np.column_stack([q1.ravel(), q2.ravel()]))[:, 0].reshape(q1.shape)
+    return arm.chain.l1 * np.cos(q1), ee  # link 1 along its own axis, q1 from the forward axis
+
+
+def _grid(arm: Arm) -> _Grid:
+    key = _key(arm)
     if key not in _GRIDS:
-        q1 = np.arange(arm.lower[0], arm.upper[0] + GRID_STEP_RAD / 2, GRID_STEP_RAD)
-        q2 = np.arange(arm.lower[1], arm.upper[1] + GRID_STEP_RAD / 2, GRID_STEP_RAD)
-        Q1, Q2 = np.meshgrid(q1, q2, indexing="ij")
-        ee = forward_kinematics_batch(arm, np.column_stack([Q1.ravel(), Q2.ravel()]))[:, 0].reshape(Q1.shape)
-        elbow = c.l1 * np.cos(Q1)  # link 1 along its own axis, q1 from the forward axis
-        lipschitz = (c.l1 + c.l2) * GRID_STEP_RAD / 2 + c.l2 * GRID_STEP_RAD / 2
-        _GRIDS[key] = _Grid(q1, q2, elbow, ee, lipschitz)
+        axes = _axes(arm)
+        Q1, Q2 = np.meshgrid(axes.q1, axes.q2, indexing="ij")
+        elbow, ee = _forward_m(arm, Q1, Q2)
+        _GRIDS[key] = _Grid(axes.q1, axes.q2, axes.lipschitz_m, elbow, ee)
     return _GRIDS[key]
 
 
@@ -143,18 +163,22 @@ def _connected(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool
     return bool(labels[a] == labels[b])
 
 
-def _staircase_free(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
-    """Whether the 4-connected staircase of cells along the straight line from ``a`` to ``b`` is free.
-
-    A sufficient condition for ``a`` and ``b`` to be connected (the cells form a 4-connected path).
-    """
+def _staircase(a: tuple[int, int], b: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Indices ``(i, j)`` of the 4-connected staircase of cells along the straight line from ``a`` to ``b``."""
     n = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
     t = np.linspace(0.0, 1.0, n + 1)
     i = np.rint(a[0] + t * (b[0] - a[0])).astype(np.int64)
     j = np.rint(a[1] + t * (b[1] - a[1])).astype(np.int64)
     # Between consecutive cells that differ in both indices, the corner (new i, old j) joins them 4-wise.
-    corner_i, corner_j = i[1:], j[:-1]
-    return bool(np.all(free[i, j]) and np.all(free[corner_i, corner_j]))
+    return np.concatenate([i, i[1:]]), np.concatenate([j, j[:-1]])
+
+
+def _staircase_free(free: np.ndarray, a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether the staircase of cells from ``a`` to ``b`` (:func:`_staircase`) is free.
+
+    A sufficient condition for ``a`` and ``b`` to be connected (the cells form a 4-connected path).
+    """
+    return bool(np.all(free[_staircase(a, b)]))
 
 
 def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = True) -> Crossing | None:
@@ -167,9 +191,15 @@ def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = Tr
         q_to: the posture it ends at [rad] (within range).
         excepted_to: ``q_to``'s end-effector is the contact point (on the wall, excepted).
     """
+    axes = _axes(arm) if _key(arm) not in _GRIDS else _grid(arm)
+    a, b = axes.index(q_from), axes.index(q_to)
+    # The straight way first, on its own cells: free there, no grid is needed (the common case).
+    i, j = _staircase(a, b)
+    elbow, ee = _forward_m(arm, axes.q1[i], axes.q2[j])
+    if np.all(np.maximum(elbow, ee) - wall_m <= axes.lipschitz_m + CONTACT_TOLERANCE_M):
+        return None
     g = _grid(arm)
     depth = np.maximum(g.elbow, g.ee) - wall_m
-    a, b = g.index(q_from), g.index(q_to)
     if _connected(depth <= g.lipschitz_m + CONTACT_TOLERANCE_M, a, b):
         return None
     # The endpoints at their own depth (the contact point excepted).
