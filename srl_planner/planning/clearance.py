@@ -10,7 +10,8 @@ contact posture to rest) must join its two postures by a path of such
 configurations. Whether one exists is decided on a grid of the joint ranges
 (:data:`GRID_STEP_RAD`) by labelling the connected free cells (4-connected,
 :func:`scipy.ndimage.label`; where the staircase of cells along the straight line between the two
-postures is free, they are connected and no labelling is needed):
+postures is free, they are connected: those cells alone are evaluated, and neither the grid nor a
+labelling is needed):
 
 - A cell counts as free when ``depth`` at its centre is at most the Lipschitz
   bound of ``depth`` over half a cell (``|d depth/d q1| <= l1 + l2``,
