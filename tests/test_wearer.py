@@ -14,6 +14,34 @@ def test_human_found_through_installed_package():
     assert "example-robot-data" in str(path)
 
 
+def test_human_found_with_and_without_the_record_file(monkeypatch):
+    """The RECORD read as CSV and, for an install without one, the distribution's own file list: one folder."""
+    from importlib import metadata
+
+    from srl_planner.core import resources
+
+    real = metadata.distribution("example-robot-data")
+
+    class WithoutRecord:
+        files = real.files
+
+        def read_text(self, name):
+            return None if name == "RECORD" else real.read_text(name)
+
+        def locate_file(self, path):
+            return real.locate_file(path)
+
+    resources.example_robot_data_dir.cache_clear()
+    try:
+        found = resources.example_robot_data_dir()
+        resources.example_robot_data_dir.cache_clear()
+        monkeypatch.setattr(resources.metadata, "distribution", lambda name: WithoutRecord())
+        assert resources.example_robot_data_dir() == found
+        assert (found / "human_description" / "robots" / "human.urdf").is_file()
+    finally:
+        resources.example_robot_data_dir.cache_clear()
+
+
 def test_combined_mass(wearer, arm):
     assert wearer.human_mass_kg == pytest.approx(74.7, abs=0.05)
     assert wearer.mass_kg == pytest.approx(wearer.human_mass_kg + arm.mass_kg, abs=1e-9)

@@ -46,9 +46,11 @@ def example_robot_data_dir() -> Path:
     except metadata.PackageNotFoundError:
         raise SrlError("example-robot-data is not installed: pip install example-robot-data") from None
     marker = "example-robot-data/robots/human_description/robots/human.urdf"
-    # The RECORD read as CSV rows of text: ``dist.files`` makes a path object of each of its thousand rows (15 ms).
-    for row in csv.reader((dist.read_text("RECORD") or "").splitlines()):
-        entry = row[0] if row else ""
+    # The RECORD read as CSV rows of text (``dist.files`` makes a path object of each of its thousand
+    # rows, 15 ms); an install without one (egg-info) through ``dist.files``.
+    record = dist.read_text("RECORD")
+    rows = (row[0] for row in csv.reader(record.splitlines()) if row) if record else map(str, dist.files or ())
+    for entry in rows:
         if entry.replace("\\", "/").endswith(marker):
             urdf = Path(dist.locate_file(entry)).resolve()
             return urdf.parents[2]
