@@ -84,9 +84,10 @@ def phase_at(traj, t_s: float) -> str:
 def check_overlay_while_playing(page: bu.DevToolsPage, traj) -> None:
     """Restart the player; two readings apart in wall-clock time show a later time and its phase.
 
-    The player loops: on a loaded machine the second reading may come after the clip's end, and
-    then shows an earlier time, which counts only if the wall-clock time between the two readings
-    covered the rest of the clip (a frozen overlay never passes).
+    The player runs the clip once and then shows its start again: on a loaded machine the second
+    reading may come after the clip's end, and then shows an earlier time, which counts only if the
+    wall-clock time between the two readings covered the rest of the clip (a frozen overlay never
+    passes).
     """
     page.evaluate("viewer.animator.reset(); viewer.animator.play(); 1")
     first = overlay_reading(page)
