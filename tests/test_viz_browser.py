@@ -36,7 +36,6 @@ from srl_planner.core.phases import phase_spans  # noqa: E402
 READY = "typeof viewer !== 'undefined' && viewer.animator.actions.length > 0"
 HOLD_TIME_S = 3.0  # [s] a knot of the hold phase: the arm on the wall, pushing
 PLAY_GAP_S = 0.2  # [s] wall-clock time between two readings of the overlay while the animation plays
-FRAME_SLACK_S = 0.1  # [s] the overlay's text follows the player by a frame or two
 HUE_TOLERANCE_DEG = 12.0  # [deg] Lambert shading under white light keeps the hue; a link's two colours differ by > 40
 
 
@@ -84,21 +83,17 @@ def phase_at(traj, t_s: float) -> str:
 def check_overlay_while_playing(page: bu.DevToolsPage, traj) -> None:
     """Restart the player; two readings apart in wall-clock time show a later time and its phase.
 
-    The player runs the clip once and then shows its start again: on a loaded machine the second
-    reading may come after the clip's end, and then shows an earlier time, which counts only if the
-    wall-clock time between the two readings covered the rest of the clip (a frozen overlay never
-    passes).
+    The player runs the clip once, then rewinds to its start and stops: on a loaded machine the
+    second reading may come after the clip's end. It then counts only as that rewind: the start's
+    time and phase exactly, with the player stopped (a frozen or a stale overlay never passes).
     """
     page.evaluate("viewer.animator.reset(); viewer.animator.play(); 1")
     first = overlay_reading(page)
-    started = time.monotonic()
     time.sleep(PLAY_GAP_S)
     second = overlay_reading(page)
-    waited = time.monotonic() - started
-    wrapped = second[0] < first[0] and waited + FRAME_SLACK_S >= float(traj.t[-1]) - first[0]
-    assert second[0] > first[0] or wrapped, (
-        f"the overlay's time did not advance while playing: {first} then {second}, {waited:.2f} s apart"
-    )
+    start = (round(float(traj.t[0]), 2), phase_at(traj, float(traj.t[0])))
+    rewound = second == start and first != start and page.evaluate("viewer.animator.playing") is False
+    assert second[0] > first[0] or rewound, f"the overlay's time did not advance while playing: {first} then {second}"
     for t_s, phase in (first, second):
         assert traj.t[0] <= t_s <= traj.t[-1]
         assert phase == phase_at(traj, t_s), f"at t = {t_s} s the overlay shows {phase!r}"

@@ -53,7 +53,8 @@ def example_robot_data_dir() -> Path:
     for entry in rows:
         if entry.replace("\\", "/").endswith(marker):
             urdf = Path(dist.locate_file(entry)).resolve()
-            return urdf.parents[2]
+            if urdf.is_file():  # listed but missing: not a usable install
+                return urdf.parents[2]
     raise SrlError("the installed example-robot-data has no human_description/robots/human.urdf")
 
 
