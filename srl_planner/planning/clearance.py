@@ -192,7 +192,7 @@ def least_crossing(arm: Arm, wall_m: float, q_from, q_to, excepted_to: bool = Tr
         q_to: the posture it ends at [rad] (within range).
         excepted_to: ``q_to``'s end-effector is the contact point (on the wall, excepted).
     """
-    axes = _axes(arm) if _key(arm) not in _GRIDS else _grid(arm)
+    axes = _axes(arm)
     a, b = axes.index(q_from), axes.index(q_to)
     # The straight way first, on its own cells: free there, no grid is needed (the common case).
     i, j = _staircase(a, b)

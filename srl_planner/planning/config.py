@@ -129,16 +129,12 @@ class TranscriptionConfig:
         """The same structure, plain or relaxed."""
         return dataclasses.replace(self, relaxed=relaxed)
 
-    def with_every_interval_wall_rows(self, every: bool) -> TranscriptionConfig:
-        """The same structure with the wall rows inside every free interval, or only next to contact."""
-        return dataclasses.replace(self, every_interval_wall_rows=every)
-
     def primary(self) -> TranscriptionConfig:
         """The structure of the planner's primary solve: the interval rows only next to contact.
 
         This structure itself where that leaves no row out (no free interval away from contact).
         """
-        lean = self.with_every_interval_wall_rows(False)
+        lean = dataclasses.replace(self, every_interval_wall_rows=False)
         return lean if (lean.wall_rows_between_knots() != self.free_intervals()).any() else self
 
     def wall_rows_between_knots(self) -> np.ndarray:
