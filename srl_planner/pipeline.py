@@ -17,8 +17,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .actuation.allocation import BatchAllocation, allocate_batch
+from .actuation.force_control import Controller
+from .actuation.line_model import LineModel
 from .core.controllers import ExtraController
 from .core.errors import SrlError
+from .core.forked import standby
 from .core.limits import Limit, LimitPeak, Verdict, Violation, trajectory_limit_table, violations_of
 from .core.params import SrlParams
 from .core.phases import PhaseKind
@@ -31,7 +34,7 @@ from .planning import Phase, Planner, PlanningProblem, PlanOutcome
 from .planning.trajectory import Trajectory
 from .task_bounds import check_task_for_design, check_task_size
 from .tasks import Task, load_task
-from .wearer.bench_gains import prefetch_bench_gains
+from .wearer import bench_gains
 from .wearer.load import SupportModel, WearerLoad, trajectory_wearer_load
 from .wearer.tracking import DrillingVibration, TrackingReport, tracking_report
 
@@ -195,14 +198,18 @@ class Pipeline:
         check_task_for_design(task, self.params)
         problem = problem_from_task(task, self.wearer)
         tracks = track and any(p.kind is not PhaseKind.REACH for p in task.phases)
-        # The bench gains the tracking starts from depend on the line alone: tuned (when not on disk)
-        # while the planner works, e.g. while the C compiler builds a new structure.
-        prefetch = prefetch_bench_gains(self.params) if tracks else None
+        tracker = _Tracker(self, task, problem) if tracks else None
         try:
-            outcome = self.planner.solve(problem)
+            return self._plan(task, problem, tracker, start)
         finally:
-            if prefetch is not None:
-                prefetch.join()
+            if tracker is not None:
+                tracker.close()
+
+    def _plan(self, task: Task, problem: PlanningProblem, tracker: _Tracker | None, start: float) -> PlanResult:
+        """:meth:`plan`'s work once the task is checked; ``tracker``: the tracking, if the task has one."""
+        outcome = self.planner.solve(problem)
+        if tracker is not None:
+            tracker.solved()
         traj = outcome.trajectory
         violations: list[Violation] = list(outcome.violations)
         notes: list[str] = list(outcome.notes)  # the planner's explanations (screens, diagnosis, fallbacks)
@@ -225,19 +232,9 @@ class Pipeline:
         if feasible:
             # The wearer's load and the force tracking are reported for plans that hold every limit.
             load = trajectory_wearer_load(self.wearer, traj, support=self.support)
-            if tracks:
+            if tracker is not None:
                 log("tracking")
-                drilling = DrillingVibration() if task.wearer.drilling else None
-                report = tracking_report(
-                    self.arm,
-                    traj,
-                    params=self.params,
-                    drilling=drilling,
-                    selected=task.controller,
-                    mount_motion=problem.mount_motion,
-                    friction=task.contact.friction,
-                    **_tracking_extras(task),
-                )
+                report = tracker.report(traj)
         if not outcome.feasible and not violations:
             # The planner failed without a diagnosis: never call that a success.
             status = outcome.stats.status
@@ -256,6 +253,66 @@ class Pipeline:
             wearer_load=load,
             tracking=report,
         )
+
+
+class _Tracker:
+    """The force tracking of one task's plan (:func:`tracking_report`), prepared while the planner works.
+
+    Its PI gains start from the bench gains, which depend on the line alone. When they are not
+    known yet (a new design, an empty cache: about 2.5 s of imports and tuning), a child forked
+    before the solve (:func:`~srl_planner.core.forked.standby`) tunes them at once and then runs
+    the tracking on the planned trajectory, sent to it; the bench gains come back with the report
+    and are kept in this process. Where forking is not possible a thread tunes them meanwhile
+    (:func:`~srl_planner.wearer.bench_gains.prefetch_bench_gains`), joined once the planner is done.
+    The report is the same to the last bit either way (the same code on the same data).
+    """
+
+    def __init__(self, pipeline: Pipeline, task: Task, problem: PlanningProblem):
+        self._arm = pipeline.arm
+        self._params = pipeline.params
+        self._options = {
+            "params": pipeline.params,
+            "drilling": DrillingVibration() if task.wearer.drilling else None,
+            "selected": task.controller,
+            "mount_motion": problem.mount_motion,
+            "friction": task.contact.friction,
+            **_tracking_extras(task),
+        }
+        self._bench = LineModel.from_params(pipeline.params)
+        self._child = self._thread = None
+        if not bench_gains.known(self._bench):
+            self._child = standby(lambda: bench_gains.tune_bench_gains(self._params), self._tracked)
+            if self._child is None:
+                self._thread = bench_gains.prefetch_bench_gains(self._params)
+
+    def _tracked(self, traj: Trajectory) -> tuple[TrackingReport, dict]:
+        """The report of ``traj``, and the bench gains this process knows (JSON-ready, to keep in the parent)."""
+        report = tracking_report(self._arm, traj, **self._options)
+        known = {c.value: bench_gains.gains_json(bench_gains.bench_gains(self._bench, c)) for c in bench_gains.LOOPS}
+        return report, known
+
+    def solved(self) -> None:
+        """The planner is done: a prefetch thread may finish (before the tracking forks its runs)."""
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+
+    def report(self, traj: Trajectory) -> TrackingReport:
+        """The tracking report of ``traj`` (by the prepared child if there is one)."""
+        if self._child is None:
+            return tracking_report(self._arm, traj, **self._options)
+        child, self._child = self._child, None
+        report, known = child.result(traj)
+        for name, gains in known.items():
+            bench_gains.remember(self._bench, Controller(name), bench_gains.gains_of(gains))
+        return report
+
+    def close(self) -> None:
+        """Stop what was prepared and not used (an infeasible plan, an error)."""
+        self.solved()
+        if self._child is not None:
+            self._child.cancel()
+            self._child = None
 
 
 def plan_task(

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from srl_planner.core.errors import InputError
-from srl_planner.core.forked import WORKERS_ENV, available_workers, fork_map
+from srl_planner.core.forked import WORKERS_ENV, available_workers, fork_map, standby
 
 PARENT = os.getpid()
 FORKS = hasattr(os, "fork") and sys.platform.startswith("linux")  # where fork_map forks
@@ -211,3 +211,100 @@ def test_children_do_not_outlive_a_killed_parent(tmp_path):
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+# -- standby: one call prepared in a child while this process works on ---------------------------------
+
+_PREPARED: list = []
+
+
+def _prepare() -> None:
+    _PREPARED.append(os.getpid())  # in the child's memory only
+
+
+def _with_what_was_prepared(x: int) -> tuple[int, int, list]:
+    return x * x, os.getpid(), list(_PREPARED)
+
+
+@needs_fork
+def test_a_standby_child_prepares_at_once_then_runs_the_call_on_the_item_sent(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    child = standby(_prepare, _with_what_was_prepared)
+    assert child is not None
+    value, pid, prepared = child.result(7)
+    assert value == 49 and pid != PARENT and prepared == [pid]  # the call saw what the same child prepared
+    assert _PREPARED == []  # nothing was prepared here
+    with pytest.raises(RuntimeError, match="already used"):
+        child.result(7)
+
+
+@needs_fork
+def test_a_standby_call_sends_the_same_bits_and_raises_here_what_it_raised(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+
+    def work(seed: int) -> np.ndarray:
+        if seed < 0:
+            raise ValueError(f"seed {seed} is bad")
+        v = np.random.default_rng(seed).standard_normal(40)
+        return np.tanh(np.outer(v, v) @ v)
+
+    assert np.array_equal(standby(lambda: None, work).result(3), work(3))
+    with pytest.raises(ValueError, match="seed -1 is bad"):
+        standby(lambda: None, work).result(-1)
+
+
+@needs_fork
+def test_a_standby_child_that_dies_has_its_call_run_here(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+
+    def die() -> None:
+        os._exit(3)  # in prepare: the item's pipe then has no reader
+
+    def die_in_the_call(x: int) -> tuple[int, int]:
+        if os.getpid() != PARENT:
+            os._exit(3)
+        return x + 1, os.getpid()
+
+    assert standby(die, lambda x: (x + 1, os.getpid())).result(1) == (2, PARENT)
+    assert standby(lambda: None, die_in_the_call).result(1) == (2, PARENT)
+    big = np.arange(200_000.0)  # larger than a pipe's buffer: the write meets the dead reader
+    assert standby(die, lambda x: float(x.sum())).result(big) == float(big.sum())
+
+
+@needs_fork
+def test_a_cancelled_standby_child_is_gone_and_a_single_worker_gets_none(monkeypatch):
+    import time
+
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    child = standby(lambda: time.sleep(30.0), _with_what_was_prepared)
+    pid = child._pid
+    child.cancel()
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)  # reaped: no such child any more
+    child.cancel()  # a second cancel does nothing
+    with pytest.raises(RuntimeError, match="already used or cancelled"):
+        child.result(1)
+    monkeypatch.setenv(WORKERS_ENV, "1")
+    assert standby(_prepare, _with_what_was_prepared) is None
+
+
+@needs_fork
+def test_a_standby_call_neither_waits_for_another_holder_of_its_pipe_nor_needs_a_picklable_item(monkeypatch):
+    """A child forked after the standby holds its pipe's write end: the item still arrives (its length first)."""
+    import time
+
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    child = standby(lambda: None, _with_what_was_prepared)
+    other = os.fork()
+    if other == 0:  # e.g. a tracking run forked meanwhile: it holds every pipe of this process
+        time.sleep(5.0)
+        os._exit(0)
+    try:
+        t0 = time.perf_counter()
+        value, pid, _ = child.result(4)
+        assert value == 16 and pid != PARENT and time.perf_counter() - t0 < 4.0
+    finally:
+        os.kill(other, 9)
+        os.waitpid(other, 0)
+    unpicklable = standby(lambda: None, lambda f: (f(), os.getpid()))
+    assert unpicklable.result(lambda: 3) == (3, PARENT)

@@ -120,6 +120,10 @@ def test_per_knot_derivatives_equal_casadis_of_the_whole_graph(plugin, relaxed):
     np.testing.assert_allclose(np.array(ca.densify(fns["nlp_jac_g"](xv, pv)[1])), jac, atol=1e-10)
     np.testing.assert_allclose(hess_l, hess_ref, atol=1e-9)
     np.testing.assert_allclose(np.array(fns["nlp_grad"](xv, pv, 0.7, lv)[3]).ravel(), grad_p.ravel(), atol=1e-9)
+    # the compiled solver's torques: the same map, built without the NLP's rows
+    from srl_planner.planning.transcription import torque_map
+
+    np.testing.assert_array_equal(np.array(torque_map(config, planner.symbolic)(xv, pv)), np.array(tr.tau(xv, pv)))
 
 
 def test_compiled_solver_finds_the_interpreted_solution_and_loads_from_disk(monkeypatch, tmp_path):

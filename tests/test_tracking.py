@@ -169,7 +169,7 @@ def test_a_prefetch_tunes_each_bench_loop_once_and_its_user_waits_for_it(arm, mo
         return Tuned(controller)
 
     monkeypatch.setattr(pi_tuning, "tune_pi", slow_tune)
-    bench_gains._cached.cache_clear()
+    bench_gains._MEMORY.clear()
     params = arm.params.with_overrides({"line.b2_Ns_m": 97.0})
     try:
         thread = bench_gains.prefetch_bench_gains(params)
@@ -182,7 +182,106 @@ def test_a_prefetch_tunes_each_bench_loop_once_and_its_user_waits_for_it(arm, mo
         assert sorted(c for c, _ in calls) == sorted([Controller.FORCE_PI, Controller.PRESSURE_PI])  # once each
         assert calls[0] == (Controller.FORCE_PI, "srl-bench-gains")  # the prefetch's, waited for
     finally:
-        bench_gains._cached.cache_clear()
+        bench_gains._MEMORY.clear()
+
+
+_SHORT_HOLD = """
+name = "short_hold"
+[wearer]
+wall_distance_m = 0.55
+motion = "sway"
+sway_amplitude_m = 0.01
+sway_frequency_Hz = 0.4
+[contact]
+height_m = 1.30
+friction = 0.6
+[[phase]]
+kind = "reach"
+duration_s = 0.6
+[[phase]]
+kind = "press"
+duration_s = 0.3
+force_N = 23.0
+[[phase]]
+kind = "hold"
+duration_s = 0.6
+force_N = 23.0
+"""
+
+
+def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_process(tmp_path, monkeypatch):
+    """Bench gains unknown: a child forked before the solve tunes them and tracks; the same report as here.
+
+    The tunings are stubbed (the plumbing is under test; the real ones: the library's plans). The
+    bench gains come back and are kept here; a plan that fails stops its child unused.
+    """
+    import os
+
+    from srl_planner.actuation import pi_tuning
+    from srl_planner.core import forked
+    from srl_planner.pipeline import Pipeline
+    from srl_planner.tasks import load_task
+
+    tuned_here = []  # this process's memory: a child's calls are not seen here
+
+    class Tuned:
+        def __init__(self, controller):
+            self.gains = PIGains(1.0 + (controller is Controller.PRESSURE_PI), 10.0)
+
+    def stub_tune(bench, controller, *args, **kwargs):
+        tuned_here.append(os.getpid())
+        return Tuned(controller)
+
+    def stub_arm(loops, bench, sway_Hz):
+        row = {"bench": [1.0, 10.0], "gains": [1e-3, 10.0], "margins": [6.0, 60.0, 5.0, 2.0], "how": "stub"}
+        return {"force_pi": row, "pressure_pi": row}
+
+    cancelled = []
+    real_cancel = forked.Standby.cancel
+
+    def cancel(self):
+        cancelled.append(self._pid)
+        real_cancel(self)
+
+    monkeypatch.setattr(pi_tuning, "tune_pi", stub_tune)
+    monkeypatch.setattr(tracking, "_tuned_json", stub_arm)
+    monkeypatch.setattr(forked.Standby, "cancel", cancel)
+    path = tmp_path / "short_hold.toml"
+    path.write_text(_SHORT_HOLD)
+    task = load_task(path)
+    pipeline = Pipeline(planner_options={"warm_start": False})  # the same plan twice
+    bench = LineModel.from_params(pipeline.params)
+    try:
+        bench_gains._MEMORY.clear()
+        monkeypatch.setenv("SRL_WORKERS", "2")
+        in_child = pipeline.plan(task)
+        assert in_child.feasible and in_child.tracking is not None
+        if forked._can_fork():
+            assert tuned_here == [] and cancelled == []  # tuned in the child, which tracked
+        assert bench_gains._MEMORY[(bench, Controller.PRESSURE_PI)] == PIGains(2.0, 10.0)  # kept here
+        bench_gains._MEMORY.clear()
+        monkeypatch.setenv("SRL_WORKERS", "1")  # in this process: a thread tunes meanwhile
+        here = pipeline.plan(task)
+        assert tuned_here == [os.getpid()] * 2
+        assert np.array_equal(here.trajectory.q, in_child.trajectory.q)
+        assert here.tracking.to_json() == in_child.tracking.to_json()
+        for a, b in zip(here.tracking.results, in_child.tracking.results, strict=True):
+            for name in ("force_N", "q", "v", "pressure_Pa", "command_N"):
+                assert np.array_equal(getattr(a.run, name), getattr(b.run, name)), (a.name, name)
+        bench_gains._MEMORY.clear()
+        monkeypatch.setenv("SRL_WORKERS", "2")
+        cancelled.clear()
+
+        def crash(problem):
+            raise RuntimeError("the solver crashed")
+
+        monkeypatch.setattr(pipeline.planner, "solve", crash)
+        with pytest.raises(RuntimeError, match="the solver crashed"):
+            pipeline.plan(task)
+        if forked._can_fork():
+            assert len(cancelled) == 1 and cancelled[0] is not None  # the unused child, stopped
+    finally:
+        bench_gains._MEMORY.clear()
 
 
 def test_a_changed_design_never_reuses_stored_gains(arm, q_panel, tmp_path, monkeypatch):

@@ -13,6 +13,12 @@ one item, or ``$SRL_WORKERS`` set to 1 (the design sweep's pool workers set it).
 dies without a result (killed, out of memory) or whose result cannot be pickled has its call run
 again here; an exception raised in a child is raised here. What a child prints is flushed before
 it leaves.
+
+:func:`standby` forks one child now for a call whose argument is not known yet: the child runs
+``prepare()`` at once (e.g. imports and tunings the call will need) while this process works on,
+then waits for the argument; :meth:`Standby.result` sends it (pickled) and returns ``fn(item)``,
+under the same rules (an exception raised there is raised here; a child that dies, or whose
+result cannot be pickled, has the call run here).
 """
 
 from __future__ import annotations
@@ -20,11 +26,12 @@ from __future__ import annotations
 import os
 import pickle
 import sys
+import typing
 from collections.abc import Callable, Iterable
 
 from .errors import InputError
 
-__all__ = ["WORKERS_ENV", "available_workers", "fork_map"]
+__all__ = ["WORKERS_ENV", "available_workers", "fork_map", "Standby", "standby"]
 
 WORKERS_ENV = "SRL_WORKERS"  # processes a command may use at once (default: the CPUs available)
 
@@ -97,23 +104,111 @@ def _start(fn: Callable, items: list, index: int, running: dict) -> None:
     if pid == 0:  # the child: compute, send, and leave without running this process's exit handlers
         os.close(read_fd)
         _die_with(parent)
-        status = 0
-        try:
-            try:
-                sent = (True, fn(items[index]))
-            except BaseException as exc:  # noqa: BLE001 - sent to the parent, raised there
-                sent = (False, exc)
-            # A result that cannot be pickled is not sent: the parent runs the call itself.
-            payload = pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL)
-            with os.fdopen(write_fd, "wb") as out:
-                out.write(payload)
-        except BaseException:  # noqa: BLE001 - nothing sent: the parent runs the call itself
-            status = 1
-        finally:
-            _flush()  # what the call printed: os._exit does not flush it
-            os._exit(status)
+        _serve(lambda: fn(items[index]), write_fd)
     os.close(write_fd)
     running[pid] = (index, read_fd)
+
+
+def _serve(call: Callable[[], object], write_fd: int) -> typing.NoReturn:
+    """In a child: send ``(True, call())`` or ``(False, exception)`` through ``write_fd`` and leave.
+
+    Leaves without running this process's exit handlers. A result that cannot be pickled is not
+    sent (exit status 1): the parent runs the call itself.
+    """
+    status = 0
+    try:
+        try:
+            sent = (True, call())
+        except BaseException as exc:  # noqa: BLE001 - sent to the parent, raised there
+            sent = (False, exc)
+        payload = pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL)
+        with os.fdopen(write_fd, "wb") as out:
+            out.write(payload)
+    except BaseException:  # noqa: BLE001 - nothing sent: the parent runs the call itself
+        status = 1
+    finally:
+        _flush()  # what the call printed: os._exit does not flush it
+        os._exit(status)
+
+
+class Standby:
+    """A child forked by :func:`standby`: it has run (or is running) ``prepare()``, and waits for its item."""
+
+    def __init__(self, prepare: Callable[[], object], fn: Callable):
+        self._fn = fn
+        item_read, self._item_fd = os.pipe()
+        self._result_fd, result_write = os.pipe()
+        _flush()
+        parent = os.getpid()
+        pid = os.fork()
+        if pid == 0:
+            os.close(self._item_fd)
+            os.close(self._result_fd)
+            _die_with(parent)
+            try:
+                prepare()
+            except BaseException:  # noqa: BLE001 - the call meets the failure again (and raises it)
+                pass
+            try:  # the item's length first: another child of the parent may hold the pipe open too
+                with os.fdopen(item_read, "rb") as pipe:
+                    size = int.from_bytes(pipe.read(8), "little")
+                    payload = pipe.read(size)
+                if not size or len(payload) != size:  # cancelled: the pipe closed without an item
+                    os._exit(0)
+                item = pickle.loads(payload)
+            except BaseException:  # noqa: BLE001 - no item (the parent is gone): leave
+                os._exit(0)
+            _serve(lambda: fn(item), result_write)
+        os.close(item_read)
+        os.close(result_write)
+        self._pid: int | None = pid
+
+    def result(self, item):
+        """``fn(item)``: computed by the child (``item`` pickled to it), or here if the child cannot.
+
+        Once only. An exception raised by the call in the child is raised here; an item that
+        cannot be pickled has the call run here.
+        """
+        if self._pid is None:
+            raise RuntimeError("this standby call was already used or cancelled")
+        pid, self._pid = self._pid, None
+        try:
+            payload = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # noqa: BLE001 - an item that cannot be pickled: the call runs here
+            os.close(self._item_fd)
+            _stop(pid, self._result_fd)
+            return self._fn(item)
+        try:
+            with os.fdopen(self._item_fd, "wb") as pipe:
+                pipe.write(len(payload).to_bytes(8, "little") + payload)
+        except BrokenPipeError:  # the child is gone: _collect reads nothing and runs the call here
+            pass
+        except BaseException:
+            _stop(pid, self._result_fd)
+            raise
+        return _collect(self._fn, item, pid, self._result_fd)
+
+    def cancel(self) -> None:
+        """Stop the child if the call is not wanted (nothing if :meth:`result` was called)."""
+        if self._pid is None:
+            return
+        pid, self._pid = self._pid, None
+        try:
+            os.close(self._item_fd)
+        except OSError:
+            pass
+        _stop(pid, self._result_fd)
+
+
+def standby(prepare: Callable[[], object], fn: Callable) -> Standby | None:
+    """A :class:`Standby` child for ``fn``, preparing with ``prepare()``; ``None`` where it would not pay.
+
+    ``None`` where :func:`fork_map` runs in-process (not Linux, a daemonic process, one worker):
+    the caller then runs ``prepare`` and ``fn`` itself.
+    """
+    if available_workers() <= 1 or not _can_fork():
+        return None
+    return Standby(prepare, fn)
 
 
 def _die_with(parent: int) -> None:

@@ -18,7 +18,7 @@ from .config import TranscriptionConfig
 from .oracle import build_oracle
 from .solve import SolverName, compiled_options, solver_options, use_compiled
 from .stage_library import compiled_stages
-from .transcription import build_transcription
+from .transcription import build_transcription, torque_map
 
 __all__ = ["solver_key", "built_solver"]
 
@@ -78,5 +78,4 @@ def _compile(config: TranscriptionConfig, solver: SolverName, symbolic, options:
         nlpsol = ca.nlpsol("plan_relaxed" if config.relaxed else "plan", plugin, str(library), opts)
     except (OSError, RuntimeError):
         return None
-    tau = build_transcription(config, symbolic).tau
-    return cache.Built(nlpsol, plugin, lbg, ubg, tau, library=library, options=opts)
+    return cache.Built(nlpsol, plugin, lbg, ubg, torque_map(config, symbolic), library=library, options=opts)

@@ -1,8 +1,12 @@
 """The NLP's functions compiled to machine code: C generated from :mod:`.oracle`, built once by the C compiler.
 
 Two kinds of code, compiled apart. The per-knot derivatives of each stage key (sizes independent of
-the horizon) are compiled once per machine with ``gcc -O1`` (:data:`STAGE_FLAGS`) and kept as object
-files (:mod:`.stage_library`). A structure's own C is its horizon's assembly: the maps calling the
+the horizon) are compiled once per machine with ``gcc -Og`` (:data:`STAGE_FLAGS`) and kept as object
+files (:mod:`.stage_library`). The stages' flags (the panel hold's seven stage keys, compiled one
+after the other: user CPU; then solve medians of 11, rounds in turn in one process): ``-O1`` 2.8 s,
+``-Og`` 1.9 s, ``-O0`` 1.4 s of CPU; the 100-knot reach 12.6, 12.6 and 22.1 ms, the 100-knot hold
+3.9, 3.9 and 7.2 ms, the 730-interval panel hold 77 and 76 ms at ``-O1`` and ``-Og`` (ranges 69-92
+and 71-86 ms over ten rounds). A structure's own C is its horizon's assembly: the maps calling the
 stages, the scatters and their constant index data, compiled with ``gcc -Og`` (:data:`FLAGS`) in two
 files side by side and linked into one library with the stages' objects (stages and assembly in one
 ``-O1`` file took 2.9 s). The index data is most of that C (177 000 integers of 1.25 MB for the
@@ -45,7 +49,7 @@ __all__ = [
     "compiler", "signature", "compile_functions", "run_compilers",
 ]  # fmt: skip
 
-STAGE_FLAGS = ("-O1", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`); -O2: slower, no faster solve
+STAGE_FLAGS = ("-Og", "-fPIC")  # the per-knot derivative code (:mod:`.stage_library`): solves as fast as -O1
 FLAGS = ("-Og", "-fPIC")  # the horizon's assembly (maps, scatters, index data)
 LINK_FLAGS = ("-shared",)  # its files, their index data and the stages' objects into one library
 TIMEOUT_S = 300.0

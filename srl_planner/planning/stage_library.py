@@ -3,7 +3,7 @@
 A structure's derivative code is that of its stage keys (:func:`.oracle.local_stage`: value, cost
 gradient, Jacobian, Hessian and parameter gradient of one knot role, a handful of keys per
 structure, their code independent of the horizon); the rest is the horizon's assembly (the maps,
-the scatters and their index data). Each stage key is compiled once per machine, with ``gcc -O1``,
+the scatters and their index data). Each stage key is compiled once per machine, with ``gcc -Og``,
 into an object file ``<hash>.o`` and a shared library ``<hash>.so`` (the assembly calls its
 functions as CasADi externals while it is built), beside ``<hash>.stage.json``: the stage's output
 structure and bounds and the two files' checksums, under a checksummed header

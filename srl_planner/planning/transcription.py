@@ -64,7 +64,7 @@ from .config import CONTACT_ROLES, KnotValues, Role, TranscriptionConfig
 from .layout import KNOT, SLACKS, STAGE, STATE_SIZE, global_layout, stage_layout, state_size
 
 __all__ = [
-    "Transcription", "build_transcription", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS", "last_knot",
+    "Transcription", "build_transcription", "torque_map", "unpack", "variable_bounds", "SUBKNOT_FRACTIONS", "last_knot",
     "with_slacks", "without_slacks", "StageKey", "stage_keys", "interval_wall_depth", "INTERVAL_WALL_TOLERANCE_M",
 ]  # fmt: skip
 
@@ -282,14 +282,8 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
         raise ValueError("the symbolic arm does not match the transcription's arm structure")
     G = global_layout(sym.design_size)
     N = config.n_intervals
-    nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
-    w = ca.MX.sym("w", nz * N + nx)
-    p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
-    Z = ca.reshape(w[: nz * N], nz, N)
-    xN = w[nz * N :]
-    Zall = ca.horzcat(Z, last_knot(xN))
-    pg = p[: G.size]
-    PK = ca.reshape(p[G.size :], KNOT.size, N + 1)
+    nx = state_size(config.relaxed)
+    w, p, Z, xN, Zall, pg, PK = _symbols(config, G)
     torque, cost = _knot_functions(config, sym)
     objective = ca.sum2(cost.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)))
     if config.relaxed:
@@ -310,9 +304,35 @@ def build_transcription(config: TranscriptionConfig, sym: SymbolicArm) -> Transc
     g.append(fn(Zall[:, N], PK[:, N], pg))
     lbg.append(lb)
     ubg.append(ub)
-    tau = ca.Function("tau", [w, p], [torque.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)).T])
+    tau = _torque_map(torque, w, p, Zall, PK, pg, N)
     nlp = {"x": w, "p": p, "f": objective, "g": ca.vertcat(*g)}
     return Transcription(config, nlp, np.concatenate(lbg), np.concatenate(ubg), tau, time.perf_counter() - t0)
+
+
+def torque_map(config: TranscriptionConfig, sym: SymbolicArm) -> ca.Function:
+    """:attr:`Transcription.tau` of ``config`` alone (without building the NLP's rows)."""
+    w, p, _, _, Zall, pg, PK = _symbols(config, global_layout(sym.design_size))
+    return _torque_map(_knot_functions(config, sym)[0], w, p, Zall, PK, pg, config.n_intervals)
+
+
+def _symbols(config: TranscriptionConfig, G):
+    """The NLP's variables ``w`` and parameters ``p`` of ``config``, and their views by knot.
+
+    ``(w, p, Z, xN, Zall, pg, PK)``: the stages' columns ``Z`` (N), the last state ``xN``, every
+    knot's columns ``Zall`` (N + 1), the global parameters ``pg`` and the knots' ``PK`` (N + 1).
+    """
+    N = config.n_intervals
+    nz, nx = stage_layout(config.relaxed).size, state_size(config.relaxed)
+    w = ca.MX.sym("w", nz * N + nx)
+    p = ca.MX.sym("p", G.size + KNOT.size * (N + 1))
+    Z = ca.reshape(w[: nz * N], nz, N)
+    xN = w[nz * N :]
+    Zall = ca.horzcat(Z, last_knot(xN))
+    return w, p, Z, xN, Zall, p[: G.size], ca.reshape(p[G.size :], KNOT.size, N + 1)
+
+
+def _torque_map(torque: ca.Function, w, p, Zall, PK, pg, N: int) -> ca.Function:
+    return ca.Function("tau", [w, p], [torque.map(N + 1)(Zall, PK, ca.repmat(pg, 1, N + 1)).T])
 
 
 def last_knot(state):

@@ -1,13 +1,13 @@
 """The bench's PI gains, the start of the arm's tuning: tuned once per line, kept in memory and on disk.
 
 They depend on the line's parameters only (:func:`~srl_planner.actuation.pi_tuning.tune_pi` on the
-paper's one-DOF bench), so a pipeline can tune them while its planner works
-(:func:`prefetch_bench_gains`); one lock keeps it to one tuning per loop.
+paper's one-DOF bench), so a pipeline can tune them while its planner works (in a forked child,
+``srl_planner.pipeline``, or in a thread: :func:`prefetch_bench_gains`); one lock keeps it to one
+tuning per loop in a process, and :func:`remember` keeps a child's tuning in its parent.
 """
 
 from __future__ import annotations
 
-import functools
 import threading
 
 from ..actuation.force_control import Controller, PIGains
@@ -15,44 +15,91 @@ from ..actuation.line_model import LineModel
 from ..core.params import SrlParams
 from . import gain_cache
 
-__all__ = ["bench_gains", "prefetch_bench_gains", "gains_json", "gains_of"]
+__all__ = [
+    "LOOPS",
+    "bench_gains",
+    "known",
+    "remember",
+    "tune_bench_gains",
+    "prefetch_bench_gains",
+    "gains_json",
+    "gains_of",
+]
 
+LOOPS = (Controller.FORCE_PI, Controller.PRESSURE_PI)  # the bench's tuned loops
 _LOCK = threading.Lock()  # one tuning of a bench loop at a time (a prefetch and its user)
+_MEMORY: dict[tuple[LineModel, Controller], PIGains] = {}  # this process's, the newest _MEMORY_SIZE
+_MEMORY_SIZE = 8
+
+
+def _key_parts(bench: LineModel, controller: Controller) -> tuple:
+    return ("bench", repr(bench), controller.value)
+
+
+def _decode(value: dict) -> PIGains:
+    return gains_of(value["gains"])
 
 
 def bench_gains(bench: LineModel, controller: Controller) -> PIGains:
     """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
+    controller = Controller(controller)
     with _LOCK:
-        return _cached(bench, Controller(controller))
+        found = _MEMORY.get((bench, controller))
+        if found is None:
+
+            def tune() -> dict:
+                from ..actuation.pi_tuning import tune_pi  # scipy.optimize and python-control: only to tune
+
+                return {"gains": gains_json(tune_pi(bench, controller).gains)}
+
+            found = gain_cache.cached(_key_parts(bench, controller), tune, _decode)
+            remember(bench, controller, found)
+        return found
 
 
-@functools.lru_cache(maxsize=8)
-def _cached(bench: LineModel, controller: Controller) -> PIGains:
-    def tune() -> dict:
-        from ..actuation.pi_tuning import tune_pi  # scipy.optimize and python-control: only to tune (0.25 s)
+def remember(bench: LineModel, controller: Controller, gains: PIGains) -> None:
+    """Keep ``gains`` as this process's bench tuning of ``controller`` (e.g. tuned in a forked child)."""
+    _MEMORY.pop((bench, Controller(controller)), None)
+    _MEMORY[(bench, Controller(controller))] = gains
+    while len(_MEMORY) > _MEMORY_SIZE:
+        del _MEMORY[next(iter(_MEMORY))]
 
-        return {"gains": gains_json(tune_pi(bench, controller).gains)}
 
-    return gain_cache.cached(("bench", repr(bench), controller.value), tune, lambda value: gains_of(value["gains"]))
+def known(bench: LineModel) -> bool:
+    """Whether both loops of ``bench`` are tuned already: in this process's memory, or on disk (then kept in memory)."""
+    with _LOCK:
+        for controller in LOOPS:
+            if (bench, controller) not in _MEMORY:
+                found = gain_cache.stored(_key_parts(bench, controller), _decode)
+                if found is None:
+                    return False
+                remember(bench, controller, found)
+    return True
+
+
+def tune_bench_gains(params: SrlParams) -> None:
+    """:func:`bench_gains` of both loops of ``params``' line (tuned unless known); a failure is left for later.
+
+    The tracking meets a failure again (and reports it) when it asks for the gains.
+    """
+    bench = LineModel.from_params(params)
+    for controller in LOOPS:
+        try:
+            bench_gains(bench, controller)
+        except Exception:  # noqa: BLE001 - raised again where the gains are used
+            return
 
 
 def prefetch_bench_gains(params: SrlParams) -> threading.Thread:
-    """Start the bench tuning of both PI loops of ``params`` in a background thread; join it before forking.
+    """Start :func:`tune_bench_gains` of ``params`` in a background thread; join it before forking.
 
     What the tracking of a new design needs first (about 2 s of tuning), done while the caller
-    works: the C compiler's run for a new structure leaves the interpreter free. A failure in
-    the thread is left for the tracking to meet again (and report) when it asks for the gains.
+    works: the C compiler's run for a new structure leaves the interpreter free. Where forking
+    is possible the pipeline prepares the tracking in a child process instead
+    (:func:`srl_planner.core.forked.standby`): a Python thread beside the planner's CasADi calls
+    slows both.
     """
-    bench = LineModel.from_params(params)
-
-    def tune() -> None:
-        for controller in (Controller.FORCE_PI, Controller.PRESSURE_PI):
-            try:
-                bench_gains(bench, controller)
-            except Exception:  # noqa: BLE001 - raised again where the gains are used
-                return
-
-    thread = threading.Thread(target=tune, name="srl-bench-gains", daemon=True)
+    thread = threading.Thread(target=tune_bench_gains, args=(params,), name="srl-bench-gains", daemon=True)
     thread.start()
     return thread
 

@@ -27,7 +27,7 @@ from pathlib import Path
 from ..core.cache_folder import cache_dir, enabled_by_default, mark_used, trim
 from ..core.checked_file import read_payload, write_payload
 
-__all__ = ["FORMAT", "enabled", "gains_key", "load", "store", "cached"]
+__all__ = ["FORMAT", "enabled", "gains_key", "load", "store", "stored", "cached"]
 
 FORMAT = "srl_planner-gains-1"
 _SOURCES = (
@@ -109,6 +109,22 @@ def store(key: str, value: dict) -> bool:
         return False
     trim(keep=key)
     return True
+
+
+def stored(key_parts: tuple, decode: Callable[[dict], object]):
+    """``decode`` of the value stored under the key of ``key_parts``, or ``None`` (none, or the cache off).
+
+    A stored value that ``decode`` rejects counts as none (:func:`cached` recomputes it).
+    """
+    if not enabled():
+        return None
+    value = load(gains_key(*key_parts))
+    if value is None:
+        return None
+    try:
+        return decode(value)
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def cached(key_parts: tuple, compute: Callable[[], dict], decode: Callable[[dict], object]):
