@@ -35,6 +35,24 @@ def test_commands_run_side_by_side_and_the_next_starts_when_one_ends(tmp_path, m
     assert started["c"] - started["long"] < 1.5, started
 
 
+def test_a_generator_of_commands_writes_the_next_while_the_first_runs(tmp_path, monkeypatch):
+    """The knot roles' C is written as the compilers run: the second command is made after the first started."""
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    started = tmp_path / "started"
+    seen = []
+
+    def commands():
+        yield _python(f"import time; open({str(started)!r}, 'w'); time.sleep(1.0)")
+        deadline = time.monotonic() + 5.0
+        while not started.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        seen.append(started.exists())  # the first command runs while this one is written
+        yield _python("pass")
+
+    compiled.run_compilers(commands())
+    assert seen == [True]
+
+
 def test_a_failing_command_names_its_error_and_stops_the_others(tmp_path, monkeypatch):
     monkeypatch.setenv("SRL_WORKERS", "2")
     marker = tmp_path / "finished"

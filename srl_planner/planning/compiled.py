@@ -214,8 +214,11 @@ class CompilerTimeout(RuntimeError):
     """A compiler command ran over :data:`TIMEOUT_S`."""
 
 
-def run_compilers(commands: list[list[str]]) -> None:
+def run_compilers(commands: typing.Iterable[list[str]]) -> None:
     """Run the compiler ``commands``, at most the available workers at a time (the next starts as one ends).
+
+    ``commands`` may be a generator that writes each command's source before it yields it: the
+    next source is then written while the compilers run.
 
     Raises:
         CompilerTimeout: a command ran over :data:`TIMEOUT_S`.
@@ -227,20 +230,22 @@ def run_compilers(commands: list[list[str]]) -> None:
     from ..core.forked import available_workers
 
     width = max(1, available_workers())
-    waiting = list(commands)
+    waiting = iter(commands)
+    command = next(waiting, None)
     running: list[tuple[subprocess.Popen, float, typing.IO]] = []  # stderr to a file: never a full pipe
     try:
-        while waiting or running:
-            while waiting and len(running) < width:
+        while command is not None or running:
+            while command is not None and len(running) < width:
                 err = tempfile.TemporaryFile(mode="w+")
                 try:
                     proc = subprocess.Popen(
-                        waiting.pop(0), stdout=subprocess.DEVNULL, stderr=err, text=True, start_new_session=_GROUPS
+                        command, stdout=subprocess.DEVNULL, stderr=err, text=True, start_new_session=_GROUPS
                     )
                 except BaseException:
                     err.close()
                     raise
                 running.append((proc, time.monotonic() + TIMEOUT_S, err))
+                command = next(waiting, None)
             done = next((r for r in running if r[0].poll() is not None), None)
             if done is None:
                 if any(time.monotonic() > deadline for _, deadline, _ in running):

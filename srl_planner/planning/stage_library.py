@@ -125,18 +125,17 @@ def _compile(todo: dict[StageKey, str], config: TranscriptionConfig, sym, triu: 
             return Path(tmp) / f"stage_{h[:16]}{suffix}"
 
         locals_ = {}
-        for key, h in todo.items():
-            locals_[key] = local = local_stage(config, sym, key, triu, prefix=f"s{h[:16]}_")
-            gen = ca.CodeGenerator(built(h, ".c").name, {"with_header": False})
-            for kind in LOCAL_KINDS:
-                gen.add(local.functions[kind])
-            gen.generate(tmp + os.sep)
-        compiled.run_compilers(
-            [
-                [found[0], *compiled.STAGE_FLAGS, "-c", str(built(h, ".c")), "-o", str(built(h, ".o"))]
-                for h in todo.values()
-            ]
-        )
+
+        def sources():  # each stage's C written as a compiler frees up: the next is written while they run
+            for key, h in todo.items():
+                locals_[key] = local = local_stage(config, sym, key, triu, prefix=f"s{h[:16]}_")
+                gen = ca.CodeGenerator(built(h, ".c").name, {"with_header": False})
+                for kind in LOCAL_KINDS:
+                    gen.add(local.functions[kind])
+                gen.generate(tmp + os.sep)
+                yield [found[0], *compiled.STAGE_FLAGS, "-c", str(built(h, ".c")), "-o", str(built(h, ".o"))]
+
+        compiled.run_compilers(sources())
         compiled.run_compilers(
             [[found[0], "-shared", str(built(h, ".o")), "-o", str(built(h, ".so")), "-lm"] for h in todo.values()]
         )
