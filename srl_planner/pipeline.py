@@ -198,12 +198,17 @@ class Pipeline:
         check_task_for_design(task, self.params)
         problem = problem_from_task(task, self.wearer)
         tracks = track and any(p.kind is not PhaseKind.REACH for p in task.phases)
-        tracker = _Tracker(self, task, problem) if tracks else None
+        tracker = None
         try:
-            return self._plan(task, problem, tracker, start)
-        finally:
+            tracker = _Tracker(self, task, problem) if tracks else None
+            result = self._plan(task, problem, tracker, start)
+        except BaseException:
             if tracker is not None:
-                tracker.close()
+                tracker.cancel()
+            raise
+        if tracker is not None:
+            tracker.finish()
+        return result
 
     def _plan(self, task: Task, problem: PlanningProblem, tracker: _Tracker | None, start: float) -> PlanResult:
         """:meth:`plan`'s work once the task is checked; ``tracker``: the tracking, if the task has one."""
@@ -262,7 +267,8 @@ class _Tracker:
     known yet (a new design, an empty cache: about 2.5 s of imports and tuning), a child forked
     before the solve (:func:`~srl_planner.core.forked.standby`) tunes them at once and then runs
     the tracking on the planned trajectory, sent to it; the bench gains come back with the report
-    and are kept in this process. Where forking is not possible a thread tunes them meanwhile
+    (or alone, waited for, when the plan is not tracked) and are kept in this process. Where
+    forking is not possible a thread tunes them meanwhile
     (:func:`~srl_planner.wearer.bench_gains.prefetch_bench_gains`), joined once the planner is done.
     The report is the same to the last bit either way (the same code on the same data).
     """
@@ -281,15 +287,21 @@ class _Tracker:
         self._bench = LineModel.from_params(pipeline.params)
         self._child = self._thread = None
         if not bench_gains.known(self._bench):
-            self._child = standby(lambda: bench_gains.tune_bench_gains(self._params), self._tracked)
+            self._child = standby(self._known, self._tracked)
             if self._child is None:
                 self._thread = bench_gains.prefetch_bench_gains(self._params)
 
+    def _known(self) -> dict:
+        """The bench gains of both loops (tuned unless known), JSON-ready: to keep in the parent."""
+        return {c.value: bench_gains.gains_json(bench_gains.bench_gains(self._bench, c)) for c in bench_gains.LOOPS}
+
     def _tracked(self, traj: Trajectory) -> tuple[TrackingReport, dict]:
-        """The report of ``traj``, and the bench gains this process knows (JSON-ready, to keep in the parent)."""
-        report = tracking_report(self._arm, traj, **self._options)
-        known = {c.value: bench_gains.gains_json(bench_gains.bench_gains(self._bench, c)) for c in bench_gains.LOOPS}
-        return report, known
+        """The report of ``traj``, and :meth:`_known`."""
+        return tracking_report(self._arm, traj, **self._options), self._known()
+
+    def _keep(self, known: dict | None) -> None:
+        for name, gains in (known or {}).items():
+            bench_gains.remember(self._bench, Controller(name), bench_gains.gains_of(gains))
 
     def solved(self) -> None:
         """The planner is done: a prefetch thread may finish (before the tracking forks its runs)."""
@@ -303,16 +315,22 @@ class _Tracker:
             return tracking_report(self._arm, traj, **self._options)
         child, self._child = self._child, None
         report, known = child.result(traj)
-        for name, gains in known.items():
-            bench_gains.remember(self._bench, Controller(name), bench_gains.gains_of(gains))
+        self._keep(known)
         return report
 
-    def close(self) -> None:
-        """Stop what was prepared and not used (an infeasible plan, an error)."""
+    def finish(self) -> None:
+        """The plan is done: the bench gains of a child that did not track are taken (waited for), not lost."""
         self.solved()
         if self._child is not None:
-            self._child.cancel()
-            self._child = None
+            child, self._child = self._child, None
+            self._keep(child.prepared())
+
+    def cancel(self) -> None:
+        """The plan failed: a child is stopped (it unwinds first)."""
+        self.solved()
+        if self._child is not None:
+            child, self._child = self._child, None
+            child.cancel()
 
 
 def plan_task(

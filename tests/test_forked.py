@@ -271,21 +271,110 @@ def test_a_standby_child_that_dies_has_its_call_run_here(monkeypatch):
     assert standby(die, lambda x: float(x.sum())).result(big) == float(big.sum())
 
 
+def _reaped(pid: int) -> bool:
+    try:
+        os.waitpid(pid, os.WNOHANG)
+    except ChildProcessError:
+        return True  # no such child any more
+    return False
+
+
+def _unwinding(marker: Path):
+    """A prepare (or call) that waits, and writes ``marker`` when it unwinds."""
+
+    def wait(*_):
+        import time
+
+        try:
+            time.sleep(30.0)
+        finally:
+            marker.write_text("unwound")
+
+    return wait
+
+
 @needs_fork
-def test_a_cancelled_standby_child_is_gone_and_a_single_worker_gets_none(monkeypatch):
+def test_a_cancelled_standby_child_unwinds_and_is_gone_and_a_single_worker_gets_none(tmp_path, monkeypatch):
     import time
 
+    from srl_planner.core import forked
+
     monkeypatch.setenv(WORKERS_ENV, "2")
-    child = standby(lambda: time.sleep(30.0), _with_what_was_prepared)
+    marker = tmp_path / "unwound"
+    child = standby(_unwinding(marker), _with_what_was_prepared)
     pid = child._pid
+    time.sleep(0.3)  # [s] the child is in prepare
+    t0 = time.perf_counter()
     child.cancel()
-    with pytest.raises(ChildProcessError):
-        os.waitpid(pid, os.WNOHANG)  # reaped: no such child any more
+    assert time.perf_counter() - t0 < forked.STOP_WAIT_S  # it left on its own, not killed after the wait
+    assert marker.read_text() == "unwound"  # its finally ran (a library's lock file, its own children)
+    assert _reaped(pid)
     child.cancel()  # a second cancel does nothing
     with pytest.raises(RuntimeError, match="already used or cancelled"):
         child.result(1)
     monkeypatch.setenv(WORKERS_ENV, "1")
     assert standby(_prepare, _with_what_was_prepared) is None
+
+
+@needs_fork
+def test_a_standby_not_given_an_item_sends_what_it_prepared(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    prepared = standby(lambda: {"pid": os.getpid()}, _with_what_was_prepared).prepared()
+    assert prepared["pid"] != PARENT
+
+    def fail():
+        raise ValueError("no gains")
+
+    assert standby(fail, _with_what_was_prepared).prepared() is None  # prepare raised: nothing prepared
+    assert standby(lambda: os._exit(3), _with_what_was_prepared).prepared() is None  # the child died
+
+
+@needs_fork
+def test_a_standby_interrupted_while_it_computes_stops_its_child_which_unwinds(tmp_path, monkeypatch):
+    import signal
+
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    marker = tmp_path / "unwound"
+    child = standby(lambda: None, _unwinding(marker))
+    pid = child._pid
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 0.5)  # Ctrl-C while the child computes
+        with pytest.raises(KeyboardInterrupt):
+            child.result(1)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, previous)
+    assert marker.read_text() == "unwound" and _reaped(pid)
+
+
+@needs_fork
+def test_a_failed_fork_gives_no_standby_and_leaks_no_descriptor(monkeypatch):
+    monkeypatch.setenv(WORKERS_ENV, "2")
+
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    before = len(os.listdir("/proc/self/fd"))
+    monkeypatch.setattr(os, "fork", no_fork)
+    assert standby(_prepare, _with_what_was_prepared) is None
+    assert len(os.listdir("/proc/self/fd")) == before
+
+
+@needs_fork
+def test_a_standby_dropped_unused_is_stopped(monkeypatch):
+    import gc
+
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    child = standby(lambda: None, _with_what_was_prepared)
+    pid = child._pid
+    del child
+    gc.collect()
+    assert _reaped(pid)
 
 
 @needs_fork

@@ -270,6 +270,13 @@ def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_pro
                 assert np.array_equal(getattr(a.run, name), getattr(b.run, name)), (a.name, name)
         bench_gains._MEMORY.clear()
         monkeypatch.setenv("SRL_WORKERS", "2")
+        far = tmp_path / "out_of_reach.toml"
+        far.write_text(_SHORT_HOLD.replace("wall_distance_m = 0.55", "wall_distance_m = 1.5"))
+        out_of_reach = load_task(far)
+        assert not pipeline.plan(out_of_reach).feasible  # screened: nothing tracked
+        assert tuned_here == [os.getpid()] * 2 and cancelled == []
+        assert bench_gains._MEMORY[(bench, Controller.FORCE_PI)] == PIGains(1.0, 10.0)  # the child's, not lost
+        bench_gains._MEMORY.clear()
         cancelled.clear()
 
         def crash(problem):
@@ -282,6 +289,32 @@ def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_pro
             assert len(cancelled) == 1 and cancelled[0] is not None  # the unused child, stopped
     finally:
         bench_gains._MEMORY.clear()
+
+
+def test_a_child_forked_while_another_thread_tunes_has_a_lock_of_its_own():
+    """A thread of the parent holds the bench lock at the fork: the child's tuning does not wait for it forever."""
+    import threading
+
+    from srl_planner.core import forked
+
+    if not forked._can_fork():
+        pytest.skip("no fork here")
+    held, release = threading.Event(), threading.Event()
+
+    def hold():
+        with bench_gains._LOCK:
+            held.set()
+            release.wait(10.0)
+
+    thread = threading.Thread(target=hold)
+    thread.start()
+    held.wait(5.0)
+    try:
+        child = forked.Standby(lambda: None, lambda _: bench_gains._LOCK.acquire(timeout=5.0))
+        assert child.result(0) is True
+    finally:
+        release.set()
+        thread.join()
 
 
 def test_a_changed_design_never_reuses_stored_gains(arm, q_panel, tmp_path, monkeypatch):

@@ -18,7 +18,9 @@ it leaves.
 ``prepare()`` at once (e.g. imports and tunings the call will need) while this process works on,
 then waits for the argument; :meth:`Standby.result` sends it (pickled) and returns ``fn(item)``,
 under the same rules (an exception raised there is raised here; a child that dies, or whose
-result cannot be pickled, has the call run here).
+result cannot be pickled, has the call run here). When the call is not wanted,
+:meth:`Standby.prepared` takes what ``prepare()`` returned (the work is not lost) and
+:meth:`Standby.cancel` stops the child, which unwinds before it leaves.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import os
 import pickle
 import sys
 import typing
+import weakref
 from collections.abc import Callable, Iterable
 
 from .errors import InputError
@@ -113,12 +116,15 @@ def _serve(call: Callable[[], object], write_fd: int) -> typing.NoReturn:
     """In a child: send ``(True, call())`` or ``(False, exception)`` through ``write_fd`` and leave.
 
     Leaves without running this process's exit handlers. A result that cannot be pickled is not
-    sent (exit status 1): the parent runs the call itself.
+    sent (exit status 1): the parent runs the call itself. A standby child told to stop
+    (:class:`_Stopped`) sends nothing.
     """
     status = 0
     try:
         try:
             sent = (True, call())
+        except _Stopped:
+            raise
         except BaseException as exc:  # noqa: BLE001 - sent to the parent, raised there
             sent = (False, exc)
         payload = pickle.dumps(sent, protocol=pickle.HIGHEST_PROTOCOL)
@@ -131,92 +137,190 @@ def _serve(call: Callable[[], object], write_fd: int) -> typing.NoReturn:
         os._exit(status)
 
 
+class _Stopped(BaseException):
+    """Raised in a standby child by SIGTERM: it unwinds (its locks, files and own children) and leaves."""
+
+
+def _raise_stopped(signum, frame) -> typing.NoReturn:
+    raise _Stopped
+
+
+STOP_WAIT_S = 2.0  # [s] how long a standby child told to stop may take to unwind before it is killed
+_PREPARED = 0  # an item of this length asks a standby child for what it prepared
+
+
 class Standby:
-    """A child forked by :func:`standby`: it has run (or is running) ``prepare()``, and waits for its item."""
+    """A child forked by :func:`standby`: it runs ``prepare()`` at once, then waits for its item.
+
+    Exactly one of :meth:`result`, :meth:`prepared` and :meth:`cancel` ends it (the others then
+    raise; :meth:`cancel` does nothing). Told to stop, the child unwinds (SIGTERM: a
+    ``try``/``finally`` or ``with`` it is in runs, e.g. a library's lock file is removed, and its
+    own children are stopped) and is killed after :data:`STOP_WAIT_S`; the same when this process
+    dies or exits without ending it.
+
+    Raises:
+        OSError: the fork failed (:func:`standby` returns ``None`` instead).
+    """
 
     def __init__(self, prepare: Callable[[], object], fn: Callable):
         self._fn = fn
-        item_read, self._item_fd = os.pipe()
-        self._result_fd, result_write = os.pipe()
+        fds = (*os.pipe(), *os.pipe())  # item (read, write), result (read, write)
         _flush()
         parent = os.getpid()
-        pid = os.fork()
+        try:
+            pid = os.fork()
+        except OSError:
+            for fd in fds:
+                os.close(fd)
+            raise
         if pid == 0:
-            os.close(self._item_fd)
-            os.close(self._result_fd)
-            _die_with(parent)
-            try:
-                prepare()
-            except BaseException:  # noqa: BLE001 - the call meets the failure again (and raises it)
-                pass
-            try:  # the item's length first: another child of the parent may hold the pipe open too
-                with os.fdopen(item_read, "rb") as pipe:
-                    size = int.from_bytes(pipe.read(8), "little")
-                    payload = pipe.read(size)
-                if not size or len(payload) != size:  # cancelled: the pipe closed without an item
-                    os._exit(0)
-                item = pickle.loads(payload)
-            except BaseException:  # noqa: BLE001 - no item (the parent is gone): leave
-                os._exit(0)
-            _serve(lambda: fn(item), result_write)
-        os.close(item_read)
-        os.close(result_write)
+            os.close(fds[1])
+            os.close(fds[2])
+            _standby_child(prepare, fn, fds[0], fds[3], parent)
+        os.close(fds[0])
+        os.close(fds[3])
         self._pid: int | None = pid
+        self._item_fd, self._result_fd = fds[1], fds[2]
+        self._finalizer = weakref.finalize(self, _stop_gently, pid, (self._item_fd, self._result_fd))
+
+    def _take(self) -> int:
+        if self._pid is None:
+            raise RuntimeError("this standby call was already used or cancelled")
+        pid, self._pid = self._pid, None
+        self._finalizer.detach()
+        return pid
+
+    def _send(self, pid: int, payload: bytes) -> None:
+        """``payload`` to the child, its length first (another child of this process may hold the pipe too)."""
+        try:
+            with os.fdopen(self._item_fd, "wb") as pipe:
+                pipe.write(len(payload).to_bytes(8, "little") + payload)
+        except BrokenPipeError:  # the child is gone: nothing will be read back
+            pass
+        except BaseException:
+            _stop_gently(pid, (self._result_fd,))
+            raise
+
+    def _collect(self, fn: Callable, item, pid: int):
+        return _collect(fn, item, pid, self._result_fd, stop=lambda: _stop_gently(pid, ()))
 
     def result(self, item):
         """``fn(item)``: computed by the child (``item`` pickled to it), or here if the child cannot.
 
-        Once only. An exception raised by the call in the child is raised here; an item that
-        cannot be pickled has the call run here.
+        An exception raised by the call in the child is raised here; an item that cannot be
+        pickled has the call run here.
         """
-        if self._pid is None:
-            raise RuntimeError("this standby call was already used or cancelled")
-        pid, self._pid = self._pid, None
+        pid = self._take()
         try:
             payload = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
         except Exception:  # noqa: BLE001 - an item that cannot be pickled: the call runs here
-            os.close(self._item_fd)
-            _stop(pid, self._result_fd)
+            _stop_gently(pid, (self._item_fd, self._result_fd))
             return self._fn(item)
+        self._send(pid, payload)  # never empty: an empty item asks for what was prepared
+        return self._collect(self._fn, item, pid)
+
+    def prepared(self):
+        """What ``prepare()`` returned, once the child has it (waited for), the call not wanted; or ``None``.
+
+        ``None`` also when ``prepare()`` raised, or the child died or could not send it.
+        """
+        pid = self._take()
+        self._send(pid, b"")
         try:
-            with os.fdopen(self._item_fd, "wb") as pipe:
-                pipe.write(len(payload).to_bytes(8, "little") + payload)
-        except BrokenPipeError:  # the child is gone: _collect reads nothing and runs the call here
-            pass
-        except BaseException:
-            _stop(pid, self._result_fd)
-            raise
-        return _collect(self._fn, item, pid, self._result_fd)
+            return self._collect(lambda item: None, None, pid)
+        except Exception:  # noqa: BLE001 - prepare raised: nothing prepared
+            return None
 
     def cancel(self) -> None:
-        """Stop the child if the call is not wanted (nothing if :meth:`result` was called)."""
+        """Stop the child (it unwinds first, see the class); nothing if it was already ended."""
         if self._pid is None:
             return
-        pid, self._pid = self._pid, None
+        _stop_gently(self._take(), (self._item_fd, self._result_fd))
+
+
+def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, result_fd: int, parent: int):
+    """A standby child's life: prepare, read the item's length, then send the call's or prepare's result."""
+    import signal
+
+    signal.signal(signal.SIGTERM, _raise_stopped)
+    _die_with(parent, signal.SIGTERM)  # the parent gone: unwind as when told to stop
+    try:
         try:
-            os.close(self._item_fd)
+            prepared = (True, prepare())
+        except _Stopped:
+            raise
+        except BaseException as exc:  # noqa: BLE001 - the call meets the failure again (and raises it)
+            prepared = (False, exc)
+        with os.fdopen(item_fd, "rb") as pipe:
+            header = pipe.read(8)
+            size = int.from_bytes(header, "little") if len(header) == 8 else -1
+            payload = pipe.read(size) if size > 0 else b""
+    except BaseException:  # noqa: BLE001 - told to stop, or the parent is gone: leave
+        _flush()
+        os._exit(1)
+    if size == _PREPARED:
+        ok, value = prepared
+
+        def what_was_prepared():
+            if not ok:
+                raise value
+            return value
+
+        _serve(what_was_prepared, result_fd)
+    if size < 0 or len(payload) != size:  # the pipe closed without an item: not wanted
+        _flush()
+        os._exit(0)
+    _serve(lambda: fn(pickle.loads(payload)), result_fd)
+
+
+def _stop_gently(pid: int, fds: tuple[int, ...]) -> None:
+    """Close ``fds``, tell the standby child ``pid`` to stop (SIGTERM), reap it; kill it after :data:`STOP_WAIT_S`."""
+    import signal
+    import time
+
+    for fd in fds:
+        try:
+            os.close(fd)
         except OSError:
             pass
-        _stop(pid, self._result_fd)
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except OSError:
+        pass
+    deadline = time.monotonic() + STOP_WAIT_S
+    while True:
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            return
+        if done:
+            return
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.01)
+    _stop(pid, None)
 
 
 def standby(prepare: Callable[[], object], fn: Callable) -> Standby | None:
-    """A :class:`Standby` child for ``fn``, preparing with ``prepare()``; ``None`` where it would not pay.
+    """A :class:`Standby` child for ``fn``, preparing with ``prepare()``; ``None`` where it would not pay or fails.
 
-    ``None`` where :func:`fork_map` runs in-process (not Linux, a daemonic process, one worker):
-    the caller then runs ``prepare`` and ``fn`` itself.
+    ``None`` where :func:`fork_map` runs in-process (not Linux, a daemonic process, one worker),
+    or when the fork fails: the caller then runs ``prepare`` and ``fn`` itself.
     """
     if available_workers() <= 1 or not _can_fork():
         return None
-    return Standby(prepare, fn)
+    try:
+        return Standby(prepare, fn)
+    except OSError:
+        return None
 
 
-def _die_with(parent: int) -> None:
-    """Have the kernel stop this child when its parent dies (Linux ``PR_SET_PDEATHSIG``), e.g. on SIGTERM."""
+def _die_with(parent: int, sig: int | None = None) -> None:
+    """Have the kernel send this child ``sig`` (SIGKILL) when its parent dies (Linux ``PR_SET_PDEATHSIG``)."""
     import signal
 
     try:
-        _c_library().prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
+        _c_library().prctl(1, int(signal.SIGKILL if sig is None else sig), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         return
     if os.getppid() != parent:  # the parent died before the request: leave now
@@ -252,12 +356,15 @@ def _c_library():
     return _LIBC[0]
 
 
-def _collect(fn: Callable, item, pid: int, fd: int):
+def _collect(fn: Callable, item, pid: int, fd: int, stop: Callable[[], None] | None = None):
     try:
         with os.fdopen(fd, "rb") as pipe:
             payload = pipe.read()
     except BaseException:  # interrupted while reading: stop the child (its pipe is closed)
-        _stop(pid, None)
+        if stop is None:
+            _stop(pid, None)
+        else:
+            stop()
         raise
     os.waitpid(pid, 0)
     try:

@@ -8,6 +8,7 @@ tuning per loop in a process, and :func:`remember` keeps a child's tuning in its
 
 from __future__ import annotations
 
+import os
 import threading
 
 from ..actuation.force_control import Controller, PIGains
@@ -27,9 +28,19 @@ __all__ = [
 ]
 
 LOOPS = (Controller.FORCE_PI, Controller.PRESSURE_PI)  # the bench's tuned loops
-_LOCK = threading.Lock()  # one tuning of a bench loop at a time (a prefetch and its user)
-_MEMORY: dict[tuple[LineModel, Controller], PIGains] = {}  # this process's, the newest _MEMORY_SIZE
+_LOCK = threading.RLock()  # one tuning of a bench loop at a time (a prefetch and its user)
+_MEMORY: dict[tuple[LineModel, Controller], PIGains] = {}  # this process's, the _MEMORY_SIZE last used
 _MEMORY_SIZE = 8
+
+
+def _new_lock() -> None:
+    """A forked child's own lock: another thread of the parent may have held the parent's at the fork."""
+    global _LOCK
+    _LOCK = threading.RLock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_new_lock)
 
 
 def _key_parts(bench: LineModel, controller: Controller) -> tuple:
@@ -44,8 +55,10 @@ def bench_gains(bench: LineModel, controller: Controller) -> PIGains:
     """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
     controller = Controller(controller)
     with _LOCK:
-        found = _MEMORY.get((bench, controller))
-        if found is None:
+        found = _MEMORY.pop((bench, controller), None)
+        if found is not None:
+            _MEMORY[(bench, controller)] = found  # the last used
+        else:
 
             def tune() -> dict:
                 from ..actuation.pi_tuning import tune_pi  # scipy.optimize and python-control: only to tune
@@ -59,10 +72,11 @@ def bench_gains(bench: LineModel, controller: Controller) -> PIGains:
 
 def remember(bench: LineModel, controller: Controller, gains: PIGains) -> None:
     """Keep ``gains`` as this process's bench tuning of ``controller`` (e.g. tuned in a forked child)."""
-    _MEMORY.pop((bench, Controller(controller)), None)
-    _MEMORY[(bench, Controller(controller))] = gains
-    while len(_MEMORY) > _MEMORY_SIZE:
-        del _MEMORY[next(iter(_MEMORY))]
+    with _LOCK:
+        _MEMORY.pop((bench, Controller(controller)), None)
+        _MEMORY[(bench, Controller(controller))] = gains
+        while len(_MEMORY) > _MEMORY_SIZE:
+            del _MEMORY[next(iter(_MEMORY))]
 
 
 def known(bench: LineModel) -> bool:

@@ -135,13 +135,9 @@ def cached(key_parts: tuple, compute: Callable[[], dict], decode: Callable[[dict
     """
     if not enabled():
         return decode(compute())
-    key = gains_key(*key_parts)
-    stored = load(key)
-    if stored is not None:
-        try:
-            return decode(stored)
-        except (KeyError, TypeError, ValueError):
-            pass
+    found = stored(key_parts, decode)
+    if found is not None:
+        return found
     value = compute()
-    store(key, value)
+    store(gains_key(*key_parts), value)
     return decode(value)
