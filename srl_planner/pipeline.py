@@ -21,7 +21,7 @@ from .actuation.force_control import Controller
 from .actuation.line_model import LineModel
 from .core.controllers import ExtraController
 from .core.errors import SrlError
-from .core.forked import standby
+from .core.forked import Standby, standby
 from .core.limits import Limit, LimitPeak, Verdict, Violation, trajectory_limit_table, violations_of
 from .core.params import SrlParams
 from .core.phases import PhaseKind
@@ -186,6 +186,7 @@ class Pipeline:
         self.wearer = Wearer(self.arm)
         self.support = SupportModel(self.wearer)
         self.planner = Planner(self.arm, **(DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options))
+        self._pending: Standby | None = None  # a plan's tuning child that did not track (:class:`_Tracker`)
 
     def plan(self, task: Task, *, track: bool = True) -> PlanResult:
         """Plan one task; never raises for an infeasible task (the verdict says why).
@@ -267,7 +268,8 @@ class _Tracker:
     known yet (a new design, an empty cache: about 2.5 s of imports and tuning), a child forked
     before the solve (:func:`~srl_planner.core.forked.standby`) tunes them at once and then runs
     the tracking on the planned trajectory, sent to it; the bench gains come back with the report
-    (or alone, waited for, when the plan is not tracked) and are kept in this process. Where
+    and are kept in this process. A plan that is not tracked (infeasible) leaves its child to the
+    pipeline's next plan, which takes the bench gains from it. Where
     forking is not possible a thread tunes them meanwhile
     (:func:`~srl_planner.wearer.bench_gains.prefetch_bench_gains`), joined once the planner is done.
     The report is the same to the last bit either way (the same code on the same data).
@@ -284,12 +286,19 @@ class _Tracker:
             "friction": task.contact.friction,
             **_tracking_extras(task),
         }
+        self._pipeline = pipeline
         self._bench = LineModel.from_params(pipeline.params)
         self._child = self._thread = None
+        pending, pipeline._pending = pipeline._pending, None
         if not bench_gains.known(self._bench):
-            self._child = standby(self._known, self._tracked)
-            if self._child is None:
-                self._thread = bench_gains.prefetch_bench_gains(self._params)
+            if pending is not None:  # an earlier plan's tuning: taken (waited for), not done again
+                self._keep(pending.prepared())
+            if not bench_gains.known(self._bench):
+                self._child = standby(self._known, self._tracked)
+                if self._child is None:
+                    self._thread = bench_gains.prefetch_bench_gains(self._params)
+        elif pending is not None:
+            pending.cancel()
 
     def _known(self) -> dict:
         """The bench gains of both loops (tuned unless known), JSON-ready: to keep in the parent."""
@@ -319,11 +328,14 @@ class _Tracker:
         return report
 
     def finish(self) -> None:
-        """The plan is done: the bench gains of a child that did not track are taken (waited for), not lost."""
+        """The plan is done: a child that did not track is left to the pipeline's next plan (not waited for).
+
+        That plan takes its bench gains (:meth:`__init__`); a child still pending when the
+        pipeline is dropped or the process exits is stopped then (its tuning lost, as not needed).
+        """
         self.solved()
         if self._child is not None:
-            child, self._child = self._child, None
-            self._keep(child.prepared())
+            self._pipeline._pending, self._child = self._child, None
 
     def cancel(self) -> None:
         """The plan failed: a child is stopped (it unwinds first)."""

@@ -397,3 +397,35 @@ def test_a_standby_call_neither_waits_for_another_holder_of_its_pipe_nor_needs_a
         os.waitpid(other, 0)
     unpicklable = standby(lambda: None, lambda f: (f(), os.getpid()))
     assert unpicklable.result(lambda: 3) == (3, PARENT)
+
+
+@needs_fork
+def test_a_standby_child_stopped_outside_its_work_never_runs_the_callers_code(tmp_path, monkeypatch):
+    """A SIGTERM before the child prepares (while it sets up): it leaves at once, never unwinding into the caller."""
+    import signal
+    import time
+
+    from srl_planner.core import forked
+
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    marker = tmp_path / "escaped"
+    real = forked._die_with
+
+    def slow_die_with(parent, sig=None):
+        real(parent, sig)
+        time.sleep(0.5)  # [s] the window: after the handler is set, before prepare
+
+    monkeypatch.setattr(forked, "_die_with", slow_die_with)
+    try:
+        child = standby(lambda: None, lambda x: x)
+    finally:
+        if os.getpid() != PARENT:  # this test's code, run by the child: must never happen
+            marker.write_text("escaped")
+            os._exit(0)
+    pid = child._pid
+    time.sleep(0.2)
+    os.kill(pid, signal.SIGTERM)
+    _, status = os.waitpid(pid, 0)
+    child.cancel()  # already reaped: nothing to do
+    assert not marker.exists()
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 1

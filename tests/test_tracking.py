@@ -213,10 +213,12 @@ def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_pro
     """Bench gains unknown: a child forked before the solve tunes them and tracks; the same report as here.
 
     The tunings are stubbed (the plumbing is under test; the real ones: the library's plans). The
-    bench gains come back and are kept here; a plan that fails stops its child unused.
+    bench gains come back and are kept here; an infeasible plan leaves its child to the next plan,
+    which takes the gains from it; a plan that fails stops its child unused.
     """
     import os
 
+    from srl_planner import pipeline as pipeline_module
     from srl_planner.actuation import pi_tuning
     from srl_planner.core import forked
     from srl_planner.pipeline import Pipeline
@@ -273,7 +275,18 @@ def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_pro
         far = tmp_path / "out_of_reach.toml"
         far.write_text(_SHORT_HOLD.replace("wall_distance_m = 0.55", "wall_distance_m = 1.5"))
         out_of_reach = load_task(far)
-        assert not pipeline.plan(out_of_reach).feasible  # screened: nothing tracked
+        forks = []
+        real_standby = pipeline_module.standby
+
+        def counted(*args):
+            forks.append(args)
+            return real_standby(*args)
+
+        monkeypatch.setattr(pipeline_module, "standby", counted)
+        assert not pipeline.plan(out_of_reach).feasible  # screened: nothing tracked, nothing waited for
+        assert (bench, Controller.FORCE_PI) not in bench_gains._MEMORY and pipeline._pending is not None
+        assert not pipeline.plan(out_of_reach).feasible  # takes the bench gains from the pending child
+        assert len(forks) == (1 if forked._can_fork() else 0) and pipeline._pending is None
         assert tuned_here == [os.getpid()] * 2 and cancelled == []
         assert bench_gains._MEMORY[(bench, Controller.FORCE_PI)] == PIGains(1.0, 10.0)  # the child's, not lost
         bench_gains._MEMORY.clear()

@@ -25,6 +25,8 @@ result cannot be pickled, has the call run here). When the call is not wanted,
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
 import pickle
 import sys
@@ -105,9 +107,13 @@ def _start(fn: Callable, items: list, index: int, running: dict) -> None:
     parent = os.getpid()
     pid = os.fork()
     if pid == 0:  # the child: compute, send, and leave without running this process's exit handlers
-        os.close(read_fd)
-        _die_with(parent)
-        _serve(lambda: fn(items[index]), write_fd)
+        try:
+            _default_stop()  # a standby child's handler is not this child's
+            os.close(read_fd)
+            _die_with(parent)
+            _serve(lambda: fn(items[index]), write_fd)
+        finally:
+            os._exit(1)
     os.close(write_fd)
     running[pid] = (index, read_fd)
 
@@ -141,8 +147,33 @@ class _Stopped(BaseException):
     """Raised in a standby child by SIGTERM: it unwinds (its locks, files and own children) and leaves."""
 
 
-def _raise_stopped(signum, frame) -> typing.NoReturn:
+_UNWIND = [False]  # in a standby child: whether a SIGTERM now unwinds (else the child leaves at once)
+
+
+def _on_stop(signum, frame) -> None:
+    """A standby child's SIGTERM: unwind inside prepare, the item's read and the call; elsewhere leave now.
+
+    The child leaves within :data:`STOP_WAIT_S` whatever it runs (SIGALRM's default action), also
+    when no parent is left to kill it.
+    """
+    import signal
+
+    if not _UNWIND[0]:
+        os._exit(1)
+    _UNWIND[0] = False  # a second signal while unwinding: leave at once
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.alarm(max(1, math.ceil(STOP_WAIT_S)))
     raise _Stopped
+
+
+@contextlib.contextmanager
+def _unwinding():
+    """Where a SIGTERM raises :class:`_Stopped` in a standby child (its ``finally`` blocks then run)."""
+    _UNWIND[0] = True
+    try:
+        yield
+    finally:
+        _UNWIND[0] = False
 
 
 STOP_WAIT_S = 2.0  # [s] how long a standby child told to stop may take to unwind before it is killed
@@ -153,10 +184,11 @@ class Standby:
     """A child forked by :func:`standby`: it runs ``prepare()`` at once, then waits for its item.
 
     Exactly one of :meth:`result`, :meth:`prepared` and :meth:`cancel` ends it (the others then
-    raise; :meth:`cancel` does nothing). Told to stop, the child unwinds (SIGTERM: a
-    ``try``/``finally`` or ``with`` it is in runs, e.g. a library's lock file is removed, and its
-    own children are stopped) and is killed after :data:`STOP_WAIT_S`; the same when this process
-    dies or exits without ending it.
+    raise; :meth:`cancel` does nothing). Told to stop (SIGTERM), the child unwinds where it runs
+    ``prepare``, the call or waits for its item (a ``try``/``finally`` or ``with`` it is in runs,
+    e.g. a library's lock file is removed, and its own children are stopped) and leaves, at most
+    :data:`STOP_WAIT_S` later (then killed, by this process or by its own alarm); the same when
+    this process exits without ending it (a finalizer) or dies (``PR_SET_PDEATHSIG``).
 
     Raises:
         OSError: the fork failed (:func:`standby` returns ``None`` instead).
@@ -164,19 +196,24 @@ class Standby:
 
     def __init__(self, prepare: Callable[[], object], fn: Callable):
         self._fn = fn
-        fds = (*os.pipe(), *os.pipe())  # item (read, write), result (read, write)
-        _flush()
-        parent = os.getpid()
+        fds: list[int] = []  # item (read, write), result (read, write)
         try:
+            fds.extend(os.pipe())
+            fds.extend(os.pipe())
+            _flush()
+            parent = os.getpid()
             pid = os.fork()
         except OSError:
             for fd in fds:
                 os.close(fd)
             raise
         if pid == 0:
-            os.close(fds[1])
-            os.close(fds[2])
-            _standby_child(prepare, fn, fds[0], fds[3], parent)
+            try:
+                os.close(fds[1])
+                os.close(fds[2])
+                _standby_child(prepare, fn, fds[0], fds[3], parent)
+            finally:
+                os._exit(1)
         os.close(fds[0])
         os.close(fds[3])
         self._pid: int | None = pid
@@ -222,7 +259,7 @@ class Standby:
     def prepared(self):
         """What ``prepare()`` returned, once the child has it (waited for), the call not wanted; or ``None``.
 
-        ``None`` also when ``prepare()`` raised, or the child died or could not send it.
+        ``None`` also when ``prepare()`` raised an exception, or the child died or could not send it.
         """
         pid = self._take()
         self._send(pid, b"")
@@ -238,39 +275,56 @@ class Standby:
         _stop_gently(self._take(), (self._item_fd, self._result_fd))
 
 
-def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, result_fd: int, parent: int):
-    """A standby child's life: prepare, read the item's length, then send the call's or prepare's result."""
+def _default_stop() -> None:
+    """SIGTERM's default action again in a child of a standby child."""
     import signal
 
-    signal.signal(signal.SIGTERM, _raise_stopped)
-    _die_with(parent, signal.SIGTERM)  # the parent gone: unwind as when told to stop
+    if signal.getsignal(signal.SIGTERM) is _on_stop:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _UNWIND[0] = False
+
+
+def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, result_fd: int, parent: int):
+    """A standby child's life: prepare, read the item's length, then send the call's or prepare's result.
+
+    Never returns: the parent's stack above the fork is not this process's to run.
+    """
+    import signal
+
     try:
+        signal.signal(signal.SIGTERM, _on_stop)
+        _die_with(parent, signal.SIGTERM)  # the parent gone: unwind as when told to stop
         try:
-            prepared = (True, prepare())
+            with _unwinding():
+                prepared = (True, prepare())
         except _Stopped:
             raise
         except BaseException as exc:  # noqa: BLE001 - the call meets the failure again (and raises it)
             prepared = (False, exc)
-        with os.fdopen(item_fd, "rb") as pipe:
+        with _unwinding(), os.fdopen(item_fd, "rb") as pipe:
             header = pipe.read(8)
             size = int.from_bytes(header, "little") if len(header) == 8 else -1
             payload = pipe.read(size) if size > 0 else b""
-    except BaseException:  # noqa: BLE001 - told to stop, or the parent is gone: leave
-        _flush()
+        if size == _PREPARED:
+            ok, value = prepared
+
+            def what_was_prepared():
+                if not ok:
+                    raise value
+                return value
+
+            _serve(what_was_prepared, result_fd)
+        if size < 0 or len(payload) != size:  # the pipe closed without an item: not wanted
+            _flush()
+            os._exit(0)
+
+        def call():
+            with _unwinding():
+                return fn(pickle.loads(payload))
+
+        _serve(call, result_fd)
+    finally:  # told to stop, or the parent is gone: leave
         os._exit(1)
-    if size == _PREPARED:
-        ok, value = prepared
-
-        def what_was_prepared():
-            if not ok:
-                raise value
-            return value
-
-        _serve(what_was_prepared, result_fd)
-    if size < 0 or len(payload) != size:  # the pipe closed without an item: not wanted
-        _flush()
-        os._exit(0)
-    _serve(lambda: fn(pickle.loads(payload)), result_fd)
 
 
 def _stop_gently(pid: int, fds: tuple[int, ...]) -> None:
