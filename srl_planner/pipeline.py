@@ -17,7 +17,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .actuation.allocation import BatchAllocation, allocate_batch
-from .actuation.force_control import Controller
 from .actuation.line_model import LineModel
 from .core.controllers import ExtraController
 from .core.errors import SrlError
@@ -277,7 +276,6 @@ class _Tracker:
 
     def __init__(self, pipeline: Pipeline, task: Task, problem: PlanningProblem):
         self._arm = pipeline.arm
-        self._params = pipeline.params
         self._options = {
             "params": pipeline.params,
             "drilling": DrillingVibration() if task.wearer.drilling else None,
@@ -292,25 +290,17 @@ class _Tracker:
         pending, pipeline._pending = pipeline._pending, None
         if not bench_gains.known(self._bench):
             if pending is not None:  # an earlier plan's tuning: taken (waited for), not done again
-                self._keep(pending.prepared())
+                bench_gains.keep_json(self._bench, pending.prepared())
             if not bench_gains.known(self._bench):
-                self._child = standby(self._known, self._tracked)
+                self._child = standby(lambda: bench_gains.tuned_json(self._bench), self._tracked)
                 if self._child is None:
-                    self._thread = bench_gains.prefetch_bench_gains(self._params)
+                    self._thread = bench_gains.prefetch_bench_gains(pipeline.params)
         elif pending is not None:
             pending.cancel()
 
-    def _known(self) -> dict:
-        """The bench gains of both loops (tuned unless known), JSON-ready: to keep in the parent."""
-        return {c.value: bench_gains.gains_json(bench_gains.bench_gains(self._bench, c)) for c in bench_gains.LOOPS}
-
     def _tracked(self, traj: Trajectory) -> tuple[TrackingReport, dict]:
-        """The report of ``traj``, and :meth:`_known`."""
-        return tracking_report(self._arm, traj, **self._options), self._known()
-
-    def _keep(self, known: dict | None) -> None:
-        for name, gains in (known or {}).items():
-            bench_gains.remember(self._bench, Controller(name), bench_gains.gains_of(gains))
+        """The report of ``traj``, and the bench gains (:func:`~srl_planner.wearer.bench_gains.tuned_json`)."""
+        return tracking_report(self._arm, traj, **self._options), bench_gains.tuned_json(self._bench)
 
     def solved(self) -> None:
         """The planner is done: a prefetch thread may finish (before the tracking forks its runs)."""
@@ -324,7 +314,7 @@ class _Tracker:
             return tracking_report(self._arm, traj, **self._options)
         child, self._child = self._child, None
         report, known = child.result(traj)
-        self._keep(known)
+        bench_gains.keep_json(self._bench, known)
         return report
 
     def finish(self) -> None:

@@ -15,6 +15,7 @@ from scipy import signal
 from srl_planner.actuation.allocation import Allocator, TickAllocator
 from srl_planner.actuation.force_control import Controller, PIGains
 from srl_planner.actuation.line_model import LineModel, LoadImpedance, Signal
+from srl_planner.core import forked
 from srl_planner.model.arm import Arm
 from srl_planner.simulation.contact import (
     DRILL_FREQUENCY_HZ,
@@ -220,7 +221,6 @@ def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_pro
 
     from srl_planner import pipeline as pipeline_module
     from srl_planner.actuation import pi_tuning
-    from srl_planner.core import forked
     from srl_planner.pipeline import Pipeline
     from srl_planner.tasks import load_task
 
@@ -304,14 +304,11 @@ def test_a_new_designs_tracking_is_prepared_in_a_child_and_equals_the_one_in_pro
         bench_gains._MEMORY.clear()
 
 
+@pytest.mark.skipif(not forked._can_fork(), reason="no fork here: nothing is forked")
 def test_a_child_forked_while_another_thread_tunes_has_a_lock_of_its_own():
     """A thread of the parent holds the bench lock at the fork: the child's tuning does not wait for it forever."""
     import threading
 
-    from srl_planner.core import forked
-
-    if not forked._can_fork():
-        pytest.skip("no fork here")
     held, release = threading.Event(), threading.Event()
 
     def hold():

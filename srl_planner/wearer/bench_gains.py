@@ -3,7 +3,7 @@
 They depend on the line's parameters only (:func:`~srl_planner.actuation.pi_tuning.tune_pi` on the
 paper's one-DOF bench), so a pipeline can tune them while its planner works (in a forked child,
 ``srl_planner.pipeline``, or in a thread: :func:`prefetch_bench_gains`); one lock keeps it to one
-tuning per loop in a process, and :func:`remember` keeps a child's tuning in its parent.
+tuning per loop in a process, and :func:`keep_json` keeps a child's tuning in its parent.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ __all__ = [
     "LOOPS",
     "bench_gains",
     "known",
-    "remember",
-    "tune_bench_gains",
+    "tuned_json",
+    "keep_json",
     "prefetch_bench_gains",
     "gains_json",
     "gains_of",
@@ -55,10 +55,8 @@ def bench_gains(bench: LineModel, controller: Controller) -> PIGains:
     """The bench tuning of one loop (cached in memory and on disk: it depends on the line's parameters only)."""
     controller = Controller(controller)
     with _LOCK:
-        found = _MEMORY.pop((bench, controller), None)
-        if found is not None:
-            _MEMORY[(bench, controller)] = found  # the last used
-        else:
+        found = _MEMORY.get((bench, controller))
+        if found is None:
 
             def tune() -> dict:
                 from ..actuation.pi_tuning import tune_pi  # scipy.optimize and python-control: only to tune
@@ -66,15 +64,14 @@ def bench_gains(bench: LineModel, controller: Controller) -> PIGains:
                 return {"gains": gains_json(tune_pi(bench, controller).gains)}
 
             found = gain_cache.cached(_key_parts(bench, controller), tune, _decode)
-            remember(bench, controller, found)
+        _remember(bench, controller, found)  # the last used
         return found
 
 
-def remember(bench: LineModel, controller: Controller, gains: PIGains) -> None:
-    """Keep ``gains`` as this process's bench tuning of ``controller`` (e.g. tuned in a forked child)."""
+def _remember(bench: LineModel, controller: Controller, gains: PIGains) -> None:
     with _LOCK:
-        _MEMORY.pop((bench, Controller(controller)), None)
-        _MEMORY[(bench, Controller(controller))] = gains
+        _MEMORY.pop((bench, controller), None)
+        _MEMORY[(bench, controller)] = gains
         while len(_MEMORY) > _MEMORY_SIZE:
             del _MEMORY[next(iter(_MEMORY))]
 
@@ -87,33 +84,40 @@ def known(bench: LineModel) -> bool:
                 found = gain_cache.stored(_key_parts(bench, controller), _decode)
                 if found is None:
                     return False
-                remember(bench, controller, found)
+                _remember(bench, controller, found)
     return True
 
 
-def tune_bench_gains(params: SrlParams) -> None:
-    """:func:`bench_gains` of both loops of ``params``' line (tuned unless known); a failure is left for later.
+def tuned_json(bench: LineModel) -> dict[str, list[float]]:
+    """:func:`bench_gains` of both loops (tuned unless known), JSON-ready by loop name (for :func:`keep_json`)."""
+    return {c.value: gains_json(bench_gains(bench, c)) for c in LOOPS}
 
-    The tracking meets a failure again (and reports it) when it asks for the gains.
-    """
-    bench = LineModel.from_params(params)
-    for controller in LOOPS:
-        try:
-            bench_gains(bench, controller)
-        except Exception:  # noqa: BLE001 - raised again where the gains are used
-            return
+
+def keep_json(bench: LineModel, value: dict | None) -> None:
+    """Keep a :func:`tuned_json` value (e.g. a forked child's) as this process's bench gains of ``bench``."""
+    for name, gains in (value or {}).items():
+        _remember(bench, Controller(name), gains_of(gains))
 
 
 def prefetch_bench_gains(params: SrlParams) -> threading.Thread:
-    """Start :func:`tune_bench_gains` of ``params`` in a background thread; join it before forking.
+    """Start :func:`tuned_json` of ``params``' line in a background thread; join it before forking.
 
     What the tracking of a new design needs first (about 2 s of tuning), done while the caller
-    works: the C compiler's run for a new structure leaves the interpreter free. Where forking
-    is possible the pipeline prepares the tracking in a child process instead
+    works: the C compiler's run for a new structure leaves the interpreter free. A failure is left
+    for the tracking to meet again (and report) when it asks for the gains. Where forking is
+    possible the pipeline prepares the tracking in a child process instead
     (:func:`srl_planner.core.forked.standby`): a Python thread beside the planner's CasADi calls
     slows both.
     """
-    thread = threading.Thread(target=tune_bench_gains, args=(params,), name="srl-bench-gains", daemon=True)
+    bench = LineModel.from_params(params)
+
+    def tune() -> None:
+        try:
+            tuned_json(bench)
+        except Exception:  # noqa: BLE001 - raised again where the gains are used
+            pass
+
+    thread = threading.Thread(target=tune, name="srl-bench-gains", daemon=True)
     thread.start()
     return thread
 
