@@ -16,6 +16,7 @@ import importlib
 import os
 import sys
 
+from .core import interrupt
 from .core.errors import SrlError
 
 _THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -67,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     # process keeps to one BLAS thread unless the user chose a number (read when numpy loads, below).
     if "numpy" not in sys.modules and not any(os.environ.get(name) for name in _THREAD_VARIABLES):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    interrupt.install()  # a Ctrl-C a library swallows still stops the command (core/interrupt.py)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = _build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
@@ -78,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
 
         available_workers()  # a bad $SRL_WORKERS or $SRL_CACHE_MAX_MB is refused before any work
         max_size_bytes()
-        return int(module.run(args))
+        code = int(module.run(args))
+        interrupt.check()  # the command ran on past a swallowed Ctrl-C: still interrupted
+        return code
     except SrlError as exc:
         print(f"{prefix}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2

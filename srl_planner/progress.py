@@ -13,6 +13,8 @@ import sys
 import time
 from typing import TextIO
 
+from .core import interrupt
+
 __all__ = ["Stages", "progress_bar", "stderr_is_tty"]
 
 SLOW_STAGE_S = 1.0  # [s] a stage that took longer is reported with its time
@@ -48,7 +50,11 @@ class Stages:
             print(f"srl-plan {self.command}: {text}", file=self.stream or sys.stderr, flush=True)
 
     def start(self, text: str) -> None:
-        """End the current stage and start ``text`` (printed at once, with an ellipsis)."""
+        """End the current stage and start ``text`` (printed at once, with an ellipsis).
+
+        A Ctrl-C that arrived and was swallowed (:mod:`srl_planner.core.interrupt`) is raised here.
+        """
+        interrupt.check()
         self.done()
         self._name, self._start = text, time.perf_counter()
         self._print(f"{text}…")

@@ -29,6 +29,7 @@ from srl_planner.mpc import (
 )
 from srl_planner.mpc.coupled import add_unplanned_motion, mpc_model_for, simulate_mpc
 from srl_planner.mpc.linearise import ND
+from srl_planner.mpc.report import MpcReport, MpcSolve
 from srl_planner.simulation.contact import WallContact
 from srl_planner.simulation.controllers import LineLoopController, Measurement
 from srl_planner.simulation.plant import CoupledArm, PlantOptions
@@ -326,6 +327,39 @@ def test_infeasible_qp_falls_back_and_says_so(arm, q_hold, model):
     assert report.solves[0].status != "solved"
     assert np.all(np.abs(tau) <= arm.torque_limit)
     assert report.to_json()["fallbacks"] == 1
+
+
+def test_only_a_claim_of_infeasibility_is_retried_from_the_plan(arm, q_hold, model):
+    """A warm solve out of iterations falls back at once (a retry would double it); an infeasible one is retried."""
+    controller = MpcController(model)
+    starts = []  # every warm start the controller gives OSQP: two in a tick that retries
+    warm_start = controller._solver.warm_start
+    controller._solver.warm_start = lambda **kw: starts.append(1) or warm_start(**kw)
+    pressure = np.full(4, 1e5)
+    controller.joint_torque_demand(_measurement(0.0, q_hold, (0.0, 0.0), FORCE_N, pressure))
+    assert controller.report().solves[-1].status == "solved"  # the next solves are warm
+    controller._solver.update_settings(max_iter=5)
+    starts.clear()
+    controller.joint_torque_demand(_measurement(0.01, q_hold, (0.0, 0.0), FORCE_N, pressure))
+    capped = controller.report().solves[-1]
+    assert capped.status == "maximum iterations reached" and capped.fallback
+    assert capped.iterations == 5 and len(starts) == 1  # not retried: 10 iterations with the retry
+    controller._solver.update_settings(max_iter=1000)
+    starts.clear()
+    fast = np.array([20.0, -20.0])  # [rad/s] beyond the velocity limits: no input brings it back in 10 ms
+    controller.joint_torque_demand(_measurement(0.02, q_hold, fast, FORCE_N, pressure))
+    infeasible = controller.report().solves[-1]
+    assert "infeasible" in infeasible.status and infeasible.fallback
+    assert len(starts) == 2  # the warm start, then the retry from the plan
+
+
+def test_the_report_counts_the_solves_over_the_period():
+    solves = tuple(MpcSolve(0.01 * i, "solved", 25, t, False) for i, t in enumerate((0.004, 0.012, 0.009, 0.031)))
+    report = MpcReport(solves=solves, period_s=0.01)
+    assert report.deadline_misses == 2
+    doc = report.to_json()
+    assert doc["deadline_misses"] == 2 and doc["period_s"] == 0.01 and doc["solve_max_s"] == 0.031
+    assert MpcReport(solves=solves).to_json()["deadline_misses"] is None
 
 
 def test_iteration_cap_falls_back_through_a_whole_run(arm, setups, hold_plan):

@@ -11,6 +11,7 @@ import argparse
 import math
 import time
 
+from ..core import interrupt
 from ..core.errors import InputError
 from ._options import add_knots_per_second, add_quiet, knots_per_second, load_params_arg, planner_options
 
@@ -68,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
                 deadline = time.monotonic() + args.duration_s
                 while view.server.running and time.monotonic() < deadline:
                     time.sleep(min(0.2, max(0.0, deadline - time.monotonic())))
-        except KeyboardInterrupt:
-            pass
+        except KeyboardInterrupt:  # the way to stop the server: not an interrupted command
+            interrupt.handled()
     print("meshcat server stopped")
     return 0 if result.feasible else 1

@@ -6,4 +6,5 @@
 * :mod:`.phases`: phase kinds, ordering rules and bounds.
 * :mod:`.controllers`: the force controllers a task may select.
 * :mod:`.limits`: limit families, violations, verdicts and the limit table of a plan.
+* :mod:`.interrupt`: a Ctrl-C that a library swallows, raised again at the next checkpoint.
 """

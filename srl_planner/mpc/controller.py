@@ -27,7 +27,14 @@ solution shifted by the knots elapsed; a run's first solve starts from the solut
 switch-on solve made at set-up, before the first tick (:mod:`~srl_planner.mpc.switch_on`).
 Between solves the input of the current knot is held (the model's zero-order hold). A solve
 that is not ``solved`` (infeasible, iteration cap, numerical trouble) falls back to the previous
-solution's inputs, shifted; before any solution, to the planned allocation. While the load
+solution's inputs, shifted; before any solution, to the planned allocation. A warm-started solve
+that ends in a claim of infeasibility is retried once from the plan (after an impact on the wall
+the shifted solution can be far from the new window's, and OSQP then reports a false
+infeasibility); one that ran out of iterations is not: the retry would double the solve, to
+twice ``max_iter`` (54 ms at 100 Hz on ``tasks/panel_hold_mpc_random.toml``, where it converged
+in 3 of the 8 solves that ran out), past the period of every re-solve after it. The report counts
+the solves that took longer than the period (:attr:`~srl_planner.mpc.report.MpcReport.deadline_misses`):
+the simulation applies each solve at once, a controller on hardware would apply it that much late. While the load
 cell reads no force (off the wall, where the model's wall would pull) the plan's torques are
 applied through the allocation and the force-bias estimate is held; the MPC re-solves at the
 first tick back in contact.
@@ -67,6 +74,14 @@ from .switch_on import SwitchOnStart
 __all__ = ["MpcModel", "MpcController"]
 
 _RHO_START = 0.1  # OSQP's default initial step size rho, restored for a retry
+_INFEASIBLE = frozenset(
+    {
+        osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE,
+        osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE,
+        osqp.SolverStatus.OSQP_DUAL_INFEASIBLE,
+        osqp.SolverStatus.OSQP_DUAL_INFEASIBLE_INACCURATE,
+    }
+)  # the statuses a warm-started solve is retried from the plan on (module docstring)
 
 
 class MpcModel:
@@ -182,6 +197,7 @@ class MpcController:
         rate = self.model.params.line.controller_rate_Hz
         return MpcReport(
             solves=tuple(self._solves),
+            period_s=self._period,
             off_wall_s=self._off_wall_ticks / rate,
             setup_solve_s=self._switch_on.setup_time_s,
             setup_iterations=self._switch_on.iterations,
@@ -328,10 +344,10 @@ class MpcController:
             solver.warm_start(x=predicted[0], y=predicted[1])
         result = solver.solve(raise_error=False)
         iterations = int(result.info.iter)
-        if warm and not self._solved(result):
+        if warm and result.info.status_val in _INFEASIBLE:
             # a warm start far from the new window's solution (after an impact on the wall) can
             # make OSQP report a false infeasibility: one retry from the plan, without duals,
-            # from the initial step size
+            # from the initial step size (not after the iteration cap: module docstring)
             solver.update_settings(rho=_RHO_START)
             solver.warm_start(x=self._plan_guess(start), y=np.zeros(layout.n_row))
             result = solver.solve(raise_error=False)

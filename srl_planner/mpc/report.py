@@ -40,9 +40,11 @@ class MpcReport:
             first tick (:mod:`~srl_planner.mpc.switch_on`: OSQP's solve of the first window at the
             plan and the factorisation of its solution map); not one of ``solves``.
         setup_iterations: OSQP's iterations of that solve.
+        period_s: the re-solve period [s] (``1 / rate_Hz``); ``None`` if not known.
     """
 
     solves: tuple[MpcSolve, ...]
+    period_s: float | None = None
     off_wall_s: float = 0.0
     setup_solve_s: float = 0.0
     setup_iterations: int = 0
@@ -57,10 +59,19 @@ class MpcReport:
         """Times [s] of the solves that fell back."""
         return tuple(s.t_s for s in self.solves if s.fallback)
 
+    @property
+    def deadline_misses(self) -> int | None:
+        """How many solves took longer (wall clock) than the re-solve period; ``None`` without a period."""
+        if self.period_s is None:
+            return None
+        return sum(s.solve_time_s > self.period_s for s in self.solves)
+
     def to_json(self) -> dict:
         """``{"solves", "fallbacks", "fallback_times_s", "solve_median_s", "solve_p99_s", "solve_cpu_*", ...}``.
 
-        ``setup_solve_s`` and ``setup_iterations``: the switch-on solve, apart from the solves.
+        ``setup_solve_s`` and ``setup_iterations``: the switch-on solve, apart from the solves;
+        ``period_s`` and ``deadline_misses``: the solves that took longer than the period (wall
+        clock, like the solve times: they depend on the machine and its load).
         """
         times = np.array([s.solve_time_s for s in self.solves]) if self.solves else np.zeros(1)
         iters = np.array([s.iterations for s in self.solves]) if self.solves else np.zeros(1)
@@ -74,6 +85,9 @@ class MpcReport:
             "osqp_iterations_median": float(np.median(iters)),
             "solve_cpu_median_s": float(np.median(cpu)),
             "solve_cpu_p99_s": float(np.percentile(cpu, 99)),
+            "solve_max_s": float(np.max(times)),
+            "period_s": self.period_s,
+            "deadline_misses": self.deadline_misses,
             "off_wall_s": self.off_wall_s,
             "setup_solve_s": self.setup_solve_s,
             "setup_iterations": self.setup_iterations,
