@@ -6,7 +6,9 @@ imported only when their command runs, so ``srl-plan --help`` stays fast.
 
 Exit codes: 0 success / feasible, 1 infeasible or a mismatch, 2 invalid input
 (one line on stderr, never a traceback: control characters in a message, e.g. a
-newline in a file name or a key, are escaped so that it stays one line).
+newline in a file name or a key, are escaped so that it stays one line), 130
+interrupted (Ctrl-C), 143 terminated (SIGTERM; the command unwinds first:
+:mod:`srl_planner.core.interrupt`).
 """
 
 from __future__ import annotations
@@ -68,20 +70,24 @@ def main(argv: list[str] | None = None) -> int:
     # process keeps to one BLAS thread unless the user chose a number (read when numpy loads, below).
     if "numpy" not in sys.modules and not any(os.environ.get(name) for name in _THREAD_VARIABLES):
         os.environ["OPENBLAS_NUM_THREADS"] = "1"
-    interrupt.install()  # a Ctrl-C a library swallows still stops the command (core/interrupt.py)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = _build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
-    module = importlib.import_module(COMMANDS[args.command][0])
-    prefix = f"srl-plan {args.command}"
+    with interrupt.handlers():  # a Ctrl-C or SIGTERM that a library swallows still stops it (core/interrupt.py)
+        return _run(args, f"srl-plan {args.command}")
+
+
+def _run(args: argparse.Namespace, prefix: str) -> int:
+    """The command of ``args``; its exit code, errors as one line on stderr."""
     try:
+        module = importlib.import_module(COMMANDS[args.command][0])
         from .core.cache_folder import max_size_bytes
         from .core.forked import available_workers
 
         available_workers()  # a bad $SRL_WORKERS or $SRL_CACHE_MAX_MB is refused before any work
         max_size_bytes()
         code = int(module.run(args))
-        interrupt.check()  # the command ran on past a swallowed Ctrl-C: still interrupted
+        interrupt.check()  # the command ran on past a swallowed Ctrl-C or SIGTERM: still stopped
         return code
     except SrlError as exc:
         print(f"{prefix}: error: {one_line(str(exc))}", file=sys.stderr)
@@ -98,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
+    except interrupt.Terminated as exc:  # SIGTERM: unwound (compilers, children and temporary folders stopped)
+        print(f"{prefix}: terminated", file=sys.stderr)
+        return int(exc.code)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ class Stages:
     def start(self, text: str) -> None:
         """End the current stage and start ``text`` (printed at once, with an ellipsis).
 
-        A Ctrl-C that arrived and was swallowed (:mod:`srl_planner.core.interrupt`) is raised here.
+        A Ctrl-C or SIGTERM that arrived and was swallowed (:mod:`srl_planner.core.interrupt`) is raised here.
         """
         interrupt.check()
         self.done()

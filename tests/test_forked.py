@@ -409,13 +409,13 @@ def test_a_standby_child_stopped_outside_its_work_never_runs_the_callers_code(tm
 
     monkeypatch.setenv(WORKERS_ENV, "2")
     marker = tmp_path / "escaped"
-    real = forked._die_with
+    real = forked.die_with
 
     def slow_die_with(parent, sig=None):
         real(parent, sig)
         time.sleep(0.5)  # [s] the window: after the handler is set, before prepare
 
-    monkeypatch.setattr(forked, "_die_with", slow_die_with)
+    monkeypatch.setattr(forked, "die_with", slow_die_with)
     try:
         child = standby(lambda: None, lambda x: x)
     finally:

@@ -1,99 +1,200 @@
-"""A Ctrl-C that a library swallows still stops the command (srl_planner/core/interrupt.py)."""
+"""Ctrl-C and SIGTERM stop a command, also when a library swallows them (srl_planner/core/interrupt.py)."""
 
 import contextlib
 import io
+import json
 import os
 import signal
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
 from srl_planner import cli
 from srl_planner.commands import actuator
-from srl_planner.core import interrupt
+from srl_planner.core import forked, interrupt
 from srl_planner.planning import compiled
 from srl_planner.progress import Stages
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
 def installed():
-    """The CLI's handler for the test's length; Python's own handler and a clear flag afterwards."""
-    before = signal.getsignal(signal.SIGINT)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    interrupt.install()
+    """The CLI's handlers for the test's length (from Python's own), a clear flag afterwards."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler), signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
-        yield
+        with interrupt.handlers():
+            yield
     finally:
-        signal.signal(signal.SIGINT, before)
+        signal.signal(signal.SIGINT, before[0])
+        signal.signal(signal.SIGTERM, before[1])
         interrupt.handled()
 
 
-def _swallowed_sigint() -> None:
+def _swallowed(sig=signal.SIGINT) -> None:
     """What CasADi's wrapper does with a Ctrl-C that lands in it: caught, and the work goes on."""
     try:
-        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), sig)
         time.sleep(1.0)  # the handler runs here, in the main thread
-    except KeyboardInterrupt:
+    except BaseException:  # noqa: BLE001 - the swallowing library
         pass
 
 
-def test_a_swallowed_sigint_is_raised_again_at_the_next_stage(installed):
-    _swallowed_sigint()
+@pytest.mark.parametrize("sig, raised", [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, interrupt.Terminated)])
+def test_a_swallowed_signal_is_raised_again_at_the_next_stage(installed, sig, raised):
+    _swallowed(sig)
     assert interrupt.requested()
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(raised):
         Stages("plan", quiet=True).start("solving")
 
 
-def test_without_a_sigint_or_once_handled_nothing_is_raised(installed):
+def test_without_a_signal_or_once_handled_nothing_is_raised(installed):
     Stages("plan", quiet=True).start("solving")  # no SIGINT: goes on
-    _swallowed_sigint()
+    _swallowed()
     interrupt.handled()  # e.g. the viewer, which stops on Ctrl-C by design
     Stages("plan", quiet=True).start("solving")
     interrupt.check()
 
 
-def test_install_starts_with_a_clear_flag(installed):
-    _swallowed_sigint()
-    interrupt.install()  # the next command of the same process
-    assert not interrupt.requested()
-
-
-def test_a_command_that_ran_past_a_swallowed_sigint_exits_130(monkeypatch):
-    """The command returns 0 after a library swallowed the Ctrl-C: the CLI still says interrupted (130)."""
-    before = signal.getsignal(signal.SIGINT)
+def test_the_handlers_start_clear_and_are_put_back(installed):
+    _swallowed()
+    with interrupt.handlers():  # the next command of the same process (the outer block's handlers in place)
+        assert not interrupt.requested()
+    assert interrupt.ours(signal.getsignal(signal.SIGINT))  # the outer block's, not taken away by the inner one
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    with interrupt.handlers():
+        assert interrupt.ours(signal.getsignal(signal.SIGINT)) and interrupt.ours(signal.getsignal(signal.SIGTERM))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
 
-    def run(args):
-        _swallowed_sigint()
-        return 0
 
-    monkeypatch.setattr(actuator, "run", run)
+def test_a_sigterm_unwinds_the_block_and_exits_143(installed, tmp_path):
+    marker = tmp_path / "cleaned"
+    with pytest.raises(interrupt.Terminated) as info:
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)
+        finally:
+            marker.write_text("finally ran")
+    assert info.value.code == 143 and marker.exists()
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_command_that_ran_past_a_swallowed_signal_still_stops(monkeypatch, sig, code, word):
+    """The command returns 0 after a library swallowed the signal: the CLI still stops (130 / 143), one line."""
+    monkeypatch.setattr(actuator, "run", lambda args: _swallowed(sig) or 0)
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):
             rc = cli.main(["actuator", "--json"])
     finally:
-        signal.signal(signal.SIGINT, before)
         interrupt.handled()
-    assert rc == 130
-    assert err.getvalue().strip() == "srl-plan actuator: interrupted"
+    assert rc == code
+    assert err.getvalue().strip() == f"srl-plan actuator: {word}"
+    assert not interrupt.ours(signal.getsignal(signal.SIGTERM))  # the CLI put the old handlers back
 
 
-def test_a_sigint_swallowed_while_a_source_is_written_stops_the_compilers(installed, tmp_path, monkeypatch):
-    """The stage C is written between compiler launches (a generator): a Ctrl-C lost there stops them all."""
+@pytest.mark.parametrize("sig, raised", [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, interrupt.Terminated)])
+def test_a_lost_signal_while_a_source_is_written_stops_the_compilers(installed, tmp_path, monkeypatch, sig, raised):
+    """The stage C is written between compiler launches (a generator): a signal lost there stops them all."""
     monkeypatch.setenv("SRL_WORKERS", "2")
     marker = tmp_path / "finished"
     slow = [sys.executable, "-c", f"import time; time.sleep(3); open({str(marker)!r}, 'w')"]
 
     def commands():
         yield slow
-        _swallowed_sigint()
+        _swallowed(sig)
         yield [sys.executable, "-c", "pass"]
 
     t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(raised):
         compiled.run_compilers(commands())
     assert time.perf_counter() - t0 < 2.5
     time.sleep(0.1)
     assert not marker.exists()  # the slow one was stopped
+
+
+def _child_signals(_):
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    return signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, signal.SIGTERM in held
+
+
+@pytest.mark.skipif(not forked._can_fork(), reason="forked children need Linux")
+def test_forked_children_never_run_the_cli_handler(installed, monkeypatch):
+    """A child forked under the CLI's handlers has SIGTERM's default action, and SIGTERM no longer held back."""
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    results = forked.fork_map(_child_signals, range(2))
+    assert results[1] == (True, False)  # the forked one
+    assert results[0] == (False, False)  # this process: the CLI's handler, nothing held back
+    assert interrupt.ours(signal.getsignal(signal.SIGTERM))
+
+
+def _leftovers(tag: str) -> list[str]:
+    """Processes (other than this one) whose environment carries ``tag``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            if tag.encode() in (proc / "environ").read_bytes():
+                found.append((proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()[:120])
+        except OSError:
+            pass
+    return found
+
+
+def _stopped_run(argv, cache: Path, marker: str, after_s: float, sig: int, tag: str) -> tuple[int, str, float]:
+    """Run the CLI; ``after_s`` after its stderr shows ``marker``, send ``sig``; (exit code, stderr, time to exit)."""
+    env = dict(os.environ, SRL_CACHE=str(cache), SRL_SIGNAL_TEST=tag, OPENBLAS_NUM_THREADS="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "srl_planner.cli", *argv],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as a terminal's foreground job
+    )
+    seen = []
+    while not any(marker in line for line in seen):
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+    time.sleep(after_s)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    err = "".join(seen) + proc.communicate(timeout=60)[1]
+    return proc.returncode, err, time.monotonic() - sent
+
+
+@pytest.mark.skipif(not forked._can_fork() or compiled.compiler() is None, reason="needs Linux and a C compiler")
+def test_sigterm_while_compiling_leaves_no_compiler_and_no_build_folder(tmp_path):
+    """A cold plan told to stop while its knot roles compile: exit 143, one line, the cache folder clean."""
+    cache = tmp_path / "cache"
+    tag = f"sigterm-plan-{os.getpid()}"
+    argv = ["plan", "tasks/panel_hold_drilling.toml", "--json"]
+    rc, err, took = _stopped_run(argv, cache, "building", 0.5, signal.SIGTERM, tag)
+    assert rc == 143, (rc, err)
+    assert err.strip().splitlines()[-1] == "srl-plan plan: terminated"
+    assert took < 5.0
+    assert not _leftovers(tag)
+    assert not [p.name for p in cache.glob(".build-*")]
+
+
+@pytest.mark.skipif(not forked._can_fork(), reason="needs Linux")
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_stopped_sweep_stops_its_workers_at_once(tmp_path, sig, code):
+    """``explore --workers 2`` (a cold sweep of the task library, about 40 s) stopped 2 s in: done within seconds."""
+    tag = f"stopped-sweep-{sig}-{os.getpid()}"
+    argv = ["explore", "--workers", "2", "--json"]
+    rc, err, took = _stopped_run(argv, tmp_path / "cache", "designs x", 2.0, sig, tag)
+    assert rc == code, err
+    assert took < 8.0
+    time.sleep(0.5)
+    assert not _leftovers(tag)
+    assert json.dumps(err).count("Traceback") == 0

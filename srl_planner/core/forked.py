@@ -35,8 +35,9 @@ import weakref
 from collections.abc import Callable, Iterable
 
 from .errors import InputError
+from .interrupt import ours
 
-__all__ = ["WORKERS_ENV", "available_workers", "fork_map", "Standby", "standby"]
+__all__ = ["WORKERS_ENV", "available_workers", "fork_map", "Standby", "standby", "die_with"]
 
 WORKERS_ENV = "SRL_WORKERS"  # processes a command may use at once (default: the CPUs available)
 
@@ -105,12 +106,13 @@ def _start(fn: Callable, items: list, index: int, running: dict) -> None:
     read_fd, write_fd = os.pipe()
     _flush()
     parent = os.getpid()
-    pid = os.fork()
+    pid = _fork()
     if pid == 0:  # the child: compute, send, and leave without running this process's exit handlers
         try:
-            _default_stop()  # a standby child's handler is not this child's
+            _default_stop()  # a standby child's or the CLI's handler is not this child's
+            _release_stop()
             os.close(read_fd)
-            _die_with(parent)
+            die_with(parent)
             _serve(lambda: fn(items[index]), write_fd)
         finally:
             os._exit(1)
@@ -202,7 +204,7 @@ class Standby:
             fds.extend(os.pipe())
             _flush()
             parent = os.getpid()
-            pid = os.fork()
+            pid = _fork()
         except OSError:
             for fd in fds:
                 os.close(fd)
@@ -276,12 +278,47 @@ class Standby:
 
 
 def _default_stop() -> None:
-    """SIGTERM's default action again in a child of a standby child."""
+    """SIGTERM's default action again in a child: a standby child's handler or the CLI's is not its own."""
     import signal
 
-    if signal.getsignal(signal.SIGTERM) is _on_stop:
+    handler = signal.getsignal(signal.SIGTERM)
+    if handler is _on_stop or ours(handler):
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _UNWIND[0] = False
+
+
+_HELD = [None]  # the signal mask before _fork held SIGTERM back (restored by the child, _release_stop)
+
+
+def _fork() -> int:
+    """``os.fork()`` with SIGTERM held back in the child until it has set its own handler (:func:`_release_stop`).
+
+    The parent's handler may raise (the CLI's, :mod:`.interrupt`): in the child, before the child's
+    first line sets its own, that would run this process's stack above the fork. The parent gets
+    its mask back at once (a SIGTERM held meanwhile is then handled).
+    """
+    import signal
+
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    try:
+        pid = os.fork()
+    except BaseException:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        raise
+    if pid == 0:
+        _HELD[0] = held
+    else:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    return pid
+
+
+def _release_stop() -> None:
+    """In a child of :func:`_fork`, once its SIGTERM handler is set: the mask of before the fork again."""
+    import signal
+
+    if _HELD[0] is not None:
+        held, _HELD[0] = _HELD[0], None
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, result_fd: int, parent: int):
@@ -293,7 +330,8 @@ def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, re
 
     try:
         signal.signal(signal.SIGTERM, _on_stop)
-        _die_with(parent, signal.SIGTERM)  # the parent gone: unwind as when told to stop
+        _release_stop()
+        die_with(parent, signal.SIGTERM)  # the parent gone: unwind as when told to stop
         try:
             with _unwinding():
                 prepared = (True, prepare())
@@ -369,7 +407,7 @@ def standby(prepare: Callable[[], object], fn: Callable) -> Standby | None:
         return None
 
 
-def _die_with(parent: int, sig: int | None = None) -> None:
+def die_with(parent: int, sig: int | None = None) -> None:
     """Have the kernel send this child ``sig`` (SIGKILL) when its parent dies (Linux ``PR_SET_PDEATHSIG``)."""
     import signal
 

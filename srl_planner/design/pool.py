@@ -35,13 +35,28 @@ class _Progress:
             self.bar.close()
 
 
-def _one_process_each() -> None:
-    """A pool worker is one of the sweep's processes: it forks no more of its own (:mod:`srl_planner.core.forked`)."""
-    import os
+def _one_process_each(parent: int) -> None:
+    """A pool worker's set-up: one of the sweep's processes, stopped by its parent only, never outliving it.
 
-    from ..core.forked import WORKERS_ENV
+    It forks no more of its own (:mod:`srl_planner.core.forked`); it ignores Ctrl-C (the parent
+    stops the pool) and unwinds on SIGTERM (its compilers are stopped, its temporary folders
+    removed: :func:`srl_planner.core.interrupt.stop_unwinds`); the kernel sends it SIGTERM when
+    the parent dies (``PR_SET_PDEATHSIG``), so a sweep killed outright leaves no worker behind.
+    """
+    import os
+    import signal
+
+    from ..core.forked import WORKERS_ENV, die_with
+    from ..core.interrupt import stop_unwinds
 
     os.environ[WORKERS_ENV] = "1"
+    stop_unwinds()
+    die_with(parent, signal.SIGTERM)
+
+
+def _evaluate(job: tuple) -> tuple[int, DesignRow]:
+    index, design, paths, evaluator = job
+    return index, evaluate_design(design, paths, evaluator)
 
 
 def run_sweep(
@@ -102,13 +117,21 @@ def run_sweep(
             bar.step()
         return rows  # type: ignore[return-value]
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures import as_completed as cf_completed
+    import os
 
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_one_process_each) as pool:
-        futures = {pool.submit(evaluate_design, d, paths, evaluator): i for i, d in enumerate(designs)}
-        for fut in cf_completed(futures):
-            rows[futures[fut]] = fut.result()
+    # spawned workers (a fork would copy this process's CasADi state); on any exception here
+    # (Ctrl-C, SIGTERM in the CLI, a design that raised) the queued designs are dropped and the
+    # workers stopped (SIGTERM: they unwind), instead of the sweep running to its end first
+    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_one_process_each, initargs=(os.getpid(),))
+    try:
+        jobs = [(i, d, paths, evaluator) for i, d in enumerate(designs)]
+        for i, row in pool.imap_unordered(_evaluate, jobs):
+            rows[i] = row
             bar.step()
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
     return rows  # type: ignore[return-value]

@@ -32,9 +32,10 @@ that ends in a claim of infeasibility is retried once from the plan (after an im
 the shifted solution can be far from the new window's, and OSQP then reports a false
 infeasibility); one that ran out of iterations is not: the retry would double the solve, to
 twice ``max_iter`` (54 ms at 100 Hz on ``tasks/panel_hold_mpc_random.toml``, where it converged
-in 3 of the 8 solves that ran out), past the period of every re-solve after it. The report counts
-the solves that took longer than the period (:attr:`~srl_planner.mpc.report.MpcReport.deadline_misses`):
-the simulation applies each solve at once, a controller on hardware would apply it that much late. While the load
+in 3 of the 8 solves that ran out), past the period of the re-solves after it. The report counts
+the solves that took longer than the period
+(:attr:`~srl_planner.mpc.report.MpcReport.deadline_misses`): the simulation applies each solve at
+once, where a controller on hardware would apply it that much later. While the load
 cell reads no force (off the wall, where the model's wall would pull) the plan's torques are
 applied through the allocation and the force-bias estimate is held; the MPC re-solves at the
 first tick back in contact.

@@ -44,10 +44,10 @@ class MpcReport:
     """
 
     solves: tuple[MpcSolve, ...]
-    period_s: float | None = None
     off_wall_s: float = 0.0
     setup_solve_s: float = 0.0
     setup_iterations: int = 0
+    period_s: float | None = None
 
     @property
     def fallbacks(self) -> int:

@@ -224,9 +224,9 @@ def run_compilers(commands: typing.Iterable[list[str]]) -> None:
         CompilerTimeout: a command ran over :data:`TIMEOUT_S`.
         RuntimeError: a command could not start or failed (its first error line).
 
-    On any exception (Ctrl-C included, also one a library swallowed while a source was written:
-    :func:`srl_planner.core.interrupt.check`) the commands still running are stopped with the
-    programs they started.
+    On any exception (Ctrl-C and, in the CLI, SIGTERM included, also one a library swallowed while a
+    source was written: :func:`srl_planner.core.interrupt.check`) the commands still running are
+    stopped with the programs they started.
     """
     from ..core import interrupt
     from ..core.forked import available_workers
@@ -248,7 +248,7 @@ def run_compilers(commands: typing.Iterable[list[str]]) -> None:
                     raise
                 running.append((proc, time.monotonic() + TIMEOUT_S, err))
                 command = next(waiting, None)
-            interrupt.check()  # a Ctrl-C swallowed while a source was written
+            interrupt.check()  # a Ctrl-C or SIGTERM swallowed while a source was written
             done = next((r for r in running if r[0].poll() is not None), None)
             if done is None:
                 if any(time.monotonic() > deadline for _, deadline, _ in running):
