@@ -120,12 +120,12 @@ def test_a_lost_signal_while_a_source_is_written_stops_the_compilers(installed, 
 
 def _child_signals(_):
     held = signal.pthread_sigmask(signal.SIG_BLOCK, [])
-    return signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, signal.SIGTERM in held
+    return signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, bool({signal.SIGTERM, signal.SIGINT} & held)
 
 
 @pytest.mark.skipif(not forked._can_fork(), reason="forked children need Linux")
 def test_forked_children_never_run_the_cli_handler(installed, monkeypatch):
-    """A child forked under the CLI's handlers has SIGTERM's default action, and SIGTERM no longer held back."""
+    """A child forked under the CLI's handlers: SIGTERM's default action, SIGTERM and SIGINT no longer held back."""
     monkeypatch.setenv("SRL_WORKERS", "2")
     results = forked.fork_map(_child_signals, range(2))
     assert results[1] == (True, False)  # the forked one

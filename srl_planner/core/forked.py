@@ -287,19 +287,20 @@ def _default_stop() -> None:
     _UNWIND[0] = False
 
 
-_HELD = [None]  # the signal mask before _fork held SIGTERM back (restored by the child, _release_stop)
+_HELD = [None]  # the signal mask before _fork held SIGTERM and SIGINT back (restored by the child, _release_stop)
 
 
 def _fork() -> int:
-    """``os.fork()`` with SIGTERM held back in the child until it has set its own handler (:func:`_release_stop`).
+    """``os.fork()`` with SIGTERM and SIGINT held back in the child until it is in its ``try`` (:func:`_release_stop`).
 
-    The parent's handler may raise (the CLI's, :mod:`.interrupt`): in the child, before the child's
-    first line sets its own, that would run this process's stack above the fork. The parent gets
-    its mask back at once (a SIGTERM held meanwhile is then handled).
+    The parent's handlers raise (the CLI's, :mod:`.interrupt`; Python's own for SIGINT): in the
+    child, before its first lines (inside a ``try`` that ends in ``os._exit``) set its own, that
+    would run this process's stack above the fork. The parent gets its mask back at once (a signal
+    held meanwhile is then handled).
     """
     import signal
 
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
     try:
         pid = os.fork()
     except BaseException:
@@ -313,7 +314,7 @@ def _fork() -> int:
 
 
 def _release_stop() -> None:
-    """In a child of :func:`_fork`, once its SIGTERM handler is set: the mask of before the fork again."""
+    """In a child of :func:`_fork`, inside its ``try``, its SIGTERM handler set: the mask of before the fork again."""
     import signal
 
     if _HELD[0] is not None:
