@@ -102,11 +102,18 @@ def _run(args: argparse.Namespace, prefix: str) -> int:
         print(f"{prefix}: error: input too large or nested too deeply ({type(exc).__name__})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"{prefix}: interrupted", file=sys.stderr)
-        return 130
-    except interrupt.Terminated as exc:  # SIGTERM: unwound (compilers, children and temporary folders stopped)
-        print(f"{prefix}: terminated", file=sys.stderr)
-        return int(exc.code)
+        return _stopped(prefix, 130)
+    except interrupt.Terminated:  # SIGTERM: unwound (compilers, children and temporary folders stopped)
+        return _stopped(prefix, 143)
+    except Exception:
+        if interrupt.requested():  # a library turned the signal's exception into another one
+            return _stopped(prefix, 143 if interrupt.requested_term() else 130)
+        raise
+
+
+def _stopped(prefix: str, code: int) -> int:
+    print(f"{prefix}: {'terminated' if code == 143 else 'interrupted'}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

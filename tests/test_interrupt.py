@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from srl_planner import cli
@@ -37,8 +38,8 @@ def installed():
 def _swallowed(sig=signal.SIGINT) -> None:
     """What CasADi's wrapper does with a Ctrl-C that lands in it: caught, and the work goes on."""
     try:
-        os.kill(os.getpid(), sig)
-        time.sleep(1.0)  # the handler runs here, in the main thread
+        signal.raise_signal(sig)  # to this thread: its handler runs at the next line, inside the try
+        time.sleep(1.0)
     except BaseException:  # noqa: BLE001 - the swallowing library
         pass
 
@@ -76,7 +77,7 @@ def test_a_sigterm_unwinds_the_block_and_exits_143(installed, tmp_path):
     marker = tmp_path / "cleaned"
     with pytest.raises(interrupt.Terminated) as info:
         try:
-            os.kill(os.getpid(), signal.SIGTERM)
+            signal.raise_signal(signal.SIGTERM)
             time.sleep(1.0)
         finally:
             marker.write_text("finally ran")
@@ -189,12 +190,62 @@ def test_sigterm_while_compiling_leaves_no_compiler_and_no_build_folder(tmp_path
 @pytest.mark.skipif(not forked._can_fork(), reason="needs Linux")
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_stopped_sweep_stops_its_workers_at_once(tmp_path, sig, code):
-    """``explore --workers 2`` (a cold sweep of the task library, about 40 s) stopped 2 s in: done within seconds."""
+    """``explore --workers 2`` (a cold sweep of the task library, about 40 s) stopped 1 s in: done within seconds."""
     tag = f"stopped-sweep-{sig}-{os.getpid()}"
     argv = ["explore", "--workers", "2", "--json"]
-    rc, err, took = _stopped_run(argv, tmp_path / "cache", "designs x", 2.0, sig, tag)
+    rc, err, took = _stopped_run(argv, tmp_path / "cache", "designs x", 1.0, sig, tag)
     assert rc == code, err
     assert took < 8.0
     time.sleep(0.5)
     assert not _leftovers(tag)
     assert json.dumps(err).count("Traceback") == 0
+
+
+@pytest.mark.parametrize("sig, raised", [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, interrupt.Terminated)])
+def test_a_signal_inside_the_solver_is_reported_as_the_signal(installed, sig, raised):
+    """CasADi runs the handler inside the solve and returns ``SystemError`` (exception set): the signal instead."""
+    import casadi as ca
+
+    from srl_planner.planning import solve
+
+    x = ca.SX.sym("x")
+    solver = ca.nlpsol("tiny", "ipopt", {"x": x, "f": (x - 1.0) ** 2}, {"print_time": False, "ipopt.print_level": 0})
+    buffered = solve._SolverBuffer(solver)
+
+    def evaluate():  # what CasADi's buffer does when the handler raises inside its signal check
+        try:
+            signal.raise_signal(sig)
+            time.sleep(1.0)
+        except BaseException as exc:  # noqa: BLE001
+            raise SystemError("_function_buffer_eval returned a result with an exception set") from exc
+
+    buffered.evaluate = evaluate
+    values = tuple(np.zeros(solver.nnz_in(i)) for i in buffered.inputs)
+    with pytest.raises(raised):
+        buffered.call(values)
+    interrupt.handled()
+    buffered.evaluate = lambda: (_ for _ in ()).throw(SystemError("not a signal"))
+    with pytest.raises(SystemError):  # without a signal: the error as it was
+        buffered.call(values)
+
+
+def test_a_signal_turned_into_another_error_by_a_library_still_stops(monkeypatch):
+    def run(args):
+        _swallowed(signal.SIGTERM)
+        raise RuntimeError("a library's own error after it caught the signal")
+
+    monkeypatch.setattr(actuator, "run", run)
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err):
+            rc = cli.main(["actuator", "--json"])
+    finally:
+        interrupt.handled()
+    assert rc == 143 and err.getvalue().strip() == "srl-plan actuator: terminated"
+
+
+def test_terminated_crosses_a_pipe():
+    import pickle
+
+    back = pickle.loads(pickle.dumps(interrupt.Terminated()))
+    assert isinstance(back, SystemExit) and back.code == 143, (type(back), back.args)

@@ -295,21 +295,22 @@ def _fork() -> int:
 
     The parent's handlers raise (the CLI's, :mod:`.interrupt`; Python's own for SIGINT): in the
     child, before its first lines (inside a ``try`` that ends in ``os._exit``) set its own, that
-    would run this process's stack above the fork. The parent gets its mask back at once (a signal
-    held meanwhile is then handled).
+    would run this process's stack above the fork. The parent gets its mask back whatever happens,
+    also when a handler raises between the calls (``pthread_sigmask`` itself runs the handlers of
+    signals already pending): a signal held meanwhile is then handled.
     """
     import signal
 
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, ())  # the mask now; a handler raising here changed nothing
+    pid = -1
     try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM, signal.SIGINT})
         pid = os.fork()
-    except BaseException:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
-        raise
-    if pid == 0:
-        _HELD[0] = held
-    else:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    finally:
+        if pid == 0:
+            _HELD[0] = before
+        else:
+            signal.pthread_sigmask(signal.SIG_SETMASK, before)
     return pid
 
 
@@ -414,7 +415,7 @@ def die_with(parent: int, sig: int | None = None) -> None:
 
     try:
         _c_library().prctl(1, int(signal.SIGKILL if sig is None else sig), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
+    except Exception:  # noqa: BLE001 - no prctl (not Linux; ctypes cannot load the C library): nothing to ask
         return
     if os.getppid() != parent:  # the parent died before the request: leave now
         os._exit(1)

@@ -30,7 +30,7 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Terminated", "handlers", "stop_unwinds", "check", "handled", "requested", "ours"]
+__all__ = ["Terminated", "handlers", "stop_unwinds", "check", "handled", "requested", "requested_term", "ours"]
 
 _REQUESTED: list[int | None] = [None]  # the signal that asked the command to stop
 
@@ -38,8 +38,8 @@ _REQUESTED: list[int | None] = [None]  # the signal that asked the command to st
 class Terminated(SystemExit):
     """SIGTERM, turned into an exception so that the command unwinds; exit status 143 (128 + 15)."""
 
-    def __init__(self) -> None:
-        super().__init__(128 + int(signal.SIGTERM))
+    def __init__(self, code: int = 128 + int(signal.SIGTERM)) -> None:
+        super().__init__(code)  # the code as an argument: a child's exception unpickles in its parent
 
 
 def _raise(signum: int) -> None:
@@ -92,6 +92,11 @@ def stop_unwinds() -> None:
 def requested() -> bool:
     """Whether SIGINT or SIGTERM arrived since :func:`handlers` began."""
     return _REQUESTED[0] is not None
+
+
+def requested_term() -> bool:
+    """Whether the signal that arrived since :func:`handlers` began is SIGTERM."""
+    return _REQUESTED[0] == signal.SIGTERM
 
 
 def handled() -> None:

@@ -58,6 +58,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..core import interrupt
+
 __all__ = [
     "SolverName",
     "DEFAULT_SOLVER",
@@ -193,6 +195,11 @@ class _SolverBuffer:
         self.busy = True
         try:
             self.evaluate()  # raises RuntimeError as a keyword call does (e.g. lbx > ubx)
+        except SystemError:
+            # a Ctrl-C or SIGTERM whose handler raised inside the solver's signal check comes back
+            # as "returned a result with an exception set": the signal's own exception instead
+            interrupt.check()
+            raise
         finally:
             self.busy = False
         if self.buffer.ret() != 0:  # an evaluation error the buffer reports by its flag alone
