@@ -84,18 +84,24 @@ def test_a_sigterm_unwinds_the_block_and_exits_143(installed, tmp_path):
     assert info.value.code == 143 and marker.exists()
 
 
-@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
-def test_a_command_that_ran_past_a_swallowed_signal_still_stops(monkeypatch, sig, code, word):
-    """The command returns 0 after a library swallowed the signal: the CLI still stops (130 / 143), one line."""
-    monkeypatch.setattr(actuator, "run", lambda args: _swallowed(sig) or 0)
+def _cli_with(monkeypatch, run) -> tuple[int, str]:
+    """``srl-plan actuator --json`` with ``run`` as the command: (exit code, stderr stripped)."""
+    monkeypatch.setattr(actuator, "run", run)
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):
             rc = cli.main(["actuator", "--json"])
     finally:
         interrupt.handled()
+    return rc, err.getvalue().strip()
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_command_that_ran_past_a_swallowed_signal_still_stops(monkeypatch, sig, code, word):
+    """The command returns 0 after a library swallowed the signal: the CLI still stops (130 / 143), one line."""
+    rc, err = _cli_with(monkeypatch, lambda args: _swallowed(sig) or 0)
     assert rc == code
-    assert err.getvalue().strip() == f"srl-plan actuator: {word}"
+    assert err == f"srl-plan actuator: {word}"
     assert not interrupt.ours(signal.getsignal(signal.SIGTERM))  # the CLI put the old handlers back
 
 
@@ -234,14 +240,8 @@ def test_a_signal_turned_into_another_error_by_a_library_still_stops(monkeypatch
         _swallowed(signal.SIGTERM)
         raise RuntimeError("a library's own error after it caught the signal")
 
-    monkeypatch.setattr(actuator, "run", run)
-    err = io.StringIO()
-    try:
-        with contextlib.redirect_stderr(err):
-            rc = cli.main(["actuator", "--json"])
-    finally:
-        interrupt.handled()
-    assert rc == 143 and err.getvalue().strip() == "srl-plan actuator: terminated"
+    rc, err = _cli_with(monkeypatch, run)
+    assert rc == 143 and err == "srl-plan actuator: terminated"
 
 
 def test_terminated_crosses_a_pipe():
