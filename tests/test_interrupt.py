@@ -245,7 +245,12 @@ def test_a_signal_turned_into_another_error_by_a_library_still_stops(monkeypatch
 
 
 def test_terminated_crosses_a_pipe():
+    """A child's Terminated comes back whole: pickled, or made without ``__init__`` (tblib's pickling, Dask's)."""
     import pickle
 
     back = pickle.loads(pickle.dumps(interrupt.Terminated()))
     assert isinstance(back, SystemExit) and back.code == 143, (type(back), back.args)
+    assert interrupt.Terminated.__new__(interrupt.Terminated).code == 143
+    tblib = pytest.importorskip("tblib.pickling_support")
+    tblib.install(interrupt.Terminated())
+    assert pickle.loads(pickle.dumps(interrupt.Terminated())).code == 143

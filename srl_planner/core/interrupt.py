@@ -38,8 +38,13 @@ _REQUESTED: list[int | None] = [None]  # the signal that asked the command to st
 class Terminated(SystemExit):
     """SIGTERM, turned into an exception so that the command unwinds; exit status 143 (128 + 15)."""
 
-    def __init__(self, code: int = 128 + int(signal.SIGTERM)) -> None:
-        super().__init__(code)  # the code as an argument: a child's exception unpickles in its parent
+    def __init__(self, *args) -> None:  # any arguments: however it is unpickled (tblib skips __init__)
+        super().__init__(self.code)
+
+    @property
+    def code(self) -> int:
+        """The exit status, 143, also for an instance made without ``__init__``."""
+        return 128 + int(signal.SIGTERM)
 
 
 def _raise(signum: int) -> None:
