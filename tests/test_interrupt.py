@@ -196,10 +196,10 @@ def test_sigterm_while_compiling_leaves_no_compiler_and_no_build_folder(tmp_path
 @pytest.mark.skipif(not forked._can_fork(), reason="needs Linux")
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_stopped_sweep_stops_its_workers_at_once(tmp_path, sig, code):
-    """``explore --workers 2`` (a cold sweep of the task library, about 40 s) stopped 1 s in: done within seconds."""
+    """``explore --workers 2`` (a cold sweep of the task library, about 40 s) stopped 0.5 s in: done within seconds."""
     tag = f"stopped-sweep-{sig}-{os.getpid()}"
     argv = ["explore", "--workers", "2", "--json"]
-    rc, err, took = _stopped_run(argv, tmp_path / "cache", "designs x", 1.0, sig, tag)
+    rc, err, took = _stopped_run(argv, tmp_path / "cache", "designs x", 0.5, sig, tag)
     assert rc == code, err
     assert took < 8.0
     time.sleep(0.5)
