@@ -20,8 +20,10 @@ it, so a swallowed signal stops the command at the next of them (exit 130 or 143
 that stops on Ctrl-C by design (``srl-plan view`` serving until then) calls :func:`handled`.
 Without :func:`handlers` (a library user's own process) nothing changes: :func:`check` never
 raises. A child forked by :mod:`srl_planner.core.forked` never runs these handlers
-(:func:`ours` tells them apart; SIGTERM is held back across the fork until the child has its
-own); the sweep's pool workers use :func:`stop_unwinds`.
+(:func:`ours` tells them apart; SIGTERM and SIGINT are held back across the fork until the
+child has its own); the sweep's pool workers use :func:`stop_unwinds`. A signal that lands inside
+a CasADi solve comes back as a ``SystemError`` (the planner's solver call raises the signal's
+exception instead), and the CLI reports any error that follows a signal as that signal.
 """
 
 from __future__ import annotations
