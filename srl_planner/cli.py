@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 
 from .core import interrupt
@@ -102,18 +103,19 @@ def _run(args: argparse.Namespace, prefix: str) -> int:
         print(f"{prefix}: error: input too large or nested too deeply ({type(exc).__name__})", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        return _stopped(prefix, 130)
+        return _stopped(prefix, signal.SIGINT)
     except interrupt.Terminated:  # SIGTERM: unwound (compilers, children and temporary folders stopped)
-        return _stopped(prefix, 143)
+        return _stopped(prefix, signal.SIGTERM)
     except Exception:
         if interrupt.requested():  # a library turned the signal's exception into another one
-            return _stopped(prefix, 143 if interrupt.requested_term() else 130)
+            return _stopped(prefix, interrupt.requested())
         raise
 
 
-def _stopped(prefix: str, code: int) -> int:
-    print(f"{prefix}: {'terminated' if code == 143 else 'interrupted'}", file=sys.stderr)
-    return code
+def _stopped(prefix: str, signum: int) -> int:
+    """One line for a command stopped by ``signum``; its exit code, 128 + the signal (130, 143)."""
+    print(f"{prefix}: {'terminated' if signum == signal.SIGTERM else 'interrupted'}", file=sys.stderr)
+    return 128 + int(signum)
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ import contextlib
 import math
 import os
 import pickle
+import signal
 import sys
 import typing
 import weakref
@@ -158,8 +159,6 @@ def _on_stop(signum, frame) -> None:
     The child leaves within :data:`STOP_WAIT_S` whatever it runs (SIGALRM's default action), also
     when no parent is left to kill it.
     """
-    import signal
-
     if not _UNWIND[0]:
         os._exit(1)
     _UNWIND[0] = False  # a second signal while unwinding: leave at once
@@ -279,8 +278,6 @@ class Standby:
 
 def _default_stop() -> None:
     """SIGTERM's default action again in a child: a standby child's handler or the CLI's is not its own."""
-    import signal
-
     handler = signal.getsignal(signal.SIGTERM)
     if handler is _on_stop or ours(handler):
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -299,8 +296,6 @@ def _fork() -> int:
     also when a handler raises between the calls (``pthread_sigmask`` itself runs the handlers of
     signals already pending): a signal held meanwhile is then handled.
     """
-    import signal
-
     before = signal.pthread_sigmask(signal.SIG_BLOCK, ())  # the mask now; a handler raising here changed nothing
     pid = -1
     try:
@@ -316,8 +311,6 @@ def _fork() -> int:
 
 def _release_stop() -> None:
     """In a child of :func:`_fork`, inside its ``try``, its SIGTERM handler set: the mask of before the fork again."""
-    import signal
-
     if _HELD[0] is not None:
         held, _HELD[0] = _HELD[0], None
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
@@ -328,8 +321,6 @@ def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, re
 
     Never returns: the parent's stack above the fork is not this process's to run.
     """
-    import signal
-
     try:
         signal.signal(signal.SIGTERM, _on_stop)
         _release_stop()
@@ -369,7 +360,6 @@ def _standby_child(prepare: Callable[[], object], fn: Callable, item_fd: int, re
 
 def _stop_gently(pid: int, fds: tuple[int, ...]) -> None:
     """Close ``fds``, tell the standby child ``pid`` to stop (SIGTERM), reap it; kill it after :data:`STOP_WAIT_S`."""
-    import signal
     import time
 
     for fd in fds:
@@ -411,8 +401,6 @@ def standby(prepare: Callable[[], object], fn: Callable) -> Standby | None:
 
 def die_with(parent: int, sig: int | None = None) -> None:
     """Have the kernel send this child ``sig`` (SIGKILL) when its parent dies (Linux ``PR_SET_PDEATHSIG``)."""
-    import signal
-
     try:
         _c_library().prctl(1, int(signal.SIGKILL if sig is None else sig), 0, 0, 0)  # 1: PR_SET_PDEATHSIG
     except Exception:  # noqa: BLE001 - no prctl (not Linux; ctypes cannot load the C library): nothing to ask
@@ -471,8 +459,6 @@ def _collect(fn: Callable, item, pid: int, fd: int, stop: Callable[[], None] | N
 
 
 def _stop(pid: int, fd: int | None) -> None:
-    import signal
-
     try:
         os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)

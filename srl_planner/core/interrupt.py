@@ -32,7 +32,7 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Terminated", "handlers", "stop_unwinds", "check", "handled", "requested", "requested_term", "ours"]
+__all__ = ["Terminated", "handlers", "stop_unwinds", "check", "handled", "requested", "ours"]
 
 _REQUESTED: list[int | None] = [None]  # the signal that asked the command to stop
 
@@ -96,14 +96,9 @@ def stop_unwinds() -> None:
     signal.signal(signal.SIGTERM, _on_signal)
 
 
-def requested() -> bool:
-    """Whether SIGINT or SIGTERM arrived since :func:`handlers` began."""
-    return _REQUESTED[0] is not None
-
-
-def requested_term() -> bool:
-    """Whether the signal that arrived since :func:`handlers` began is SIGTERM."""
-    return _REQUESTED[0] == signal.SIGTERM
+def requested() -> int | None:
+    """The signal (SIGINT or SIGTERM) that arrived since :func:`handlers` began, or ``None``."""
+    return _REQUESTED[0]
 
 
 def handled() -> None:
