@@ -220,7 +220,11 @@ class CoupledArm:
         return E
 
     def _step_matrices(self, q: np.ndarray, in_contact: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``([Phi, G], [T; A_v])`` at the grid point nearest ``q`` (pitch ``relinearise_rad``, cached)."""
+        """``([Phi, G], [T; A_v; P])`` at the grid point nearest ``q`` (pitch ``relinearise_rad``, cached).
+
+        The second matrix gives, from one state, the line torques, the linear part of the joint
+        accelerations and the line pressures (:meth:`outputs`).
+        """
         step = self.options.relinearise_rad
         q0, q1 = q[0:2].tolist()
         key = (math.floor(q0 / step + 0.5), math.floor(q1 / step + 0.5), in_contact)
@@ -234,7 +238,7 @@ class CoupledArm:
             aug[:n, :n], aug[:n, n : n + 6] = A, self.input_matrix()
             aug[n + 4 : n + 6, n + 6 : n + 8] = np.eye(2)
             X = linalg.expm(aug * self.h_s)
-            cached = (np.ascontiguousarray(X[:n, :]), np.vstack([self.T, A[2:4]]))
+            cached = (np.ascontiguousarray(X[:n, :]), np.vstack([self.T, A[2:4], self.P]))
             self._steps[key] = cached
         return cached
 
@@ -265,6 +269,17 @@ class CoupledArm:
         return self.P @ z
 
     # -- one step ------------------------------------------------------------------
+    def outputs(self, z: np.ndarray, forces: tuple) -> tuple[np.ndarray, list[float]]:
+        """The step matrix of ``z`` and ``[tau_1, tau_2, l_1, l_2, p_1 .. p_4]`` at ``z`` (floats).
+
+        ``forces``: the :meth:`contact_forces` of ``z`` (their penetration picks the contact mode).
+        Line torques [N·m], the linear part of the joint accelerations [rad/s²] and the line
+        pressures [Pa] (``P z``; zero for ideal lines) in one product: :func:`~.run.simulate` reads
+        the pressures for the measurement and hands the rest to :meth:`advance`.
+        """
+        step, rows = self._step_matrices(z, forces[2] > 0.0)
+        return step, (rows @ z).tolist()
+
     def contact_forces(self, z: np.ndarray, env: np.ndarray, anchor_m: float) -> tuple:
         """Wall forces at state ``z`` and environment row ``env`` (see :data:`ENV_COLUMNS`).
 
@@ -334,12 +349,12 @@ class CoupledArm:
             return r0 / m00, 0.0
         return 0.0, r1 / m11
 
-    def advance(self, z: np.ndarray, command_N: np.ndarray, env_rows: np.ndarray, anchor_m: float, first: tuple):
+    def advance(self, z: np.ndarray, command_N, env_rows, anchor_m: float, first: tuple, outputs: tuple | None = None):
         """Integrate one controller tick with the clutch commands ``command_N`` (4,) [N] held.
 
         ``env_rows`` (substeps, 9) the environment at each sub-step start; ``first`` the
-        :meth:`contact_forces` of ``z`` (already computed for the measurement).
-        Returns ``(z_next, anchor_m)``.
+        :meth:`contact_forces` of ``z`` (already computed for the measurement), ``outputs`` its
+        :meth:`outputs` if already computed. Returns ``(z_next, anchor_m)``.
         """
         n = self.n
         w = self._w
@@ -350,9 +365,10 @@ class CoupledArm:
             env = env_rows[m]
             if m > 0:
                 forces = self.contact_forces(z, env, anchor_m)
+                outputs = None
             f_n, f_t, delta, J, anchor_m, df_n, df_t = forces
-            step, TAv = self._step_matrices(z, delta > 0.0)
-            t0, t1, l0, l1 = (TAv @ z).tolist()  # line torques and the linear part of the accelerations
+            step, y = self.outputs(z, forces) if outputs is None else outputs
+            t0, t1, l0, l1 = y[0:4]  # line torques and the linear part of the accelerations
             if ideal:
                 t0, t1 = (self.B @ command_N).tolist()
             a0, a1 = self.acceleration(z, (t0, t1), env, f_n, f_t, J)

@@ -147,24 +147,24 @@ def simulate(
     offset, velocity, acceleration = mount
     for a in mount:
         a.setflags(write=False)
-    Pm = plant.P
     command = np.array(start)
     diverged = False
     last = n
     for k in range(n):
         rows = env_list[k]
         forces = plant.contact_forces(z, rows[0], anchor)
+        outputs = plant.outputs(z, forces)  # its pressures here, its torques for the step
         f_n = forces[0]
         Z[k], F[k] = z, f_n
-        P[k] = plant.pressure_Pa(z, command) if plant.ideal else Pm @ z
+        P[k] = plant.pressure_Pa(z, command) if plant.ideal else outputs[1][4:8]
         m = Measurement(t[k], Z[k, 0:2], Z[k, 2:4], f_n, P[k], offset[k], velocity[k], acceleration[k])
         tau = controller.joint_torque_demand(m)
         TAU[k] = tau
         alloc = fast.allocate(float(tau[0]), float(tau[1]))
         ALLOC[k] = alloc
-        CMD[k] = alloc if line_loop is None else line_loop(m, alloc)
-        command = CMD[k]
-        z, anchor = plant.advance(z, command, rows, anchor, forces)
+        command = alloc if line_loop is None else line_loop(m, alloc)
+        CMD[k] = command
+        z, anchor = plant.advance(z, command, rows, anchor, forces, outputs)
         if not abs(f_n) < DIVERGED_N or (k % 64 == 0 and not np.all(np.isfinite(z))):
             diverged, last = True, k + 1
             break
