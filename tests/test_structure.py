@@ -116,3 +116,13 @@ def test_loading_a_task_imports_neither_pinocchio_nor_scipy():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
+
+
+def test_the_viewer_server_imports_no_model_and_the_viz_names_load_on_use():
+    code = (
+        "import sys, srl_planner.viz as v; import srl_planner.viz.server;"
+        " print('pinocchio' in sys.modules, 'srl_planner.viz.scene' in sys.modules);"
+        " v.export_html; v.set_pose; print('pinocchio' in sys.modules, sorted(v._HOME) == sorted(v.__all__))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False", "True", "True"]
