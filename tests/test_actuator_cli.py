@@ -127,3 +127,15 @@ def test_non_positive_mass_is_exit_2(tmp_path, capsys):
     line.write_text("[line]\nm2_kg = 0.0\n")
     assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o")]) == 2
     assert "line.m2_kg" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
+def test_a_line_file_that_is_not_a_regular_file_is_refused_at_once(tmp_path, capsys, kind):
+    import os
+
+    path = {"fifo": tmp_path / "line.toml", "device": "/dev/zero", "folder": tmp_path}[kind]
+    if kind == "fifo":
+        os.mkfifo(path)  # reading it would wait for a writer forever
+    assert main(["actuator", "--line", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}: is " in err and "line file" in err

@@ -144,3 +144,26 @@ def test_a_tied_worst_margin_keeps_the_earlier_task_and_the_least_value():
     violated.note("joint_torque", -10.0, "first: elbow")
     violated.note("joint_torque", -10.0 - 2.64e-6, "second: elbow")  # a re-solve's spread at this peak
     assert violated.where == {"joint_torque": "first: elbow"}
+
+
+def test_workers_beyond_four_per_cpu_are_refused_with_the_range(paths, capsys):
+    from srl_planner.cli import main
+    from srl_planner.core.forked import cpu_count
+
+    most = 4 * cpu_count()
+    for workers in (0, most + 1, 100000):
+        code = main(["explore", str(paths[0]), "--evaluator", "statics", "--workers", str(workers), "--no-progress"])
+        err = capsys.readouterr().err.strip()
+        assert code == 2
+        assert err == f"srl-plan explore: error: --workers {workers}: must be between 1 and {most} (4 per CPU)"
+
+
+def test_a_pool_never_outnumbers_the_designs(paths, in_process, monkeypatch):
+    import multiprocessing
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("one design needs no pool")
+
+    monkeypatch.setattr(multiprocessing, "get_context", no_pool)
+    rows = run_sweep(DESIGNS[:1], paths, evaluator=Evaluator.STATICS, workers=8, progress=False)
+    assert [(r.feasible, r.worst_margin) for r in rows] == [(r.feasible, r.worst_margin) for r in in_process[:1]]

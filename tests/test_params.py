@@ -69,6 +69,9 @@ def test_missing_key_and_bad_toml(tmp_path):
         load_params(path)
     bad = tmp_path / "bad.toml"
     bad.write_bytes(b"\xff\xfe[arm")
+    with pytest.raises(ParameterError, match="is UTF-16 text .* save the parameter file as UTF-8"):
+        load_params(bad)
+    bad.write_bytes(b"[arm\n")
     with pytest.raises(ParameterError, match="not valid TOML"):
         load_params(bad)
     with pytest.raises(ParameterError, match="file not found"):
@@ -83,3 +86,15 @@ def test_overrides_are_validated():
         p.with_overrides({"arm.link1_length_m": -0.1})
     with pytest.raises(ParameterError, match="unknown parameter"):
         p.with_overrides({"arm.wingspan_m": 1.0})
+
+
+def test_a_parameter_file_that_is_a_fifo_is_refused_not_read(tmp_path):
+    import os
+
+    from srl_planner.core.params import load_params
+
+    fifo = tmp_path / "params.toml"
+    os.mkfifo(fifo)  # no writer: reading it would wait forever
+    with pytest.raises(ParameterError, match="is a FIFO") as info:
+        load_params(fifo)
+    assert info.value.file == str(fifo)

@@ -94,6 +94,14 @@ def test_a_moved_peak_is_reported_with_task_and_number(rows):
     assert problems[0].startswith("panel_hold_drilling: joint_torque_Nm.elbow = ")
 
 
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf"), None, "12.0", True])
+def test_a_golden_value_that_is_not_a_finite_number_matches_nothing(rows, bad):
+    row = rows["panel_hold_drilling"]
+    golden = {row.task: {**GOLDEN[row.task], "clutch_torque_Nm": [bad, *GOLDEN[row.task]["clutch_torque_Nm"][1:]]}}
+    problems = compare_with_golden([row], golden)
+    assert problems == [f"{row.task}: clutch_torque_Nm[0] = {row.peaks['clutch_torque_Nm'][0]:.6g}, golden {bad!r}"]
+
+
 # -- an independent oracle: the 2-link planar arm written out by hand -----------------------------
 def _hand_model(params):
     """Link lengths, masses, centres of mass (mid-link) and inertias (thin rod m L²/12) from the parameters."""

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
 from ..core.errors import ParameterError
+from ..core.inputs import load_toml_file
 from ..core.params import LineParams, SrlParams
 from .line_model import LoadImpedance
 
@@ -38,13 +38,7 @@ def load_line_file(path: str | Path, base: SrlParams | None = None) -> tuple[Lin
     base = SrlParams.default() if base is None else base
     path = Path(path)
     file = str(path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError("file not found", file=file) from None
-    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"not a readable TOML file ({exc})", file=file) from None
+    data = load_toml_file(path, what="line file", error_cls=ParameterError)  # a regular file of at most 1 MiB
     unknown = sorted(set(data) - {"line", "test_load"})
     if unknown:
         raise ParameterError("unknown section; allowed: line, test_load", file=file, key=unknown[0])

@@ -68,10 +68,8 @@ def load_params_arg(path: str):
         ParameterError: naming the file (a folder, a FIFO, too large, not UTF-8, not TOML,
             nested too deeply, or a value the parameter schema refuses).
     """
-    from ..core.inputs import load_toml_file
     from ..core.params import load_params
 
-    load_toml_file(path, what="parameter file", error_cls=ParameterError)  # refuses what load_params cannot read
     try:
         return load_params(path)
     except ParameterError as exc:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from dataclasses import dataclass
 
@@ -167,7 +168,8 @@ def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
     """Messages for every feasible task whose peaks moved from the stored golden values.
 
     A value matches when ``|new - old| <= GOLDEN_ABS_TOL[key] + GOLDEN_REL_TOL * |old|``: the
-    solver converges to 1e-8, so a move beyond 0.1 % is a change of the model, not noise.
+    solver converges to 1e-8, so a move beyond 0.1 % is a change of the model, not noise. A golden
+    value that is not a finite number (missing, ``NaN``, ``Infinity``, text) matches nothing.
     """
     problems: list[str] = []
     for r in rows:
@@ -188,8 +190,9 @@ def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
                     continue
                 pairs = [(f"{key}[{i}]", n, o) for i, (n, o) in enumerate(zip(new_values, old_values, strict=True))]
             for name, n, o in pairs:
-                if o is None or abs(n - o) > abs_tol + GOLDEN_REL_TOL * abs(o):
-                    problems.append(f"{r.task}: {name} = {n:.6g}, golden {o if o is None else f'{o:.6g}'}")
+                finite = isinstance(o, int | float) and not isinstance(o, bool) and math.isfinite(o)
+                if not (finite and abs(n - o) <= abs_tol + GOLDEN_REL_TOL * abs(o)):  # NaN never matches
+                    problems.append(f"{r.task}: {name} = {n:.6g}, golden {f'{o:.6g}' if finite else repr(o)}")
     return problems
 
 

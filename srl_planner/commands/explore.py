@@ -14,7 +14,10 @@ import sys
 from pathlib import Path
 
 from ..core.errors import InputError
+from ..core.forked import cpu_count
 from ._options import add_quiet
+
+MAX_WORKERS_PER_CPU = 4  # --workers beyond it only adds processes (each a Python with CasADi) to the same CPUs
 
 __all__ = ["add_arguments", "run", "parse_vary"]
 
@@ -44,7 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (needs: pip install 'srl-planner[dask]')",
     )
-    parser.add_argument("--workers", type=int, default=None, help="local process-pool size (default: CPU count)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local process-pool size (default: CPU count; at most 4 per CPU, never more than the designs)",
+    )
     parser.add_argument("--out", metavar="DIR", help="write explore.json and coverage.png there")
     parser.add_argument("--json", action="store_true", help="print the rows as one JSON object")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr (as --quiet)")
@@ -95,8 +103,10 @@ def run(args: argparse.Namespace) -> int:
     paths = task_files(given)
     if not paths:
         raise InputError(f"no task files (*.toml) in {', '.join(map(str, given))}")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers {args.workers}: must be >= 1")
+    if args.workers is not None:
+        most = MAX_WORKERS_PER_CPU * cpu_count()
+        if not 1 <= args.workers <= most:
+            raise InputError(f"--workers {args.workers}: must be between 1 and {most} ({MAX_WORKERS_PER_CPU} per CPU)")
     if args.scheduler:
         _require_dask()
     designs = default_sweep() if not args.vary else [{}] + grid_sweep(parse_vary(args.vary))

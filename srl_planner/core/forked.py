@@ -38,7 +38,7 @@ from collections.abc import Callable, Iterable
 from .errors import InputError
 from .interrupt import ours
 
-__all__ = ["WORKERS_ENV", "available_workers", "fork_map", "Standby", "standby", "die_with"]
+__all__ = ["WORKERS_ENV", "available_workers", "cpu_count", "fork_map", "Standby", "standby", "die_with"]
 
 WORKERS_ENV = "SRL_WORKERS"  # processes a command may use at once (default: the CPUs available)
 
@@ -58,6 +58,11 @@ def available_workers() -> int:
         if value < 1:
             raise InputError(f"${WORKERS_ENV} = {text!r} must be an integer >= 1 (processes at once)")
         return value
+    return cpu_count()
+
+
+def cpu_count() -> int:
+    """The CPUs this process may use (its affinity mask where there is one)."""
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
 from .errors import ParameterError
+from .inputs import load_toml_file
 from .resources import robots_dir
 
 __all__ = [
@@ -342,13 +342,8 @@ def _all_keys() -> list[str]:
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError("file not found", file=str(path)) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"not valid TOML ({exc})", file=str(path)) from None
+    """The parameter file's TOML: a regular file of at most 1 MiB only (no FIFO, device or folder)."""
+    return load_toml_file(path, what="parameter file", error_cls=ParameterError)
 
 
 def load_params(path: str | Path) -> SrlParams:

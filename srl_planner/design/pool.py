@@ -79,7 +79,8 @@ def run_sweep(
         scheduler: address of a running Dask scheduler (``"tcp://host:8786"``); the work
             goes to its workers.
         client: a ``distributed.Client`` to use instead of ``scheduler``.
-        workers: local process-pool size (default: the number of CPUs); 1 runs in-process.
+        workers: local process-pool size (default: the number of CPUs), never more than the
+            designs; a pool of one runs in-process.
         progress: draw the progress bar.
         stream: where the progress bar goes (default: stderr).
 
@@ -111,7 +112,10 @@ def run_sweep(
             if own:
                 client.close()
         return rows  # type: ignore[return-value]
-    if workers == 1:
+    from ..core.forked import cpu_count
+
+    workers = min(cpu_count() if workers is None else workers, len(designs))
+    if workers <= 1:
         for i, d in enumerate(designs):
             rows[i] = evaluate_design(d, paths, evaluator)
             bar.step()
