@@ -139,3 +139,32 @@ def test_a_line_file_that_is_not_a_regular_file_is_refused_at_once(tmp_path, cap
     assert main(["actuator", "--line", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{path}: is " in err and "line file" in err
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        ("[test_load]\nm3_kg = 1.87\nk3_N_m = 0.0\nb3_Ns_m = 20.0\n", "no static force per command"),  # a damper alone
+        ("[line]\nk1_N_m = 1.0\n", "line.k1_N_m: value 1 is outside the allowed range [100, 1e+09]"),
+        ("[line]\nb1_Ns_m = 1e5\nk1_N_m = 100.0\n", "its line and load give no model to report on"),
+    ],
+)
+def test_a_line_without_a_bandwidth_is_one_line_naming_the_file(tmp_path, capsys, text, words):
+    line = tmp_path / "line.toml"
+    line.write_text(text)
+    assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"srl-plan actuator: error: {line}: ") and words in err
+
+
+def test_a_bad_out_folder_fails_before_the_work(tmp_path, capsys, monkeypatch):
+    import srl_planner.commands.actuator as actuator
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the report was computed before --out was checked")
+
+    monkeypatch.setattr(actuator, "actuator_report", no_work)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert main(["actuator", "--out", str(blocker / "plots")]) == 2
+    assert "cannot create the directory" in capsys.readouterr().err

@@ -44,8 +44,11 @@ def write_variant(tmp_path, old, new):
 @pytest.mark.parametrize(
     ("old", "new", "match"),
     [
-        ("link1_mass_kg = { value = 1.1", "link1_mass_kg = { value = -1.1", r"arm\.link1_mass_kg.*-1\.1.*\(0, inf\]"),
-        ("k2_N_m = { value = 2.76e5", "k2_N_m = { value = 0.0", r"line\.k2_N_m.*0.*\(0, inf\]"),
+        ("link1_mass_kg = { value = 1.1", "link1_mass_kg = { value = -1.1", r"link1_mass_kg.*-1\.1.*\[0\.01, 50\]"),
+        ("k2_N_m = { value = 2.76e5", "k2_N_m = { value = 0.0", r"line\.k2_N_m.*0.*\[100, 1e\+09\]"),
+        ("slave_area_m2 = { value = 671e-6", "slave_area_m2 = { value = 1e-300", r"slave_area_m2.*\[1e-06, 0\.01\]"),
+        ("controller_rate_Hz = { value = 1500.0", "controller_rate_Hz = { value = 1e6", r"rate_Hz.*\[10, 20000\]"),
+        ("k1_N_m = { value = 2.76e5", "k1_N_m = { value = 1.0", r"line\.k1_N_m.*\[100, 1e\+09\]"),
         ("link1_length_m = { value = 0.45", "link1_length_m = { value = nan", r"arm\.link1_length_m.*not finite"),
         ("m1_kg = { value = 1.0", 'm1_kg = { value = "heavy"', r"line\.m1_kg.*expected a number"),
         ("min_pressure_Pa = { value = 50e3", "min_pressure_Pa = { value = 5e6", r"min_pressure_Pa.*pressure_rating"),

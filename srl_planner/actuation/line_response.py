@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
+from ..core.errors import InputError
 from ..core.params import LineParams
 from .line_load import LoadImpedance, check_number
 from .line_model import LineModel, Signal
@@ -51,17 +52,40 @@ class Bandwidth:
 _PLUS_3DB = 10 ** (3.0 / 20.0)
 
 
+def grid_start_Hz(relative, what: str, start_Hz: float = 1e-2) -> float:
+    """Where a -3 dB search grid starts: ``start_Hz`` [Hz], lowered by decades while ``relative`` is below -3 dB there.
+
+    ``relative(f)``: the magnitude relative to the static gain at ``f`` [Hz]. A very soft or very
+    damped line passes -3 dB below the usual 0.01 Hz start.
+
+    Raises:
+        InputError: ``what`` is below -3 dB from 1e-9 Hz up (no bandwidth to find).
+    """
+    f = start_Hz
+    while not relative(f) >= 10 ** (-3.0 / 20.0):
+        if f <= 1e-9:
+            raise InputError(f"{what}: below -3 dB of its static value from 1e-9 Hz up: no bandwidth")
+        f /= 10.0
+    return f
+
+
 def force_bandwidth(
     model: LineModel, signal: Signal = Signal.LOAD_CELL_FORCE, max_frequency_Hz: float = 1000.0
 ) -> Bandwidth:
     """Bandwidth (definition in :class:`Bandwidth`) of ``signal`` from the clutch command."""
-    f = np.logspace(-2.0, math.log10(max_frequency_Hz), 1000)  # crossings refined below
     H0 = model.dc_gain(signal)
-    mag = np.abs(model.frequency_response(f, signal)) / abs(H0)
+    if not (math.isfinite(H0) and abs(H0) > 0.0):
+        raise InputError(
+            f"{signal.value}: no static force per command (gain {H0:g} at 0 Hz), so no bandwidth relative to it;"
+            " a load needs a stiffness k3_N_m > 0 to hold a static force"
+        )
 
     def rel(x: float) -> float:
         return float(np.abs(model.frequency_response(np.array([x]), signal)[0]) / abs(H0))
 
+    lowest = grid_start_Hz(rel, what=signal.value)
+    f = np.logspace(math.log10(lowest), math.log10(max_frequency_Hz), 1000)  # crossings refined below
+    mag = np.abs(model.frequency_response(f, signal)) / abs(H0)
     below = np.nonzero(mag < 10 ** (-3.0 / 20.0))[0]
     if below.size:
         i = int(below[0])

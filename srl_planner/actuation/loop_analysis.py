@@ -18,6 +18,7 @@ from scipy import optimize
 from ..core.errors import InputError
 from .force_control import Controller, PIGains, closed_loop, measured_signal, pi_system
 from .line_model import Input, LineModel, Signal, siso
+from .line_response import grid_start_Hz
 
 __all__ = [
     "LoopMargins",
@@ -157,7 +158,8 @@ def closed_loop_bandwidth(model: LineModel, controller: Controller, gains: PIGai
     def relative(f_Hz):
         return np.abs(system(np.exp(2j * np.pi * np.asarray(f_Hz) * dt))) / abs(system(1.0))
 
-    f = np.logspace(-2.0, math.log10(0.4995 / dt), 800)  # the crossing is refined below
+    lowest = grid_start_Hz(lambda x: float(relative(x)), what=f"the {controller.value} loop's load-cell force")
+    f = np.logspace(math.log10(lowest), math.log10(0.4995 / dt), 800)  # the crossing is refined below
     below = np.nonzero(relative(f) < 10 ** (-3.0 / 20.0))[0]
     if below.size == 0:
         return math.inf

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,7 +39,7 @@ from ..actuation.loop_analysis import (
     tight_loop_mode,
 )
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tuned_pi_at
-from ..core.errors import InputError
+from ..core.errors import InputError, ParameterError, SrlError
 from ..core.params import SrlParams
 from ..report.plan_document import round_times
 from ..wearer.bench_gains import bench_gains
@@ -100,8 +101,28 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], Actua
     relative to its static gain, capped at a resonance peak more than 3 dB high met first
     (:class:`~srl_planner.actuation.line_response.Bandwidth`). The compliant load's load cell reads
     the force into the load's spring and damper; the force through k2 is reported apart.
+
+    Raises:
+        ParameterError: the line file is unreadable or refused, or its line and load give a model
+            with no bandwidth or no stable loop to report (naming the file and why).
     """
     models = _models(line_file)
+    if line_file is None:
+        return _report(models)
+    try:
+        with warnings.catch_warnings():  # a NaN or an overflow on the way is this file's model failing, not noise
+            warnings.simplefilter("error", RuntimeWarning)
+            return _report(models)
+    except ParameterError as exc:
+        if exc.file is not None:
+            raise
+        raise ParameterError(str(exc), file=str(line_file)) from None
+    except (SrlError, ArithmeticError, ValueError, RuntimeWarning) as exc:  # LinAlgError is a ValueError
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ParameterError(f"its line and load give no model to report on ({why})", file=str(line_file)) from None
+
+
+def _report(models: _Models) -> tuple[dict[str, Any], ActuatorResults]:
     cases = (("blocked", models.blocked), ("compliant", models.compliant))
     bw = {name: force_bandwidth(m) for name, m in cases}
     bw_master = {name: force_bandwidth(m, Signal.MASTER_FORCE) for name, m in cases}
@@ -348,12 +369,12 @@ def run(args: argparse.Namespace) -> int:
     """Compute the report, write the plots, print the table or the JSON object; exit code 0."""
     from ..report import actuation_plots
 
-    report, results = actuator_report(args.line)
     out = Path(args.out)
-    try:
+    try:  # before the work: a bad folder fails at once
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"--out {str(out)!r}: cannot create the directory ({exc.strerror})") from None
+    report, results = actuator_report(args.line)
     models = results.models
     plots = [
         actuation_plots.plot_line_bode(models.blocked, models.compliant, out / "actuator_bode.png"),

@@ -5,7 +5,11 @@ where ``source`` is ``"paper"``, ``"derived"`` or ``"assumption"`` (the
 provenance). Everything is SI; the unit is in the key name. Values are validated
 on load: a missing key, an unknown key, a non-finite number or a value outside
 its physical range raises :class:`~srl_planner.core.errors.ParameterError` naming the
-file, the key, the value and the allowed range. Derived quantities (joint pulley
+file, the key, the value and the allowed range. The ranges (each section's ``RANGES``) are those
+of a wearable arm and its hydrostatic lines, about three decades either side of the paper's
+values where the physics allows (an assumption): beyond them a value is a typo or a unit slip
+(a 1e-300 m² piston, a 1 MHz controller), and the solvers and simulations would run on numbers
+they cannot resolve, or for hours. Derived quantities (joint pulley
 radii, working pressure) are properties, never stored twice.
 """
 
@@ -93,10 +97,10 @@ class ArmParams(_Section):
     RANGES: ClassVar[dict[str, _Range]] = {
         "link1_length_m": (0.05, 2.0, True),
         "link2_length_m": (0.05, 2.0, True),
-        "link1_mass_kg": _POSITIVE,
-        "link2_mass_kg": _POSITIVE,
-        "mount_mass_kg": _NON_NEGATIVE,
-        "total_mass_kg": _POSITIVE,
+        "link1_mass_kg": (0.01, 50.0, True),
+        "link2_mass_kg": (0.01, 50.0, True),
+        "mount_mass_kg": (0.0, 50.0, True),
+        "total_mass_kg": (0.02, 150.0, True),
         "link_radius_m": (0.001, 0.2, True),
     }
     link1_length_m: float
@@ -199,15 +203,15 @@ class HydraulicParams(_Section):
 
     SECTION: ClassVar[str] = "hydraulics"
     RANGES: ClassVar[dict[str, _Range]] = {
-        "slave_stroke_m": _POSITIVE,
-        "slave_area_m2": _POSITIVE,
-        "master_area_m2": _POSITIVE,
-        "pressure_rating_Pa": _POSITIVE,
-        "min_pressure_Pa": _NON_NEGATIVE,
-        "clutch_pulley_radius_m": _POSITIVE,
-        "clutch_torque_max_Nm": _POSITIVE,
-        "clutch_current_max_A": _POSITIVE,
-        "motor_torque_max_Nm": _POSITIVE,
+        "slave_stroke_m": (1e-3, 1.0, True),
+        "slave_area_m2": (1e-6, 1e-2, True),  # 1 mm² to 100 cm² (the paper's 6.7 cm²)
+        "master_area_m2": (1e-6, 1e-2, True),
+        "pressure_rating_Pa": (1e4, 1e8, True),
+        "min_pressure_Pa": (0.0, 1e8, True),
+        "clutch_pulley_radius_m": (1e-3, 0.1, True),
+        "clutch_torque_max_Nm": (1e-3, 1e3, True),
+        "clutch_current_max_A": (1e-3, 100.0, True),
+        "motor_torque_max_Nm": (1e-3, 1e3, True),
     }
     slave_stroke_m: float
     slave_area_m2: float
@@ -235,14 +239,14 @@ class LineParams(_Section):
 
     SECTION: ClassVar[str] = "line"
     RANGES: ClassVar[dict[str, _Range]] = {
-        "m1_kg": _POSITIVE,
-        "k1_N_m": _POSITIVE,
-        "b1_Ns_m": _NON_NEGATIVE,
-        "m2_kg": _POSITIVE,
-        "k2_N_m": _POSITIVE,
-        "b2_Ns_m": _NON_NEGATIVE,
-        "clutch_time_constant_s": _POSITIVE,
-        "controller_rate_Hz": _POSITIVE,
+        "m1_kg": (1e-3, 1e3, True),
+        "k1_N_m": (1e2, 1e9, True),
+        "b1_Ns_m": (0.0, 1e5, True),
+        "m2_kg": (1e-3, 1e3, True),
+        "k2_N_m": (1e2, 1e9, True),
+        "b2_Ns_m": (0.0, 1e5, True),
+        "clutch_time_constant_s": (1e-4, 1.0, True),
+        "controller_rate_Hz": (10.0, 2e4, True),  # the simulations tick at this rate: 1.5 kHz in the paper
     }
     m1_kg: float
     k1_N_m: float
@@ -260,9 +264,9 @@ class LoadParams(_Section):
 
     SECTION: ClassVar[str] = "test_load"
     RANGES: ClassVar[dict[str, _Range]] = {
-        "m3_kg": _POSITIVE,
-        "k3_N_m": _NON_NEGATIVE,
-        "b3_Ns_m": _NON_NEGATIVE,
+        "m3_kg": (1e-3, 1e3, True),
+        "k3_N_m": (0.0, 1e9, True),
+        "b3_Ns_m": (0.0, 1e5, True),
     }
     m3_kg: float
     k3_N_m: float
