@@ -125,3 +125,20 @@ def test_cli_optimise_json(capsys):
     assert doc["recommended"]["mount"] == "right_hip" and doc["recommended"]["feasible"]
     assert doc["recommended"]["objective"] <= doc["default"]["objective"]
     assert main(["optimise", str(task.with_name("missing.toml"))]) == 2
+
+
+def test_cli_optimise_without_a_feasible_stance_is_a_verdict_exit_1(capsys):
+    import json
+    from pathlib import Path
+
+    from srl_planner.cli import main
+
+    task = Path(__file__).resolve().parents[1] / "tasks" / "too_much_force.toml"
+    assert main(["optimise", str(task), "--json", "-q", "--mount", "right_hip"]) == 1
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["task"] == "too_much_force" and doc["feasible"] is False
+    assert doc["reason"].startswith("no feasible stance for contact at 1.2 m with force [120.0, 0.0] N")
+    assert captured.err == ""
+    assert main(["optimise", str(task), "-q", "--mount", "right_hip"]) == 1
+    assert "infeasible: no feasible stance" in capsys.readouterr().out

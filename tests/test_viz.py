@@ -503,3 +503,18 @@ def test_view_plans_a_real_task(capsys, planned_as_a_user):
     out = capsys.readouterr().out
     assert code == 0, out
     assert "http://127.0.0.1:" in out
+
+
+def test_view_of_a_task_judged_before_any_plan_prints_the_verdict_and_exits_1(capsys, monkeypatch):
+    from srl_planner.core.resources import tasks_dir
+    from srl_planner.viz import server
+
+    def no_server(*args, **kwargs):
+        raise AssertionError("a server was started with nothing to show")
+
+    monkeypatch.setattr(server.MeshcatServer, "__init__", no_server)
+    code = cli.main(["view", str(tasks_dir() / "wall_out_of_reach.toml"), "--no-browser", "--duration-s", "0", "-q"])
+    captured = capsys.readouterr()
+    assert code == 1 and captured.err == ""
+    assert "Task wall_out_of_reach: INFEASIBLE" in captured.out and "beyond the arm's reach" in captured.out
+    assert captured.out.rstrip().endswith("nothing to show: no plan was made")

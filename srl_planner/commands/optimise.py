@@ -6,7 +6,7 @@ import argparse
 import json
 import math
 
-from ..core.errors import InputError
+from ..core.errors import InputError, SolverError
 from ._options import add_quiet
 
 __all__ = ["add_arguments", "run", "format_recommendation"]
@@ -68,7 +68,11 @@ def format_recommendation(recommendation, goal) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Optimise the task's stance and print the comparison; returns the exit code."""
+    """Optimise the task's stance and print the comparison; returns the exit code.
+
+    0: a stance recommended; 1: no feasible stance on any mount (the reason printed, or
+    ``{"task", "feasible": false, "reason"}`` with ``--json``).
+    """
     from ..design.mounts import MOUNT_CANDIDATES, goal_from_task
     from ..design.stance import optimise_stance, plan_stance
 
@@ -86,7 +90,16 @@ def run(args: argparse.Namespace) -> int:
     goal = goal_from_task(task)
     mounts = tuple(m for m in MOUNT_CANDIDATES if not args.mount or m.name in args.mount)
     stages.start(f"searching {len(mounts)} mount places and both elbow branches")
-    recommendation = optimise_stance(goal, mounts=mounts)
+    try:
+        recommendation = optimise_stance(goal, mounts=mounts)
+    except SolverError as exc:  # a verdict on the task, not bad input: exit 1, and --json still prints one object
+        stages.done()
+        if args.json:
+            print(json.dumps({"task": task.name, "feasible": False, "reason": str(exc)}))
+        else:
+            print(f"Task {task.name}: {task.description}")
+            print(f"infeasible: {exc}")
+        return 1
     planned = {}
     if args.plan:
         for label, stance in (("default", recommendation.default), ("recommended", recommendation.best)):
@@ -99,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
                 }
     stages.done()
     if args.json:
-        doc = {"task": task.name, **recommendation.to_json()}
+        doc = {"task": task.name, "feasible": True, **recommendation.to_json()}
         if args.plan:
             doc["planned"] = planned
         print(json.dumps(doc))

@@ -55,6 +55,13 @@ def run(args: argparse.Namespace) -> int:
     pipeline = Pipeline(params, planner_options=planner_options(kps))
     stages.start(f"planning {task.name} ({task.duration_s:g} s, {intervals} intervals)")
     result = pipeline.plan(task)
+    if result.trajectory is None:  # judged before any plan (out of reach, say): the verdict, nothing to draw
+        from ..report import summary
+
+        stages.done()
+        print(summary(result))
+        print("nothing to show: no plan was made")
+        return 1
     stages.start("starting the meshcat server")
     verdict = "feasible" if result.feasible else "NOT feasible (showing the relaxed plan)"
     print(f"{task.name}: {verdict}")

@@ -357,7 +357,7 @@ def optimise_stance(
     if not candidates:
         raise SolverError(
             f"no feasible stance for contact at {goal.height_m} m with force {list(goal.force_on_env)} N within wall"
-            f" distances [{bounds.min_wall_distance_m}, {bounds.max_wall_distance_m}] m on any mount"
+            f" distances [{bounds.min_wall_distance_m:.3f}, {bounds.max_wall_distance_m:.3f}] m on any mount"
             f" ({', '.join(m.name for m in mounts)})"
         )
     candidates.sort(key=lambda e: e.objective)
