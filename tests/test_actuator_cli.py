@@ -12,6 +12,10 @@ from srl_planner.cli import main
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+def _victim(out):
+    return out.parent / f"{out.name}_victim.txt"
+
+
 @pytest.fixture(scope="module")
 def json_run(tmp_path_factory, run_cache):
     out = tmp_path_factory.mktemp("act")
@@ -22,6 +26,9 @@ def json_run(tmp_path_factory, run_cache):
 
     from srl_planner.report import actuation_plots
 
+    victim = _victim(out)
+    victim.write_text("kept")
+    (out / "actuator_pareto.png").symlink_to(victim)  # an earlier plot's name, a link to a file outside
     buf = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(buf):
         mp.setenv("SRL_CACHE", run_cache)  # the bench gains tuned once per run, as a user's are once per machine
@@ -167,4 +174,11 @@ def test_a_bad_out_folder_fails_before_the_work(tmp_path, capsys, monkeypatch):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     assert main(["actuator", "--out", str(blocker / "plots")]) == 2
-    assert "cannot create the directory" in capsys.readouterr().err
+    assert "a parent is a file, not a folder" in capsys.readouterr().err
+
+
+def test_plots_replace_a_symlink_in_the_out_folder_never_write_through_it(json_run):
+    _, _, out, _ = json_run
+    assert _victim(out).read_text() == "kept"
+    pareto = out / "actuator_pareto.png"
+    assert pareto.is_file() and not pareto.is_symlink()

@@ -14,7 +14,6 @@ import json
 import math
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,7 +38,7 @@ from ..actuation.loop_analysis import (
     tight_loop_mode,
 )
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tuned_pi_at
-from ..core.errors import InputError, ParameterError, SrlError
+from ..core.errors import ParameterError, SrlError
 from ..core.params import SrlParams
 from ..report.plan_document import round_times
 from ..wearer.bench_gains import bench_gains
@@ -368,22 +367,23 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Compute the report, write the plots, print the table or the JSON object; exit code 0."""
     from ..report import actuation_plots
+    from ..report.outputs import OutputDir
 
-    out = Path(args.out)
-    try:  # before the work: a bad folder fails at once
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {str(out)!r}: cannot create the directory ({exc.strerror})") from None
+    out = OutputDir(args.out, command="actuator").prepare()  # before the work: a bad folder fails at once
     report, results = actuator_report(args.line)
     models = results.models
-    plots = [
-        actuation_plots.plot_line_bode(models.blocked, models.compliant, out / "actuator_bode.png"),
-        actuation_plots.plot_tracking(results.simulations, out / "actuator_tracking.png"),
-        actuation_plots.plot_loop_bode(models.compliant, results.tuned, out / "actuator_loops_bode.png"),
-        actuation_plots.plot_pareto(
-            results.pareto, out / "actuator_pareto.png", results.tuned[Controller.FORCE_PI].open_loop.rise_time_s
+    figures = {
+        "actuator_bode.png": lambda path: actuation_plots.plot_line_bode(models.blocked, models.compliant, path),
+        "actuator_tracking.png": lambda path: actuation_plots.plot_tracking(results.simulations, path),
+        "actuator_loops_bode.png": lambda path: actuation_plots.plot_loop_bode(models.compliant, results.tuned, path),
+        "actuator_pareto.png": lambda path: actuation_plots.plot_pareto(
+            results.pareto, path, results.tuned[Controller.FORCE_PI].open_loop.rise_time_s
         ),
-    ]
+    }
+    with out.writing() as staging:  # each plot appears whole, in place of a symlink, never through it
+        for name, plot in figures.items():
+            staging.produce(name, name, plot)
+    plots = [out.path / name for name in figures]
     report["plots"] = [str(p) for p in plots]
     report = round_times(report)  # times to 1 µs, as plan.json (samples are 1/1500 s apart)
     if args.json:

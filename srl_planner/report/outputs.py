@@ -1,7 +1,7 @@
 """Safe output folders: atomic files, no writing through symlinks, one run's files only, one writer at a time.
 
 :class:`OutputDir` is the one way the command line writes a run's files into a
-folder (``plan --out DIR``, ``explore --out DIR``):
+folder (``plan --out DIR``, ``explore --out DIR``, ``actuator --out DIR``):
 
 * :meth:`OutputDir.prepare` checks the folder before any work is done: it is
   created if missing, refused if it is a file, and it must be writable (its lock
@@ -64,6 +64,10 @@ KNOWN_OUTPUTS = (
     "tracking.png",
     "explore.json",
     "coverage.png",
+    "actuator_bode.png",
+    "actuator_tracking.png",
+    "actuator_loops_bode.png",
+    "actuator_pareto.png",
 )
 LOCK_TIMEOUT_S = 600.0  # [s] longest wait for another run writing into the same folder
 _POLL_S = 0.05  # [s]
