@@ -64,9 +64,24 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
+def _printable_streams() -> None:
+    """Let the standard streams print any path: a name's undecodable bytes (held as surrogates) as those bytes.
+
+    Under a UTF-8 locale Python's streams are strict, and a folder name with a byte 0xFF would stop a
+    finished run with a traceback at its "wrote ..." line; a stream of another encoding shows what
+    it cannot encode as a backslash escape instead.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) != "strict" or not hasattr(stream, "reconfigure"):
+            continue
+        utf8 = (stream.encoding or "").lower().replace("-", "").replace("_", "") == "utf8"
+        stream.reconfigure(errors="surrogateescape" if utf8 else "backslashreplace")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``srl-plan``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    _printable_streams()
     # A command's parallel work runs as processes (the force-tracking runs, the design sweep), so each
     # process keeps to one BLAS thread unless the user chose a number (read when numpy loads, below).
     if "numpy" not in sys.modules and not any(os.environ.get(name) for name in _THREAD_VARIABLES):

@@ -148,3 +148,27 @@ def test_demo_refuses_an_unwritable_out_before_any_work(tmp_path):
     assert "Statics" not in out  # refused before the statics, let alone the plan
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and str(target) in lines[0] and "Traceback" not in err
+
+
+def test_check_of_a_folder_without_task_files_exits_2_not_all_match(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("not a task")
+    assert main(["check", str(tmp_path), "-q"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"srl-plan check: error: no task files (*.toml) in {tmp_path}\n"
+
+
+def test_a_folder_name_that_is_not_utf8_prints_under_a_strict_utf8_stdout(tmp_path):
+    import os
+    import subprocess
+    from pathlib import Path
+
+    out = os.fsencode(tmp_path) + b"/out\xff\xfe"  # bytes no UTF-8 decoder takes: a surrogate-escaped str
+    exe = Path(sys.executable).with_name("srl-plan")
+    task = str(tasks_dir() / "too_much_force.toml")
+    env = {**os.environ, "PYTHONIOENCODING": "utf-8:strict"}  # as under an en_US.UTF-8 locale
+    args = [str(exe), "explore", task, "--evaluator", "statics", "--workers", "1", "--no-progress", "--out"]
+    res = subprocess.run([*args, os.fsdecode(out)], capture_output=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert b"wrote " + out + b"/explore.json" in res.stdout
+    assert os.path.isfile(out + b"/explore.json")

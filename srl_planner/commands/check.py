@@ -19,7 +19,7 @@ import math
 import sys
 from dataclasses import dataclass
 
-from ..core.errors import SrlError
+from ..core.errors import InputError, SrlError
 from ._options import add_knots_per_second, add_quiet, knots_per_second, load_params_arg, planner_options
 
 
@@ -106,6 +106,8 @@ def check_tasks(
 
     kps = DEFAULT_KNOTS_PER_SECOND if knots_per_second is None else float(knots_per_second)
     files = task_files(list(paths) if paths else None)
+    if not files:  # nothing judged is not "all match"
+        raise InputError(f"no task files (*.toml) in {', '.join(map(str, paths))}")
     design = params or SrlParams.default()
     pipeline = None
     rows: list[CheckRow] = []
