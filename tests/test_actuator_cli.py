@@ -153,6 +153,7 @@ def test_a_line_file_that_is_not_a_regular_file_is_refused_at_once(tmp_path, cap
     [
         ("[test_load]\nm3_kg = 1.87\nk3_N_m = 0.0\nb3_Ns_m = 20.0\n", "no static force per command"),  # a damper alone
         ("[line]\nk1_N_m = 1.0\n", "line.k1_N_m: value 1 is outside the allowed range [100, 1e+09]"),
+        ("[line]\nk2_N_m = { value = 5.5e5, unit = 'N/mm' }\n", "line.k2_N_m.unit: unknown key"),
         ("[line]\nb1_Ns_m = 1e5\nk1_N_m = 100.0\n", "its line and load give no model to report on"),
     ],
 )

@@ -56,6 +56,7 @@ def write_variant(tmp_path, old, new):
         ("shoulder_lower_deg = { value = -70.0", "shoulder_lower_deg = { value = 50.0", r"shoulder_lower_deg"),
         ('source = "paper" }', 'source = "folklore" }', r"source 'folklore'"),
         ("[test_load]", '[test_load]\nextra_kg = { value = 1.0, source = "paper" }', r"test_load\.extra_kg.*unknown"),
+        ("m3_kg = { value = 1.87", "m3_kg = { unit = 'g', value = 1.87", r"test_load\.m3_kg\.unit: unknown key"),
     ],
 )
 def test_non_physical_parameter_is_a_clear_error(tmp_path, old, new, match):

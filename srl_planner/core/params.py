@@ -36,6 +36,7 @@ __all__ = [
     "Provenance",
     "load_params",
     "DEFAULT_PARAMS_FILE",
+    "ENTRY_KEYS",
 ]
 
 DEFAULT_PARAMS_FILE = "srl_2dof.toml"
@@ -50,6 +51,8 @@ class Provenance:
     source: str
     note: str = ""
 
+
+ENTRY_KEYS = ("value", "source", "note")  # the keys of one value's table in a parameter file
 
 # A range is (lower, upper, lower_inclusive); upper is inclusive.
 _Range = tuple[float, float, bool]
@@ -381,6 +384,11 @@ def load_params(path: str | Path) -> SrlParams:
             if isinstance(entry, dict):
                 if "value" not in entry:
                     raise ParameterError("missing 'value'", file=file, key=dotted)
+                odd = sorted(set(entry) - set(ENTRY_KEYS))
+                if odd:
+                    raise ParameterError(
+                        f"unknown key; allowed: {', '.join(ENTRY_KEYS)}", file=file, key=f"{dotted}.{odd[0]}"
+                    )
                 source = entry.get("source", "")
                 if source not in SOURCES:
                     raise ParameterError(
