@@ -14,6 +14,7 @@ interrupted (Ctrl-C), 143 terminated (SIGTERM; the command unwinds first:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
@@ -69,13 +70,15 @@ def _printable_streams() -> None:
 
     Under a UTF-8 locale Python's streams are strict, and a folder name with a byte 0xFF would stop a
     finished run with a traceback at its "wrote ..." line; a stream of another encoding shows what
-    it cannot encode as a backslash escape instead.
+    it cannot encode as a backslash escape instead. Only the process's own streams are changed:
+    a stream a caller (or pytest) put in their place is left as it is.
     """
-    for stream in (sys.stdout, sys.stderr):
-        if getattr(stream, "errors", None) != "strict" or not hasattr(stream, "reconfigure"):
+    for stream, own in ((sys.stdout, sys.__stdout__), (sys.stderr, sys.__stderr__)):
+        if stream is not own or getattr(stream, "errors", None) != "strict":  # a caller's or pytest's stream: left
             continue
-        utf8 = (stream.encoding or "").lower().replace("-", "").replace("_", "") == "utf8"
-        stream.reconfigure(errors="surrogateescape" if utf8 else "backslashreplace")
+        utf8 = (getattr(stream, "encoding", None) or "").lower().replace("-", "").replace("_", "") == "utf8"
+        with contextlib.suppress(AttributeError, ValueError, OSError):  # no reconfigure, or a closed stream
+            stream.reconfigure(errors="surrogateescape" if utf8 else "backslashreplace")
 
 
 def main(argv: list[str] | None = None) -> int:

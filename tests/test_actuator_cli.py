@@ -12,6 +12,9 @@ from srl_planner.cli import main
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
+PLOT_NAMES = ("actuator_bode.png", "actuator_tracking.png", "actuator_loops_bode.png", "actuator_pareto.png")
+
+
 def _victim(out):
     return out.parent / f"{out.name}_victim.txt"
 
@@ -29,6 +32,7 @@ def json_run(tmp_path_factory, run_cache):
     victim = _victim(out)
     victim.write_text("kept")
     (out / "actuator_pareto.png").symlink_to(victim)  # an earlier plot's name, a link to a file outside
+    (out / "plan.json").write_text("another command's")
     buf = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(buf):
         mp.setenv("SRL_CACHE", run_cache)  # the bench gains tuned once per run, as a user's are once per machine
@@ -153,8 +157,8 @@ def test_a_line_file_that_is_not_a_regular_file_is_refused_at_once(tmp_path, cap
     [
         ("[test_load]\nm3_kg = 1.87\nk3_N_m = 0.0\nb3_Ns_m = 20.0\n", "no static force per command"),  # a damper alone
         ("[line]\nk1_N_m = 1.0\n", "line.k1_N_m: value 1 is outside the allowed range [100, 1e+09]"),
+        ("[test_load]\nm3_kg = 1e-9\nk3_N_m = 1e12\nb3_Ns_m = 20.0\n", "test_load.m3_kg: value 1e-09 is outside"),
         ("[line]\nk2_N_m = { value = 5.5e5, unit = 'N/mm' }\n", "line.k2_N_m.unit: unknown key"),
-        ("[line]\nb1_Ns_m = 1e5\nk1_N_m = 100.0\n", "its line and load give no model to report on"),
     ],
 )
 def test_a_line_without_a_bandwidth_is_one_line_naming_the_file(tmp_path, capsys, text, words):
@@ -175,7 +179,7 @@ def test_a_bad_out_folder_fails_before_the_work(tmp_path, capsys, monkeypatch):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     assert main(["actuator", "--out", str(blocker / "plots")]) == 2
-    assert "a parent is a file, not a folder" in capsys.readouterr().err
+    assert "cannot create the directory (Not a directory)" in capsys.readouterr().err
 
 
 def test_plots_replace_a_symlink_in_the_out_folder_never_write_through_it(json_run):
@@ -183,3 +187,17 @@ def test_plots_replace_a_symlink_in_the_out_folder_never_write_through_it(json_r
     assert _victim(out).read_text() == "kept"
     pareto = out / "actuator_pareto.png"
     assert pareto.is_file() and not pareto.is_symlink()
+    assert (out / "plan.json").read_text() == "another command's"  # the folder's other files stay
+    assert sorted(p.name for p in out.iterdir()) == sorted(["plan.json", *PLOT_NAMES])  # no temporary left
+
+
+def test_a_valid_line_at_the_edge_of_its_ranges_is_reported_and_plotted(tmp_path, capsys):
+    line = tmp_path / "damped.toml"
+    line.write_text("[line]\nb1_Ns_m = 1e5\nk1_N_m = 100.0\n")  # allowed; it never rises to 90 % in the step
+    assert main(["actuator", "--line", str(line), "--out", str(tmp_path / "o"), "--json"]) == 0
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)
+    assert 0.0 < report["bandwidth_Hz"]["compliant"] < 1e-2  # the -3 dB search starts below its usual 0.01 Hz
+    assert report["rise_time_s"]["open_loop"] is None
+    assert captured.err == ""  # the tuner's simplex meets unstable gains (inf - inf): no warning shown
+    assert all((tmp_path / "o" / name).is_file() for name in PLOT_NAMES)

@@ -94,7 +94,7 @@ def test_a_moved_peak_is_reported_with_task_and_number(rows):
     assert problems[0].startswith("panel_hold_drilling: joint_torque_Nm.elbow = ")
 
 
-@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf"), None, "12.0", True])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf"), None, "12.0", True, 10**400])
 def test_a_golden_value_that_is_not_a_finite_number_matches_nothing(rows, bad):
     row = rows["panel_hold_drilling"]
     golden = {row.task: {**GOLDEN[row.task], "clutch_torque_Nm": [bad, *GOLDEN[row.task]["clutch_torque_Nm"][1:]]}}

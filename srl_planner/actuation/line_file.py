@@ -8,7 +8,7 @@ from typing import Any
 
 from ..core.errors import ParameterError
 from ..core.inputs import load_toml_file
-from ..core.params import ENTRY_KEYS, LineParams, SrlParams
+from ..core.params import ENTRY_KEYS, LineParams, LoadParams, SrlParams
 from .line_model import LoadImpedance
 
 __all__ = ["load_line_file"]
@@ -81,8 +81,10 @@ def load_line_file(path: str | Path, base: SrlParams | None = None) -> tuple[Lin
             raise ParameterError(
                 f"missing key; a [test_load] needs {', '.join(_LOAD_KEYS)}", file=file, key=f"test_load.{key}"
             )
+    values = {k: number("test_load", k, v) for k, v in load_table.items()}
     try:
-        load = LoadImpedance(**{k: number("test_load", k, v) for k, v in load_table.items()})
+        LoadParams(**{k: values[k] for k in _LOAD_KEYS})  # the parameter file's ranges for the same three values
+        load = LoadImpedance(**values)
     except ParameterError as exc:
         raise ParameterError(str(exc), file=file) from None
     return line, load

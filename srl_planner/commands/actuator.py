@@ -14,6 +14,7 @@ import json
 import math
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -38,7 +39,7 @@ from ..actuation.loop_analysis import (
     tight_loop_mode,
 )
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tuned_pi_at
-from ..core.errors import ParameterError, SrlError
+from ..core.errors import InputError, ParameterError, SrlError
 from ..core.params import SrlParams
 from ..report.plan_document import round_times
 from ..wearer.bench_gains import bench_gains
@@ -109,14 +110,14 @@ def actuator_report(line_file: str | None = None) -> tuple[dict[str, Any], Actua
     if line_file is None:
         return _report(models)
     try:
-        with warnings.catch_warnings():  # a NaN or an overflow on the way is this file's model failing, not noise
-            warnings.simplefilter("error", RuntimeWarning)
+        with warnings.catch_warnings():  # the tuner's simplex meets unstable gains (inf - inf): not the user's
+            warnings.simplefilter("ignore", RuntimeWarning)
             return _report(models)
     except ParameterError as exc:
         if exc.file is not None:
             raise
         raise ParameterError(str(exc), file=str(line_file)) from None
-    except (SrlError, ArithmeticError, ValueError, RuntimeWarning) as exc:  # LinAlgError is a ValueError
+    except (SrlError, ArithmeticError, ValueError) as exc:  # numpy's LinAlgError is a ValueError
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ParameterError(f"its line and load give no model to report on ({why})", file=str(line_file)) from None
 
@@ -367,9 +368,15 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Compute the report, write the plots, print the table or the JSON object; exit code 0."""
     from ..report import actuation_plots
-    from ..report.outputs import OutputDir
+    from ..report.outputs import produce_file_atomic
 
-    out = OutputDir(args.out, command="actuator").prepare()  # before the work: a bad folder fails at once
+    out = Path(args.out)
+    try:  # before the work: a bad folder fails at once
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise InputError(f"--out {str(out)!r}: is a file, or a parent is; give a folder") from None
+    except OSError as exc:
+        raise InputError(f"--out {str(out)!r}: cannot create the directory ({exc.strerror})") from None
     report, results = actuator_report(args.line)
     models = results.models
     figures = {
@@ -380,10 +387,8 @@ def run(args: argparse.Namespace) -> int:
             results.pareto, path, results.tuned[Controller.FORCE_PI].open_loop.rise_time_s
         ),
     }
-    with out.writing() as staging:  # each plot appears whole, in place of a symlink, never through it
-        for name, plot in figures.items():
-            staging.produce(name, name, plot)
-    plots = [out.path / name for name in figures]
+    # each plot appears whole, in place of a symlink (never through it); the folder's other files stay
+    plots = [produce_file_atomic(out / name, plot) for name, plot in figures.items()]
     report["plots"] = [str(p) for p in plots]
     report = round_times(report)  # times to 1 µs, as plan.json (samples are 1/1500 s apart)
     if args.json:

@@ -166,6 +166,16 @@ GOLDEN_REL_TOL = 1e-3  # relative tolerance on golden peak values
 GOLDEN_ABS_TOL = {"joint_torque_Nm": 1e-3, "line_pressure_Pa": 100.0, "clutch_torque_Nm": 1e-4}  # [N·m], [Pa], [N·m]
 
 
+def _finite_number(value) -> bool:
+    """Whether a golden value is a finite number (not a bool, text, NaN, an infinity, or an int beyond float)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer of more than about 309 digits
+        return False
+
+
 def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
     """Messages for every feasible task whose peaks moved from the stored golden values.
 
@@ -192,7 +202,7 @@ def compare_with_golden(rows: list[CheckRow], golden: dict) -> list[str]:
                     continue
                 pairs = [(f"{key}[{i}]", n, o) for i, (n, o) in enumerate(zip(new_values, old_values, strict=True))]
             for name, n, o in pairs:
-                finite = isinstance(o, int | float) and not isinstance(o, bool) and math.isfinite(o)
+                finite = _finite_number(o)
                 if not (finite and abs(n - o) <= abs_tol + GOLDEN_REL_TOL * abs(o)):  # NaN never matches
                     problems.append(f"{r.task}: {name} = {n:.6g}, golden {f'{o:.6g}' if finite else repr(o)}")
     return problems

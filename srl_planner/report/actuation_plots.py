@@ -7,6 +7,7 @@ Every plot has a title, labelled axes with units, and a legend naming each line.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -142,18 +143,23 @@ def plot_pareto(
     """Fastest 10-90 % rise time against the gain margin, per loop (the tuning's trade-off); labels: overshoot."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    plotted = 0
     for controller, front in fronts.items():
-        gm = [p.gain_margin_dB for p in front]
-        rise = [1e3 * p.point.rise_time_s for p in front]
-        ax.plot(gm, rise, "o-", ms=3, label=controller.value)
-        for p, x, y in zip(front, gm, rise, strict=True):
+        rising = [p for p in front if math.isfinite(p.point.rise_time_s) and p.point.rise_time_s > 0.0]
+        gm = [p.gain_margin_dB for p in rising]
+        rise = [1e3 * p.point.rise_time_s for p in rising]
+        ax.plot(gm, rise, "o-", ms=3, label=controller.value + ("" if rising else " (never rises to 90 %)"))
+        plotted += len(rising)
+        for p, x, y in zip(rising, gm, rise, strict=True):
             ax.annotate(f"{p.point.overshoot_pct:.0f} %", (x, y), fontsize=6, xytext=(2, 3), textcoords="offset points")
     ax.axvline(min_gain_margin_dB, color="grey", ls=":", label=f"tuning margin {min_gain_margin_dB:g} dB")
-    if open_loop_rise_s is not None:
+    if open_loop_rise_s is not None and math.isfinite(open_loop_rise_s) and open_loop_rise_s > 0.0:
         ax.axhline(1e3 * open_loop_rise_s, color="k", ls="--", lw=0.8, label="open loop")
+        plotted += 1
     ax.set_xlabel("gain margin [dB]")
     ax.set_ylabel("rise time 10-90 % [ms]")
-    ax.set_yscale("log")
+    if plotted:  # a log axis needs a positive value (a line that never rises has none)
+        ax.set_yscale("log")
     title = "Pareto front: fastest rise at each gain margin\n(paper's step, compliant load; labels: overshoot)"
     ax.set_title(title, fontsize=10)
     ax.grid(True, lw=0.3)

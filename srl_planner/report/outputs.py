@@ -1,7 +1,7 @@
 """Safe output folders: atomic files, no writing through symlinks, one run's files only, one writer at a time.
 
 :class:`OutputDir` is the one way the command line writes a run's files into a
-folder (``plan --out DIR``, ``explore --out DIR``, ``actuator --out DIR``):
+folder (``plan --out DIR``, ``explore --out DIR``):
 
 * :meth:`OutputDir.prepare` checks the folder before any work is done: it is
   created if missing, refused if it is a file, and it must be writable (its lock
@@ -17,8 +17,9 @@ folder (``plan --out DIR``, ``explore --out DIR``, ``actuator --out DIR``):
   manifest, and the known output names), and the manifest
   ``.srl-plan-manifest.json`` lists what this run wrote.
 
-:func:`write_file_atomic` writes one file the same way (a temporary name in the
-same folder, then ``os.replace``).
+:func:`write_file_atomic` and :func:`produce_file_atomic` write one file the same way (a
+temporary name in the same folder, then ``os.replace``) and touch nothing else: ``actuator --out
+DIR`` writes its plots so, beside whatever else the folder holds.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ __all__ = [
     "OutputDir",
     "Staging",
     "write_file_atomic",
+    "produce_file_atomic",
     "LOCK_NAME",
     "MANIFEST_NAME",
     "KNOWN_OUTPUTS",
@@ -64,10 +66,6 @@ KNOWN_OUTPUTS = (
     "tracking.png",
     "explore.json",
     "coverage.png",
-    "actuator_bode.png",
-    "actuator_tracking.png",
-    "actuator_loops_bode.png",
-    "actuator_pareto.png",
 )
 LOCK_TIMEOUT_S = 600.0  # [s] longest wait for another run writing into the same folder
 _POLL_S = 0.05  # [s]
@@ -97,24 +95,40 @@ def write_file_atomic(path: str | Path, data: bytes | str) -> Path:
     Raises:
         OutputError: naming the path and the reason (read-only file system, no permission, ...).
     """
+    raw = data.encode() if isinstance(data, str) else data
+
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(raw)
+
+    return produce_file_atomic(path, write)
+
+
+def produce_file_atomic(path: str | Path, producer: Callable[[Path], object]) -> Path:
+    """Let ``producer(tmp)`` write the file under its own name in a private folder beside ``path``, then move it.
+
+    The file appears whole or not at all (``os.replace``); a symlink at ``path`` is replaced (never
+    followed), a folder at ``path`` is refused. Nothing else in the folder is touched.
+
+    Raises:
+        OutputError: naming the path and the reason (read-only file system, no permission, ...).
+    """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if path.is_dir() and not path.is_symlink():
         raise OutputError(f"{path}: is a folder; give a file name")
-    raw = data.encode() if isinstance(data, str) else data
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        private = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder))
     except OSError as exc:
         raise OutputError(f"{path}: cannot write into {folder} ({_strerror(exc)})") from None
+    tmp = private / path.name  # the file's own name: writers such as matplotlib pick the format from it
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
+        producer(tmp)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except OSError as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
         raise OutputError(f"{path}: cannot write ({_strerror(exc)})") from None
+    finally:
+        shutil.rmtree(private, ignore_errors=True)
     return path
 
 
