@@ -14,6 +14,7 @@ interrupted (Ctrl-C), 143 terminated (SIGTERM; the command unwinds first:
 from __future__ import annotations
 
 import argparse
+import codecs
 import contextlib
 import importlib
 import os
@@ -76,8 +77,8 @@ def _printable_streams() -> None:
     for stream, own in ((sys.stdout, sys.__stdout__), (sys.stderr, sys.__stderr__)):
         if stream is not own or getattr(stream, "errors", None) != "strict":  # a caller's or pytest's stream: left
             continue
-        utf8 = (getattr(stream, "encoding", None) or "").lower().replace("-", "").replace("_", "") == "utf8"
-        with contextlib.suppress(AttributeError, ValueError, OSError):  # no reconfigure, or a closed stream
+        with contextlib.suppress(AttributeError, LookupError, ValueError, OSError):  # no reconfigure, or closed
+            utf8 = codecs.lookup(stream.encoding).name == "utf-8"
             stream.reconfigure(errors="surrogateescape" if utf8 else "backslashreplace")
 
 

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..core.errors import ParameterError
 from ..core.inputs import load_toml_file
-from ..core.params import ENTRY_KEYS, LineParams, LoadParams, SrlParams
+from ..core.params import LineParams, LoadParams, SrlParams, check_entry
 from .line_model import LoadImpedance
 
 __all__ = ["load_line_file"]
@@ -45,13 +45,7 @@ def load_line_file(path: str | Path, base: SrlParams | None = None) -> tuple[Lin
 
     def number(section: str, key: str, entry: Any) -> Any:
         if isinstance(entry, dict):
-            if "value" not in entry:
-                raise ParameterError("missing 'value'", file=file, key=f"{section}.{key}")
-            odd = sorted(set(entry) - set(ENTRY_KEYS))
-            if odd:
-                raise ParameterError(
-                    f"unknown key; allowed: {', '.join(ENTRY_KEYS)}", file=file, key=f"{section}.{key}.{odd[0]}"
-                )
+            check_entry(entry, file=file, key=f"{section}.{key}")
             return entry["value"]
         return entry
 

@@ -50,6 +50,7 @@ class Bandwidth:
 
 
 _PLUS_3DB = 10 ** (3.0 / 20.0)
+_MINUS_3DB = 10 ** (-3.0 / 20.0)
 
 
 def grid_start_Hz(relative, what: str, start_Hz: float = 1e-2) -> float:
@@ -62,7 +63,7 @@ def grid_start_Hz(relative, what: str, start_Hz: float = 1e-2) -> float:
         InputError: ``what`` is below -3 dB from 1e-9 Hz up (no bandwidth to find).
     """
     f = start_Hz
-    while not relative(f) >= 10 ** (-3.0 / 20.0):
+    while not relative(f) >= _MINUS_3DB:
         if f <= 1e-9:
             raise InputError(f"{what}: below -3 dB of its static value from 1e-9 Hz up: no bandwidth")
         f /= 10.0
@@ -86,10 +87,10 @@ def force_bandwidth(
     lowest = grid_start_Hz(rel, what=signal.value)
     f = np.logspace(math.log10(lowest), math.log10(max_frequency_Hz), 1000)  # crossings refined below
     mag = np.abs(model.frequency_response(f, signal)) / abs(H0)
-    below = np.nonzero(mag < 10 ** (-3.0 / 20.0))[0]
+    below = np.nonzero(mag < _MINUS_3DB)[0]
     if below.size:
         i = int(below[0])
-        f3 = float(optimize.brentq(lambda x: rel(x) - 10 ** (-3.0 / 20.0), f[i - 1], f[i], xtol=1e-9))
+        f3 = float(optimize.brentq(lambda x: rel(x) - _MINUS_3DB, f[i - 1], f[i], xtol=1e-9))
     else:
         f3 = math.inf
     resonance: float | None = None

@@ -37,6 +37,7 @@ __all__ = [
     "load_params",
     "DEFAULT_PARAMS_FILE",
     "ENTRY_KEYS",
+    "check_entry",
 ]
 
 DEFAULT_PARAMS_FILE = "srl_2dof.toml"
@@ -53,6 +54,20 @@ class Provenance:
 
 
 ENTRY_KEYS = ("value", "source", "note")  # the keys of one value's table in a parameter file
+
+
+def check_entry(entry: dict, *, file: str | None, key: str) -> None:
+    """A value's table ``{value = ..., source = ..., note = ...}`` has its value and no other key.
+
+    Raises:
+        ParameterError: ``value`` is missing, or a key other than :data:`ENTRY_KEYS` is there (named).
+    """
+    if "value" not in entry:
+        raise ParameterError("missing 'value'", file=file, key=key)
+    odd = sorted(set(entry) - set(ENTRY_KEYS))
+    if odd:
+        raise ParameterError(f"unknown key; allowed: {', '.join(ENTRY_KEYS)}", file=file, key=f"{key}.{odd[0]}")
+
 
 # A range is (lower, upper, lower_inclusive); upper is inclusive.
 _Range = tuple[float, float, bool]
@@ -382,13 +397,7 @@ def load_params(path: str | Path) -> SrlParams:
             if entry is None:
                 raise ParameterError("missing key", file=file, key=dotted)
             if isinstance(entry, dict):
-                if "value" not in entry:
-                    raise ParameterError("missing 'value'", file=file, key=dotted)
-                odd = sorted(set(entry) - set(ENTRY_KEYS))
-                if odd:
-                    raise ParameterError(
-                        f"unknown key; allowed: {', '.join(ENTRY_KEYS)}", file=file, key=f"{dotted}.{odd[0]}"
-                    )
+                check_entry(entry, file=file, key=dotted)
                 source = entry.get("source", "")
                 if source not in SOURCES:
                     raise ParameterError(
