@@ -101,11 +101,12 @@ def _run(args: argparse.Namespace, prefix: str) -> int:
     """The command of ``args``; its exit code, errors as one line on stderr."""
     try:
         module = importlib.import_module(COMMANDS[args.command][0])
-        from .core.cache_folder import max_size_bytes
+        from .core.cache_folder import check_cache_dir, max_size_bytes
         from .core.forked import available_workers
 
-        available_workers()  # a bad $SRL_WORKERS or $SRL_CACHE_MAX_MB is refused before any work
+        available_workers()  # a bad $SRL_WORKERS, $SRL_CACHE_MAX_MB or $SRL_CACHE is refused before any work
         max_size_bytes()
+        check_cache_dir()
         code = int(module.run(args))
         interrupt.check()  # the command ran on past a swallowed Ctrl-C or SIGTERM: still stopped
         return code

@@ -229,3 +229,25 @@ def test_a_bad_environment_setting_is_refused_before_any_work(monkeypatch, varia
     assert code == 2
     line = err.getvalue()
     assert line.count("\n") == 1 and f"${variable} = '{value}' {rule}" in line
+
+
+@pytest.mark.parametrize("below", ["", "sub"])
+def test_a_cache_folder_that_names_a_file_is_refused_before_any_work(monkeypatch, tmp_path, below):
+    """``$SRL_CACHE`` naming a file (or a folder under one) would turn the disk cache off unsaid: one line, exit 2."""
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    folder = blocker / below if below else blocker
+    monkeypatch.setenv("SRL_CACHE", str(folder))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["plan", "no-such-task.toml"])
+    assert code == 2
+    line = err.getvalue()
+    shown = "it" if not below else str(blocker)
+    assert line.count("\n") == 1 and f"$SRL_CACHE = '{folder}'" in line
+    assert f"cannot be the cache folder: {shown} is a file, not a folder" in line
+    monkeypatch.setenv("SRL_CACHE", "off")  # off: no folder is used, nothing to refuse
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["plan", "no-such-task.toml"]) == 2
+    assert "no-such-task.toml" in err.getvalue() and "cache folder" not in err.getvalue()  # the task file's error

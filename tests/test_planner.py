@@ -18,6 +18,9 @@ from srl_planner.planning import (
     PlanningProblem,
     rnea_with_base_acceleration,
 )
+from srl_planner.planning.config import KnotValues
+from srl_planner.planning.diagnostics import relaxation_violations
+from srl_planner.planning.layout import SLACKS
 from srl_planner.planning.trajectory import Trajectory
 
 R, P, H, S, RE = PhaseKind.REACH, PhaseKind.PRESS, PhaseKind.HOLD, PhaseKind.STROKE, PhaseKind.RELEASE
@@ -86,6 +89,62 @@ def test_a_relaxed_solution_that_needs_no_relaxation_and_passes_every_check_is_t
     assert out.feasible and not out.relaxed and out.verification.passed and not out.violations
     assert any("needed no relaxation" in n for n in out.notes) and out.stats.relaxed_status is not None
     _limits_hold(arm, out.trajectory, planner.torque_bound)
+
+
+def _two_knot_reach(accel: float, h: float) -> Trajectory:
+    """Two knots at rest, start acceleration ``accel`` on both joints: v = A dt - A dt²/h peaks at A h / 4."""
+    return Trajectory(
+        t=[0.0, h], q=np.zeros((2, 2)), v=np.zeros((2, 2)), a=[[accel, accel], [0.0, 0.0]], tau=np.zeros((2, 2)),
+        force_on_env=np.zeros((2, 2)), phase=["reach", "reach"], mount_offset=np.zeros((2, 2)),
+        mount_acceleration=np.zeros((2, 2)),
+    )  # fmt: skip
+
+
+def _no_contact_knots(traj: Trajectory) -> KnotValues:
+    n, zeros = len(traj), np.zeros((len(traj), 2))
+    h = np.r_[np.diff(traj.t), np.diff(traj.t)[-1:]]
+    return KnotValues(traj.t, h, zeros, zeros, zeros, zeros, zeros, np.zeros(n), np.zeros((n, 2), dtype=bool))
+
+
+@pytest.mark.parametrize("accel, broken", [(8.0, False), (16.0, True)])
+def test_a_slack_that_widens_only_the_conservative_velocity_rows_is_no_violation(arm, accel, broken):
+    """On a 1 s interval the middle Bernstein point ``A h / 2`` is twice the velocity peak ``A h / 4``.
+
+    A = 8 rad/s²: the rows see 4 rad/s, the shoulder moves at 2 (limit 3): the relaxed solve's slack is a
+    note, not a violation. A = 16: the shoulder reaches 4 rad/s, a violation at that peak.
+    """
+    traj = _two_knot_reach(accel, 1.0)
+    slack = np.zeros(SLACKS.size)
+    slack[4] = accel / 2 - arm.velocity_limit[0]  # what the shoulder's middle Bernstein row needs
+    slack[0] = 1.0  # a torque slack with every torque at zero: no violation either
+    bound = np.array([39.0, 25.0])
+    violations, notes = relaxation_violations(
+        arm, traj, slack, bound, (Limit.JOINT_TORQUE, Limit.JOINT_TORQUE), _no_contact_knots(traj), 10.0,
+        np.zeros((1, 2)), np.array([True]),
+    )  # fmt: skip
+    named = {(v.limit, v.where) for v in violations}
+    assert (Limit.JOINT_TORQUE, "shoulder") not in named
+    assert any("shoulder joint_torque rows by 1 N·m" in n for n in notes)
+    if broken:
+        assert named == {(Limit.JOINT_VELOCITY, "shoulder")}
+        assert violations[0].value == pytest.approx(accel / 4, rel=1e-12)
+    else:
+        assert not violations
+        assert any("shoulder joint_velocity rows" in n and "Bernstein" in n and "2 rad/s against 3" in n for n in notes)
+
+
+def test_a_coarse_grid_plans_a_task_its_velocity_rows_alone_refuse(arm, wearer):
+    """light_panel_hold on 1 s intervals: the primary solve fails on the conservative interval rows, the relaxed
+    solve widens only them (the motion peaks at 2.56 rad/s, limit 3): no violation, a verified plan."""
+    from srl_planner.pipeline import problem_from_task
+    from srl_planner.tasks import load_task, task_files
+
+    path = next(p for p in task_files() if p.name == "light_panel_hold.toml")
+    problem = problem_from_task(load_task(path), wearer)
+    out = Planner(arm, knots_per_second=1.0, warm_start=False).solve(problem)
+    assert out.feasible and out.verification.passed and not out.violations
+    assert any("joint_velocity rows" in n and "no violation" in n for n in out.notes)
+    _limits_hold(arm, out.trajectory, Planner(arm).torque_bound)
 
 
 def test_reach_ends_on_target_at_rest(arm, planner):

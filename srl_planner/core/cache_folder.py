@@ -26,7 +26,7 @@ from .errors import InputError
 
 __all__ = [
     "OFF_VALUES", "MAX_SIZE_ENV", "DEFAULT_MAX_MB", "KINDS", "STALE_S", "enabled_by_default", "cache_dir",
-    "max_size_bytes", "mark_used", "trim",
+    "check_cache_dir", "max_size_bytes", "mark_used", "trim",
 ]  # fmt: skip
 
 OFF_VALUES = ("off", "0", "no", "false")
@@ -58,6 +58,35 @@ def cache_dir() -> Path:
         return folder.resolve()
     except (OSError, RuntimeError):  # a symbolic-link loop: the folder fails where it is used
         return folder.absolute()
+
+
+def check_cache_dir() -> None:
+    """Refuse a cache folder that can never be one: it, or the nearest part of its path that exists, is not a folder.
+
+    A folder that cannot be written is allowed (the planners then build in memory); a missing one is made
+    where it is first written.
+
+    Raises:
+        InputError: the disk cache is on and its folder names a file (or lies under one).
+    """
+    if not enabled_by_default():
+        return
+    folder = cache_dir()
+    setting = next((v for v in ("SRL_CACHE", "XDG_CACHE_HOME") if os.environ.get(v, "").strip()), None)
+    where = f"${setting} = {os.environ[setting].strip()!r}: " if setting else ""
+    for part in (folder, *folder.parents):
+        try:
+            if not part.exists():
+                continue
+        except OSError:
+            return  # an unreadable path: the folder fails where it is used, and the planners build in memory
+        if not part.is_dir():
+            name = "it" if part == folder else str(part)
+            raise InputError(
+                f"{where}{folder} cannot be the cache folder: {name} is a file, not a folder"
+                f" (name a folder, made if missing, or set $SRL_CACHE=off)"
+            )
+        return
 
 
 def max_size_bytes() -> int:

@@ -12,7 +12,11 @@ and minimises ``sum(s / scale)`` with an exact-penalty weight over the plan's
 own objective, so a slack is zero unless its limit must give way, and then it
 is the smallest peak relaxation (L1-weighted across families). Each non-zero
 slack becomes one violation: the limit, the joint, the value the task needs
-at its worst knot, the bound, and the time. The reach and wall slacks are
+at its worst knot, the bound, and the time; but only where the relaxed motion
+itself breaks that limit (its row of the limit table, :func:`~srl_planner.core.limits.trajectory_limit_table`).
+The velocity rows bound each interval's velocity by its middle Bernstein point, which on a coarse grid
+lies far beyond the velocity the motion reaches: a slack that widens only such rows is no violation,
+and the diagnosis says so in a note. The reach and wall slacks are
 charged per millimetre so they are used only when nothing else helps; the
 reach slack is allowed at all only when a wall point lies outside the
 workspace annulus (:func:`reach_slack_allowed`): inside it, missing the
@@ -28,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.limits import Limit, Violation
+from ..core.limits import Limit, Violation, trajectory_limit_table
 from ..model.arm import JOINT_NAMES, Arm
 from .config import KnotValues
 from .layout import SLACKS
@@ -117,8 +121,12 @@ def relaxation_violations(
     wall_forward_m: float,
     jerk: np.ndarray,
     free_interval: np.ndarray,
-) -> list[Violation]:
-    """Violations of the relaxed solution ``traj`` with slacks ``slack`` (:data:`.layout.SLACKS`).
+) -> tuple[list[Violation], list[str]]:
+    """Violations of the relaxed solution ``traj`` with slacks ``slack`` (:data:`.layout.SLACKS`), and notes.
+
+    A joint's torque, range or velocity slack is a violation only where ``traj`` breaks that limit
+    (its row of the limit table, with the table's tolerance); a slack that widened only the rows
+    (the velocity's conservative interval bound on a coarse grid) is a note instead.
 
     Args:
         arm: the arm (ranges, velocity limits, workspace annulus).
@@ -132,14 +140,34 @@ def relaxation_violations(
         free_interval: (N,) which intervals are free motion.
 
     """
-    out = []
+    out: list[Violation] = []
+    notes: list[str] = []
+    table = {(row.limit, row.where): row for row in trajectory_limit_table(arm, traj, torque_bound, torque_limits)}
+
+    def breaks(limit: Limit, name: str, widened: float, unit: str) -> bool:
+        row = table[(limit, name)]
+        if row.exceeded:
+            return True
+        why = ""
+        if limit is Limit.JOINT_VELOCITY:
+            h = float(np.max(np.diff(traj.t)))
+            why = (
+                f"; the rows bound the velocity inside each interval by its middle Bernstein point, conservative"
+                f" by up to |jerk| h²/8 on intervals of up to {h:.3g} s (more knots per second tighten it)"
+            )
+        notes.append(
+            f"the relaxed solve widened the {name} {limit.value} rows by {widened:.4g} {unit}, but the motion"
+            f" stays within that limit ({row.peak:.4g} {unit} against {row.bound:.4g}): no violation{why}"
+        )
+        return False
+
     for j, name in enumerate(JOINT_NAMES):
-        if slack[j] > SLACK_RELATIVE_TOLERANCE * torque_bound[j]:
+        if slack[j] > SLACK_RELATIVE_TOLERANCE * torque_bound[j] and breaks(torque_limits[j], name, slack[j], "N·m"):
             k = int(np.argmax(np.abs(traj.tau[:, j])))
             value = float(abs(traj.tau[k, j]))
             out.append(Violation(torque_limits[j], name, value, float(torque_bound[j]), float(traj.t[k]), "N·m"))
     for j, name in enumerate(JOINT_NAMES):
-        if slack[2 + j] > SLACK_RELATIVE_TOLERANCE:
+        if slack[2 + j] > SLACK_RELATIVE_TOLERANCE and breaks(Limit.JOINT_RANGE, name, slack[2 + j], "rad"):
             above = traj.q[:, j] - arm.upper[j]
             below = arm.lower[j] - traj.q[:, j]
             if above.max() >= below.max():
@@ -150,7 +178,7 @@ def relaxation_violations(
     v_peak, v_time = traj.velocity_peaks()
     for j, name in enumerate(JOINT_NAMES):
         vmax = float(arm.velocity_limit[j])
-        if slack[4 + j] > SLACK_RELATIVE_TOLERANCE * vmax:
+        if slack[4 + j] > SLACK_RELATIVE_TOLERANCE * vmax and breaks(Limit.JOINT_VELOCITY, name, slack[4 + j], "rad/s"):
             out.append(Violation(Limit.JOINT_VELOCITY, name, float(v_peak[j]), vmax, float(v_time[j]), "rad/s"))
     rows, r, outside = outside_annulus(arm, knots)
     if slack[SLACKS.slice("reach")][0] > REACH_SLACK_TOLERANCE_M and rows.size and np.max(outside) > 0.0:
@@ -163,7 +191,7 @@ def relaxation_violations(
         collision = wall_collision(arm, traj, jerk, knots, free_interval, wall_forward_m)
         if collision is not None:
             out.append(collision)
-    return out
+    return out, notes
 
 
 def friction_violation(t: np.ndarray, force_on_env: np.ndarray, sticking: np.ndarray, friction: float):

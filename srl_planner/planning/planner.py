@@ -389,16 +389,17 @@ class Planner:
         traj = self._trajectory(rb, rtask, best.x)
         ver = self._verify(task, traj, without_slacks(rconfig, best.x))
         _, _, _, _, jerk, slack = unpack(rconfig, best.x)
-        violations = relaxation_violations(
+        violations, widened = relaxation_violations(
             self.arm, traj, slack, self.torque_bound, self.torque_limit_names, task.knots,
             task.problem.wall_forward_m, jerk, rconfig.free_intervals(),
         )  # fmt: skip
+        notes.extend(widened)
         if not violations and ver.passed:
             # No relaxation needed, and the relaxed solution itself passes every check (a primary solve
             # that stalled, or one whose plan grazed a limit between its constraint points): the plan.
             if primary is SolverName.FATROP and not run.success and run.iterations > 0:
                 self._remember_fatrop_failed(task.config)  # fatrop ran and failed: straight to IPOPT from now on
-            notes.append("the relaxed solve needed no relaxation and its solution passes every check")
+            notes.append("the relaxed solve needed no relaxation of any limit and its solution passes every check")
             r_stats = dataclasses.replace(
                 stats, status=best.status, success=True, iterations=stats.iterations + relaxed_iterations,
                 solve_time_s=stats.solve_time_s + relaxed_wall, solve_cpu_s=stats.solve_cpu_s + relaxed_cpu,
