@@ -151,3 +151,48 @@ def test_two_concurrent_runs_into_one_folder_never_mix(tmp_path):
     assert names == sorted(expected)  # only the last run's files: none of the first run's are left
     assert {(tmp_path / n).read_text() for n in names} == {last}  # and all of them from the last run
     assert json.loads((tmp_path / MANIFEST_NAME).read_text())["files"] == sorted(expected)
+
+
+def _drawings(log):
+    """Four drawings that record the process they ran in; ``"boom"`` raises."""
+
+    def drawing(text):
+        def draw(path):
+            if text == "boom":
+                raise RuntimeError("boom drawn")
+            path.write_text(f"{text} {os.getpid()}")
+
+        return draw
+
+    return [(role, f"{role}.txt", drawing(role)) for role in log]
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_report_files_are_drawn_side_by_side_and_listed_in_order(tmp_path, monkeypatch, workers):
+    from srl_planner.report.writing import draw_side_by_side
+
+    monkeypatch.setenv("SRL_WORKERS", workers)
+    roles = ["scene", "joint_torques", "tracking", "contact_force"]
+    drawn = draw_side_by_side(_drawings(roles), tmp_path)
+    assert list(drawn) == roles and all(drawn[r] == tmp_path / f"{r}.txt" for r in roles)
+    text = {r: drawn[r].read_text().split() for r in roles}
+    assert all(text[r][0] == r for r in roles)
+    here = str(os.getpid())
+    if workers == "1":  # no fork: all drawn here
+        assert all(text[r][1] == here for r in roles)
+    else:  # the costliest drawing (the scene) and the one that fits with it here, the next (joint torques) apart
+        assert text["scene"][1] == here and text["joint_torques"][1] != here
+        assert {text[r][1] for r in roles} == {here, text["joint_torques"][1]}
+
+
+@pytest.mark.parametrize("failing", ["scene", "joint_torques"])
+def test_a_report_drawing_that_fails_fails_the_report(tmp_path, monkeypatch, failing):
+    """The scene is drawn in this process, the joint torques in the forked child: either one's exception is
+    raised here."""
+    from srl_planner.report.writing import draw_side_by_side
+
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    boom = _drawings(["boom"])[0][2]
+    drawings = [(r, n, boom if r == failing else d) for r, n, d in _drawings(["scene", "joint_torques"])]
+    with pytest.raises(RuntimeError, match="boom drawn"):
+        draw_side_by_side(drawings, tmp_path)

@@ -40,6 +40,7 @@ from ..actuation.loop_analysis import (
 )
 from ..actuation.pi_tuning import ParetoPoint, TunedPI, pareto_front, tuned_pi_at
 from ..core.errors import InputError, ParameterError, SrlError
+from ..core.forked import fork_map
 from ..core.params import SrlParams
 from ..report.plan_document import round_times
 from ..wearer.bench_gains import bench_gains
@@ -129,8 +130,13 @@ def _report(models: _Models) -> tuple[dict[str, Any], ActuatorResults]:
     bw_k2 = {name: force_bandwidth(m, Signal.K2_FORCE) for name, m in cases}
 
     m = models.compliant
-    tuned = {c: tuned_pi_at(m, c, bench_gains(m, c)) for c in _PI}  # the gains tuned once per line, then stored
-    pareto = {c: pareto_front(m, c, grid=9) for c in _PI}
+
+    def loop(c: Controller) -> tuple[TunedPI, tuple[ParetoPoint, ...]]:  # the gains tuned once per line, then stored
+        return tuned_pi_at(m, c, bench_gains(m, c)), pareto_front(m, c, grid=9)
+
+    loops = dict(zip(_PI, fork_map(loop, _PI), strict=True))  # the two loops side by side
+    tuned = {c: loops[c][0] for c in _PI}
+    pareto = {c: loops[c][1] for c in _PI}
     p_max = {c: max_stable_gain(m, c, PIGains(1.0, 0.0)) for c in _PI}
     p_max_cont = {c: continuous_max_stable_gain(m, c) for c in _PI}
     ref = paper_experiment_reference(m.dt_s)
@@ -369,6 +375,7 @@ def run(args: argparse.Namespace) -> int:
     """Compute the report, write the plots, print the table or the JSON object; exit code 0."""
     from ..report import actuation_plots
     from ..report.outputs import produce_file_atomic
+    from ..report.writing import draw_side_by_side
 
     out = Path(args.out)
     try:  # before the work: a bad folder fails at once
@@ -387,8 +394,10 @@ def run(args: argparse.Namespace) -> int:
             results.pareto, path, results.tuned[Controller.FORCE_PI].open_loop.rise_time_s
         ),
     }
-    # each plot appears whole, in place of a symlink (never through it); the folder's other files stay
-    plots = [produce_file_atomic(out / name, plot) for name, plot in figures.items()]
+    # each plot appears whole, in place of a symlink (never through it); the folder's other files stay; two
+    # drawn side by side with the other two
+    drawings = [(name, name, lambda path, plot=plot: produce_file_atomic(path, plot)) for name, plot in figures.items()]
+    plots = list(draw_side_by_side(drawings, out).values())
     report["plots"] = [str(p) for p in plots]
     report = round_times(report)  # times to 1 µs, as plan.json (samples are 1/1500 s apart)
     if args.json:

@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from ..core.errors import OutputError
 from .outputs import OutputDir, package_version
 from .trajectory_csv import trajectory_csv
 
@@ -104,19 +105,24 @@ def write_plan_outputs(
 
     ``plan.json`` (:func:`plan_document`), ``trajectory.csv`` and ``joint_motion.png`` (when
     there is a trajectory, relaxed or not), and the report's plots and ``scene.html``
-    (:func:`srl_planner.report.write_report`, drawn into the private staging folder).
+    (:func:`~srl_planner.report.writing.report_drawings`), drawn side by side into the private
+    staging folder (:func:`~srl_planner.report.writing.draw_side_by_side`).
     """
-    from .writing import write_report
+    from .writing import draw_side_by_side, report_drawings
 
+    drawings = report_drawings(result, scene=scene)
+    if result.trajectory is not None:
+        from .motion_plot import plot_joint_motion
+
+        drawings.append(("joint_motion", "joint_motion.png", lambda path: plot_joint_motion(result, path)))
     with out.writing() as staging:
-        drawn = write_report(result, staging.folder, scene=scene)  # plots and scene; plan.json is replaced below
-        for role, path in drawn.items():
-            staging.path(role, Path(path).name)
+        for role, name, _ in drawings:
+            staging.path(role, name)  # recorded (and checked) before any is drawn
+        for path in draw_side_by_side(drawings, staging.folder).values():
+            if not path.is_file():
+                raise OutputError(f"{path.name}: the writer produced no file")
         document = plan_document(result, knots_per_second=knots_per_second, intervals=intervals)
         staging.write("json", "plan.json", json.dumps(document, indent=2) + "\n")
         if result.trajectory is not None:
-            from .motion_plot import plot_joint_motion
-
             staging.write("trajectory", "trajectory.csv", trajectory_csv(result.trajectory, result.allocation))
-            staging.produce("joint_motion", "joint_motion.png", lambda path: plot_joint_motion(result, path))
     return dict(out.written)
