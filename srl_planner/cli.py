@@ -22,7 +22,7 @@ import signal
 import sys
 
 from .core import interrupt
-from .core.errors import SrlError
+from .core.errors import InputError, SrlError
 
 _THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -63,7 +63,9 @@ def _build_parser(selected: str | None) -> argparse.ArgumentParser:
 
 def one_line(text: str) -> str:
     """``text`` with control characters (newlines, tabs, escapes) shown escaped, so it prints as one line."""
-    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    from .core.inputs import printable
+
+    return printable(text)
 
 
 def _printable_streams() -> None:
@@ -97,6 +99,18 @@ def main(argv: list[str] | None = None) -> int:
         return _run(args, f"srl-plan {args.command}")
 
 
+_PATH_OPTIONS = ("out", "params", "line", "golden", "write_golden")  # options naming a file or a folder
+
+
+def _no_empty_paths(args: argparse.Namespace) -> None:
+    """Refuse a path option given as an empty string (``--out ""``): it would be ignored, or mean the current folder."""
+    for name in _PATH_OPTIONS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and not value.strip():
+            what = "folder" if name == "out" else "file"
+            raise InputError(f"--{name.replace('_', '-')} {value!r}: an empty path; give a {what}")
+
+
 def _run(args: argparse.Namespace, prefix: str) -> int:
     """The command of ``args``; its exit code, errors as one line on stderr."""
     try:
@@ -107,6 +121,7 @@ def _run(args: argparse.Namespace, prefix: str) -> int:
         available_workers()  # a bad $SRL_WORKERS, $SRL_CACHE_MAX_MB or $SRL_CACHE is refused before any work
         max_size_bytes()
         check_cache_dir()
+        _no_empty_paths(args)
         code = int(module.run(args))
         interrupt.check()  # the command ran on past a swallowed Ctrl-C or SIGTERM: still stopped
         return code

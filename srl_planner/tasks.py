@@ -68,7 +68,7 @@ from .core.phases import (
     phase_sequence_problem,
 )
 from .core.table_reader import TableReader, type_name
-from .mpc.options import HORIZON_RANGE_S, KNOTS_RANGE, RATE_RANGE_HZ, MpcOptions
+from .mpc.options import HORIZON_RANGE_S, KNOTS_RANGE, RATE_RANGE_HZ, MpcOptions, most_knots
 
 __all__ = [
     "Task",
@@ -188,6 +188,12 @@ def _mpc_options(raw: Any, file: str | None) -> MpcOptions:
     defaults = MpcOptions()
     horizon = r.number("horizon_s", *HORIZON_RANGE_S, default=defaults.horizon_s)
     knots = r.integer("knots", *KNOTS_RANGE, default=defaults.knots)
+    if knots > most_knots(horizon):
+        raise r.error(
+            f"{knots} knots over the {horizon:g} s horizon are {1e3 * horizon / knots:.3g} ms apart, closer than"
+            f" the 1.5 kHz control tick; allowed: at most {most_knots(horizon)} for this horizon_s",
+            "knots",
+        )
     rate = r.number("rate_Hz", *RATE_RANGE_HZ, default=defaults.rate_Hz)
     r.finish()
     return MpcOptions(horizon_s=horizon, knots=knots, rate_Hz=rate)

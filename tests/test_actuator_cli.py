@@ -201,3 +201,20 @@ def test_a_valid_line_at_the_edge_of_its_ranges_is_reported_and_plotted(tmp_path
     assert report["rise_time_s"]["open_loop"] is None
     assert captured.err == ""  # the tuner's simplex meets unstable gains (inf - inf): no warning shown
     assert all((tmp_path / "o" / name).is_file() for name in PLOT_NAMES)
+
+
+def test_the_table_shows_a_figure_the_model_cannot_give_as_n_a(json_run):
+    """A line whose loop never crosses 0 dB has no phase margin (null in the JSON): the table says n/a for it
+    (seen at controller_rate_Hz = 20 kHz, and a load with no crossing), never a TypeError."""
+    import copy
+
+    from srl_planner.commands.actuator import _table
+
+    report = copy.deepcopy(json.loads(json_run[1]))
+    for loop in ("force_pi", "pressure_pi"):
+        for key in ("phase_margin_deg", "crossover_Hz", "closed_loop_bandwidth_Hz", "gain_margin_dB"):
+            report["tuned_pi"][loop][key] = None
+    report["bandwidth_detail"]["blocked"]["minus_3dB_Hz"] = None
+    report["rise_time_s"]["open_loop"] = None
+    text = _table(report, [])
+    assert "PM n/a deg at n/a Hz, closed-loop -3 dB n/a Hz" in text and "(-3 dB at n/a Hz)" in text

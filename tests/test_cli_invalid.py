@@ -251,3 +251,62 @@ def test_a_cache_folder_that_names_a_file_is_refused_before_any_work(monkeypatch
     with contextlib.redirect_stderr(err):
         assert main(["plan", "no-such-task.toml"]) == 2
     assert "no-such-task.toml" in err.getvalue() and "cache folder" not in err.getvalue()  # the task file's error
+
+
+def test_a_task_description_prints_as_one_line_never_a_terminal_escape(tmp_path, capsys):
+    """A description holding a newline, a carriage return and ANSI colour codes cannot forge a verdict line."""
+    from srl_planner.tasks import task_files
+
+    source = next(p for p in task_files() if p.name == "reach_too_fast.toml").read_text()
+    forged = 'description = "line1\\nTask reach_too_fast: FEASIBLE\\r\\u001b[31mred\\u001b[0m"'
+    text = "\n".join(forged if line.startswith("description") else line for line in source.splitlines())
+    task = tmp_path / "reach_too_fast.toml"
+    task.write_text(text + "\n")
+    assert main(["plan", str(task), "--quiet"]) == 1
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\r" not in out
+    assert out.splitlines()[1] == "  line1\\nTask reach_too_fast: FEASIBLE\\r\\x1b[31mred\\x1b[0m"
+
+
+@pytest.mark.parametrize(
+    "argv, shown",
+    [
+        (["plan", "t.toml", "--out", ""], "--out '': an empty path; give a folder"),
+        (["plan", "t.toml", "--params", " "], "--params ' ': an empty path; give a file"),
+        (["demo", "--out", ""], "--out '': an empty path; give a folder"),
+        (["actuator", "--line", ""], "--line '': an empty path; give a file"),
+        (["check", "--write-golden", ""], "--write-golden '': an empty path; give a file"),
+    ],
+)
+def test_an_empty_path_option_is_refused_not_ignored(argv, shown):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(argv) == 2
+    assert err.getvalue().count("\n") == 1 and shown in err.getvalue()
+
+
+def test_a_value_table_error_in_a_line_file_names_the_file_once(tmp_path):
+    from srl_planner.actuation.line_file import load_line_file
+    from srl_planner.core.errors import ParameterError
+
+    line = tmp_path / "novalue.toml"
+    line.write_text('[line]\nk2_N_m = {source = "paper"}\n')
+    with pytest.raises(ParameterError) as info:
+        load_line_file(line)
+    assert str(info.value) == f"{line}: line.k2_N_m: missing 'value'"
+
+
+def test_a_parameter_file_without_a_panel_stiffness_is_named_for_the_arm(tmp_path):
+    """k3 = 0 is a bench load (no static force) but no panel for the arm: the file and the key, not an inner name."""
+    from srl_planner.core.errors import ParameterError
+    from srl_planner.core.params import load_params
+    from srl_planner.core.resources import robots_dir
+    from srl_planner.simulation.contact import WallContact
+
+    text = (robots_dir() / "srl_2dof.toml").read_text().replace("k3_N_m = { value = 12000.0", "k3_N_m = { value = 0.0")
+    params_file = tmp_path / "k3.toml"
+    params_file.write_text(text)
+    params = load_params(params_file)
+    assert params.test_load.k3_N_m == 0.0
+    with pytest.raises(ParameterError, match=r"k3\.toml: test_load\.k3_N_m: k3_N_m = 0\.0 N/m: the arm's panel"):
+        WallContact.from_params(params)

@@ -196,3 +196,21 @@ def test_a_report_drawing_that_fails_fails_the_report(tmp_path, monkeypatch, fai
     drawings = [(r, n, boom if r == failing else d) for r, n, d in _drawings(["scene", "joint_torques"])]
     with pytest.raises(RuntimeError, match="boom drawn"):
         draw_side_by_side(drawings, tmp_path)
+
+
+def test_a_manifest_never_removes_a_file_the_run_it_lists_did_not_write(tmp_path):
+    """A forged (or stale) manifest listing the user's notes and the task being planned removes neither; a file
+    an earlier run wrote under another name, still as it wrote it, goes; the same name changed since stays."""
+    out_dir = tmp_path / "out"
+    _write_run(out_dir, {"custom.txt": "mine", "other.txt": "mine too"})
+    (out_dir / "other.txt").write_text("edited by the user since")
+    (out_dir / "notes.txt").write_text("the user's notes")
+    (out_dir / "task.toml").write_text("[task]")
+    manifest = json.loads((out_dir / MANIFEST_NAME).read_text())
+    assert set(manifest["sha256"]) == {"custom.txt", "other.txt"}
+    manifest["files"] += ["notes.txt", "task.toml"]  # listed, with no digest of theirs
+    manifest["sha256"]["task.toml"] = "0" * 64  # or a wrong one
+    (out_dir / MANIFEST_NAME).write_text(json.dumps(manifest))
+    _write_run(out_dir, {"plan.json": "{}"})
+    names = sorted(p.name for p in out_dir.iterdir() if not p.name.startswith("."))
+    assert names == ["notes.txt", "other.txt", "plan.json", "task.toml"]

@@ -132,3 +132,20 @@ def test_friction_row_without_a_breach_is_the_most_used_knot(arm):
     traj = _trajectory(np.zeros((4, 2)), force, phase)
     row = [r for r in trajectory_limit_table(arm, traj, arm.torque_limit, (Limit.JOINT_TORQUE,) * 2, 0.5)][-1]
     assert (row.limit, row.peak, row.bound, row.exceeded) == (Limit.FRICTION, 8.0, 10.0, False)
+
+
+@pytest.mark.parametrize("normal_N", [0.0, 1e-12, 1e-9])
+def test_a_panel_held_with_next_to_no_normal_force_breaks_the_cone(arm, normal_N):
+    """The panel's weight needs a tangential force at every knot of the hold: a normal force of (almost) nothing
+    cannot carry it, whatever how small, so the friction row is that knot's and it is exceeded."""
+    phase = ["reach", "press", "hold", "hold", "release"]
+    force = np.array([[0.0, 0.0], [normal_N, 14.715], [normal_N, 14.715], [normal_N, 14.715], [0.0, 0.0]])
+    traj = _trajectory(np.zeros((5, 2)), force, phase)
+    row = trajectory_limit_table(arm, traj, arm.torque_limit, (Limit.JOINT_TORQUE,) * 2, 0.6)[-1]
+    assert row.limit is Limit.FRICTION and row.peak == 14.715 and row.exceeded
+    assert row.bound == pytest.approx(0.6 * normal_N)
+    quiet = _trajectory(np.zeros((5, 2)), np.zeros((5, 2)), phase)  # no force at all: no cone to check
+    assert not any(
+        r.limit is Limit.FRICTION
+        for r in trajectory_limit_table(arm, quiet, arm.torque_limit, (Limit.JOINT_TORQUE,) * 2, 0.6)
+    )

@@ -52,6 +52,11 @@ def test_random_motion_keys():
         (lambda d: d.update(controller="mpc", mpc={"knots": 20.5}), r"mpc\.knots: expected an integer in \[2, 60\]"),
         (lambda d: d.update(controller="mpc", mpc={"knots": 1}), r"mpc\.knots: expected an integer in \[2, 60\]"),
         (lambda d: d.update(controller="mpc", mpc={"horizon_s": 5.0}), r"mpc\.horizon_s: value 5 is outside"),
+        (
+            lambda d: d.update(controller="mpc", mpc={"horizon_s": 0.02, "knots": 60}),
+            r"mpc\.knots: 60 knots over the 0\.02 s horizon are 0\.333 ms apart, closer than the 1\.5 kHz control"
+            r" tick; allowed: at most 30 for this horizon_s",
+        ),
         (lambda d: d.update(controller="mpc", mpc={"rate_Hz": 0.0}), r"mpc\.rate_Hz: value 0 is outside"),
         (lambda d: d.update(controller="mpc", mpc={"solver": "x"}), r"mpc\.solver: unknown key"),
         (lambda d: d["wearer"].update(random_seed=3), r"wearer\.random_seed: not allowed unless motion = \"random\""),
@@ -130,3 +135,13 @@ def test_tracking_report_has_the_mpc_with_the_keys_of_the_other_controllers(arm,
     assert {"fallbacks", "solve_median_s", "solve_p99_s", "osqp_iterations_median"} <= set(mpc)
     assert mpc["solves"] > 50 and mpc["fallbacks"] >= 0
     assert report.result("mpc").run.controller == "mpc"
+
+
+def test_mpc_options_keep_their_knots_a_control_tick_apart():
+    from srl_planner.core.errors import InputError
+    from srl_planner.mpc.options import most_knots
+
+    assert most_knots(0.02) == 30 and most_knots(0.2) == 60 and most_knots(0.04) == 60
+    assert MpcOptions(horizon_s=0.02, knots=30).dt_s == pytest.approx(1.0 / 1500.0)
+    with pytest.raises(InputError, match=r"mpc\.knots = 31 .* at most 30 knots for this horizon"):
+        MpcOptions(horizon_s=0.02, knots=31)

@@ -401,6 +401,51 @@ def test_contact_loss_is_detected_with_its_time(arm, q_panel, hold_gains):
         assert np.all(run.force_N >= 0.0)
 
 
+def test_a_state_that_stops_being_finite_ends_the_run_as_diverged(arm, q_panel, hold_gains):
+    """A mount acceleration that is not finite from 0.2 s on (as a 10 Hz controller's run blows up): the state
+    turns NaN, the run stops there as diverged (not a traceback), and its figures are null in the JSON, never NaN."""
+    import json
+
+    contact = WallContact()
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
+    traj = _hold(arm, q_panel, FORCE_N)
+    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    env = np.array(setup.environment())
+    env[setup.reference.t_s >= 0.2, :, 4] = np.nan  # the mount's forward acceleration
+    run = setup.run(Controller.FORCE_PI, env)
+    assert run.diverged and not run.stable
+    stop = run.reference.t_s[np.flatnonzero(np.isfinite(run.force_N))[-1]]
+    assert 0.2 - 1.5 * plant.dt_s <= stop < 0.2 + 64 * plant.dt_s
+    result = tracking.ControllerResult("force_pi", run, None, None, None, "test")
+    text = json.dumps(result.to_json(), allow_nan=False)  # raises on a NaN
+    assert json.loads(text)["diverged"] is True
+
+
+def test_a_contact_with_no_hold_that_loses_the_wall_is_not_stable(arm, q_panel, hold_gains):
+    """A press with no hold phase (a stroke is judged so too): the wall jumps 5 mm away at 0.45 s, in the last
+    quarter of the contact, and the pad leaves it. With next to no hold samples the run is judged over its whole
+    contact: unstable (before, fewer than 8 hold samples always counted as stable); the window is named."""
+    from dataclasses import replace as dc_replace
+
+    contact = WallContact()
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
+    traj = _hold(arm, q_panel, FORCE_N)
+    traj = dc_replace(traj, phase=np.array(["press"] * len(traj), dtype=object))
+    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    assert not np.any(setup.reference.hold)
+    steady = setup.run(Controller.FORCE_PI, setup.environment())
+    assert steady.stable and steady.contact_lost_s is None
+    env = np.array(setup.environment())
+    env[setup.reference.t_s >= 0.45, :, 0] = -5e-3
+    run = setup.run(Controller.FORCE_PI, env)
+    assert run.contact_lost_s == pytest.approx(0.45, abs=1.5 * plant.dt_s) and not run.stable
+    result = tracking.ControllerResult("force_pi", run, None, None, None, "test")
+    report = tracking.TrackingReport((result,), None, contact)
+    assert report.to_json()["window"]["rule"] == "the whole run (no hold phase)"
+
+
 def test_elbow_locked_reproduces_the_one_line_model(arm, q_panel):
     """Elbow locked, one shoulder line attached, no gravity: the coupled plant is the Table-1 line with the
     shoulder's reflected inertia as m3 and the wall reflected through the pulley (LineModel, built independently)."""

@@ -59,6 +59,8 @@ def load_line_file(path: str | Path, base: SrlParams | None = None) -> tuple[Lin
     try:
         line = replace(base.line, **{k: number("line", k, v) for k, v in line_table.items()})
     except ParameterError as exc:
+        if exc.file is not None:  # named already (a value table's own error)
+            raise
         raise ParameterError(str(exc), file=file) from None
 
     if "test_load" not in data:
@@ -80,5 +82,7 @@ def load_line_file(path: str | Path, base: SrlParams | None = None) -> tuple[Lin
         LoadParams(**{k: values[k] for k in _LOAD_KEYS})  # the parameter file's ranges for the same three values
         load = LoadImpedance(**values)
     except ParameterError as exc:
+        if exc.file is not None:
+            raise
         raise ParameterError(str(exc), file=file) from None
     return line, load

@@ -256,26 +256,29 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
     def db(x: float | None) -> str:
         return "unbounded" if x is None else f"{x:+.2f} dB"
 
+    def num(x: float | None, spec: str, scale: float = 1.0) -> str:  # a figure the model could not give: n/a
+        return "n/a" if x is None or not math.isfinite(x) else format(x * scale, spec)
+
     rows = [
         ("quantity", "model", "paper", "note"),
         (
             "bandwidth, blocked",
-            f"{report['bandwidth_Hz']['blocked']:.2f} Hz",
+            f"{num(report['bandwidth_Hz']['blocked'], '.2f')} Hz",
             f"{P['bandwidth_Hz']['blocked']} Hz",
             f"load-cell force; limited by {bd['blocked']['limited_by']}"
-            f" (-3 dB at {bd['blocked']['minus_3dB_Hz']:.2f} Hz)",
+            f" (-3 dB at {num(bd['blocked']['minus_3dB_Hz'], '.2f')} Hz)",
         ),
         (
             "bandwidth, compliant",
-            f"{report['bandwidth_Hz']['compliant']:.2f} Hz",
+            f"{num(report['bandwidth_Hz']['compliant'], '.2f')} Hz",
             f"{P['bandwidth_Hz']['compliant']} Hz",
             f"load-cell force (into the load's spring + damper), {bd['compliant']['limited_by']};"
-            f" force through k2: {report['bandwidth_k2_force_Hz']['compliant']:.2f} Hz",
+            f" force through k2: {num(report['bandwidth_k2_force_Hz']['compliant'], '.2f')} Hz",
         ),
         (
             "master-force bandwidth",
-            f"{report['bandwidth_master_force_Hz']['blocked']:.2f} / "
-            f"{report['bandwidth_master_force_Hz']['compliant']:.2f} Hz",
+            f"{num(report['bandwidth_master_force_Hz']['blocked'], '.2f')} / "
+            f"{num(report['bandwidth_master_force_Hz']['compliant'], '.2f')} Hz",
             "-",
             "blocked / compliant; paper eq. (1)",
         ),
@@ -286,7 +289,7 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
                 f"rise time 10-90 %, {c.value}",
                 ms(report["rise_time_s"][c.value]),
                 ms(P["rise_time_s"][c.value]),
-                f"step 50 -> 250 N, compliant load; overshoot {report['overshoot_pct'][c.value]:.1f} %",
+                f"step 50 -> 250 N, compliant load; overshoot {num(report['overshoot_pct'][c.value], '.1f')} %",
             )
         )
     for c in Controller:
@@ -302,8 +305,8 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
     rows.append(
         (
             "load mode: open loop / tight pressure loop",
-            f"{ol_mode['frequency_Hz']:.2f} Hz, zeta {ol_mode['damping_ratio']:.2f} / "
-            f"{tight['frequency_Hz']:.2f} Hz, zeta {tight['damping_ratio']:.2f}",
+            f"{num(ol_mode['frequency_Hz'], '.2f')} Hz, zeta {num(ol_mode['damping_ratio'], '.2f')} / "
+            f"{num(tight['frequency_Hz'], '.2f')} Hz, zeta {num(tight['damping_ratio'], '.2f')}",
             "-",
             "a pressure loop takes the clutch damping b1 out of the load's motion: faster only by ringing",
         )
@@ -313,11 +316,11 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
         rows.append(
             (
                 f"tuned PI, {c.value}",
-                f"kp {t['kp']:.3f}, ki {t['ki_per_s']:.1f}/s",
+                f"kp {num(t['kp'], '.3f')}, ki {num(t['ki_per_s'], '.1f')}/s",
                 "tuned on the bench",
                 f"GM {db(t['gain_margin_dB'])} (eigenvalues {db(t['gain_margin_eigenvalues_dB'])}),"
-                f" PM {t['phase_margin_deg']:.1f} deg at {t['crossover_Hz']:.2f} Hz,"
-                f" closed-loop -3 dB {t['closed_loop_bandwidth_Hz']:.2f} Hz",
+                f" PM {num(t['phase_margin_deg'], '.1f')} deg at {num(t['crossover_Hz'], '.2f')} Hz,"
+                f" closed-loop -3 dB {num(t['closed_loop_bandwidth_Hz'], '.2f')} Hz",
             )
         )
         rows.append(
@@ -332,7 +335,7 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
         rows.append(
             (
                 f"tracking RMS (chirp), {c.value}",
-                f"{report['tracking_rms_N'][c.value]:.1f} N",
+                f"{num(report['tracking_rms_N'][c.value], '.1f')} N",
                 "-",
                 "100 N log chirp 0.1 -> 6 Hz",
             )
@@ -344,8 +347,9 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
             "backdrive force ratio",
             f"{100 * report['backdrive_force_ratio']:.1f} %",
             f"{100 * lo:g}-{100 * hi:g} %",
-            f"{b['peak_force_N']:.1f} N of {b['max_output_force_N']:.0f} N, {2e3 * b['amplitude_m']:g} mm"
-            f" stroke at {b['frequency_Hz']:g} Hz, clutch off",
+            f"{num(b['peak_force_N'], '.1f')} N of {num(b['max_output_force_N'], '.0f')} N,"
+            f" {2e3 * b['amplitude_m']:g} mm"
+            f" stroke at {num(b['frequency_Hz'], 'g')} Hz, clutch off",
         )
     )
     widths = [max(len(r[i]) for r in rows) for i in range(3)]

@@ -7,6 +7,7 @@ import json
 import math
 
 from ..core.errors import InputError, SolverError
+from ..core.inputs import printable
 from ._options import add_quiet
 
 __all__ = ["add_arguments", "run", "format_recommendation"]
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps({"task": task.name, "feasible": False, "reason": str(exc)}))
         else:
-            print(f"Task {task.name}: {task.description}")
+            print(f"Task {task.name}: {printable(task.description)}")
             print(f"infeasible: {exc}")
         return 1
     planned = {}
@@ -117,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             doc["planned"] = planned
         print(json.dumps(doc))
     else:
-        print(f"Task {task.name}: {task.description}")
+        print(f"Task {task.name}: {printable(task.description)}")
         print(format_recommendation(recommendation, goal))
         for label, verdict in planned.items():
             bad = "; ".join(f"{v['where']} {v['limit']}" for v in verdict["violations"])

@@ -50,9 +50,14 @@ _BOMS = (
 )
 
 
+def printable(text: str) -> str:
+    """``text`` with control characters (newlines, tabs, terminal escapes) shown escaped: it prints as one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def shorten(text: str, limit: int = 60) -> str:
-    """``text`` on one line (control characters escaped) and at most ``limit`` characters."""
-    clean = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    """``text`` on one line (:func:`printable`) and at most ``limit`` characters."""
+    clean = printable(text)
     return clean if len(clean) <= limit else clean[: limit - 1] + "…"
 
 

@@ -197,13 +197,25 @@ def violations_of(table) -> tuple[Violation, ...]:
 # Slack of the arm's rows: the planner's solver tolerance on its constraints.
 SOLVER_RELATIVE_TOLERANCE = 1e-6
 SOLVER_ABSOLUTE_TOLERANCE = 1e-9
-MIN_NORMAL_FORCE_N = 1e-9  # [N] knots below this normal force carry no friction cone
+MIN_NORMAL_FORCE_N = 1e-9  # [N] a knot below this normal force that needs no tangential force carries no cone
+
+
+def _loaded(force_on_env):
+    """(N,) bool: knots that carry a force: a normal force above :data:`MIN_NORMAL_FORCE_N`, or any tangential one.
+
+    A knot that needs a tangential force (a panel's weight) with next to no normal force breaks its cone
+    (``|f_t| > mu F_n``): it is checked, never skipped.
+    """
+    import numpy as np
+
+    f = np.asarray(force_on_env, dtype=float)
+    return (f[:, 0] > MIN_NORMAL_FORCE_N) | (np.abs(f[:, 1]) > SOLVER_ABSOLUTE_TOLERANCE)
 
 
 def sticking_knots(trajectory):
     """(N,) bool: knots where the pad sticks to the wall under load.
 
-    Press, hold and the release's force ramp, with a positive normal force; strokes slide.
+    Press, hold and the release's force ramp, carrying a force (:func:`_loaded`); strokes slide.
     """
     import numpy as np
 
@@ -211,7 +223,7 @@ def sticking_knots(trajectory):
 
     kinds = STICKING_PHASES | {PhaseKind.RELEASE}
     phase = np.array([PhaseKind(p) in kinds for p in trajectory.phase], dtype=bool)
-    return phase & (np.asarray(trajectory.force_on_env)[:, 0] > MIN_NORMAL_FORCE_N)
+    return phase & _loaded(trajectory.force_on_env)
 
 
 def _worst_friction_knot(tangential_N, cone_N, loaded) -> int:
@@ -278,7 +290,7 @@ def trajectory_limit_table(
     if friction is not None:
         f = np.asarray(trajectory.force_on_env)
         stick = sticking_knots(trajectory) if sticking is None else np.asarray(sticking, dtype=bool)
-        loaded = stick & (f[:, 0] > MIN_NORMAL_FORCE_N)
+        loaded = stick & _loaded(f)
         if np.any(loaded):
             k = _worst_friction_knot(np.abs(f[:, 1]), friction * f[:, 0], loaded)
             tangential, cone = float(abs(f[k, 1])), float(friction * f[k, 0])

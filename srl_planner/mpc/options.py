@@ -14,11 +14,20 @@ from dataclasses import dataclass
 from ..core.errors import InputError, ParameterError
 from ..core.params import SrlParams
 
-__all__ = ["MpcOptions", "MpcWeights", "ContactModel", "HORIZON_RANGE_S", "KNOTS_RANGE", "RATE_RANGE_HZ"]
+__all__ = [
+    "MpcOptions", "MpcWeights", "ContactModel", "HORIZON_RANGE_S", "KNOTS_RANGE", "RATE_RANGE_HZ", "CONTROL_TICK_S",
+    "most_knots",
+]  # fmt: skip
 
 HORIZON_RANGE_S = (0.02, 1.0)  # [s] accepted horizon
 KNOTS_RANGE = (2, 60)  # accepted number of knots
 RATE_RANGE_HZ = (1.0, 1500.0)  # [Hz] re-solve rate, at most the 1.5 kHz loop
+CONTROL_TICK_S = 1.0 / 1500.0  # [s] the paper's 1.5 kHz loop: the knots are never closer than one tick
+
+
+def most_knots(horizon_s: float) -> int:
+    """The most knots ``horizon_s`` [s] takes, its knots at least a control tick apart (:data:`CONTROL_TICK_S`)."""
+    return max(KNOTS_RANGE[0], min(KNOTS_RANGE[1], int(math.floor(horizon_s / CONTROL_TICK_S * (1.0 + 1e-12)))))
 
 
 def _check(name: str, value: float, lo: float, hi: float, *, lo_open: bool = False) -> float:
@@ -104,6 +113,12 @@ class MpcOptions:
         if isinstance(self.knots, bool) or not isinstance(self.knots, int):
             raise InputError(f"mpc.knots = {self.knots!r} must be an integer in [{KNOTS_RANGE[0]}, {KNOTS_RANGE[1]}]")
         _check("knots", self.knots, *KNOTS_RANGE)
+        if self.knots > most_knots(self.horizon_s):
+            raise InputError(
+                f"mpc.knots = {self.knots} puts the knots of a {self.horizon_s:g} s horizon"
+                f" {1e3 * self.horizon_s / self.knots:.3g} ms apart, closer than the 1.5 kHz control tick"
+                f" ({1e3 * CONTROL_TICK_S:.3g} ms): at most {most_knots(self.horizon_s)} knots for this horizon"
+            )
         _check("rate_Hz", self.rate_Hz, *RATE_RANGE_HZ)
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
             raise InputError(f"mpc.max_iter = {self.max_iter!r} must be a positive integer")

@@ -89,11 +89,11 @@ def plot_loop_bode(model: LineModel, tuned: dict[Controller, TunedPI], path: str
         ax_m.semilogx(f, mag_dB, color="C0", label="|L| = |C P|")
         ax_p.semilogx(f, phase_deg, color="C0", label="arg L")
         ax_m.axhline(0.0, color="k", lw=0.7, ls=":", label="0 dB")
-        if m.phase_crossover_Hz is not None and m.gain_margin_dB is not None:
+        if m.phase_crossover_Hz is not None and m.gain_margin_dB is not None and m.phase_crossover_Hz > 0.0:
             at = float(np.interp(np.log(m.phase_crossover_Hz), np.log(f), mag_dB))
             label = f"gain margin {m.gain_margin_dB:.1f} dB at {m.phase_crossover_Hz:.2f} Hz"
             ax_m.plot([m.phase_crossover_Hz] * 2, [at, 0.0], color="C3", lw=2.5, label=label)
-        if m.crossover_Hz is not None and m.phase_margin_deg is not None:
+        if m.crossover_Hz is not None and m.phase_margin_deg is not None and m.crossover_Hz > 0.0:
             at = float(np.interp(np.log(m.crossover_Hz), np.log(f), phase_deg))
             reference = at - m.phase_margin_deg  # -180 deg, or the same angle one or more turns down
             ax_p.axhline(reference, color="k", lw=0.7, ls=":", label=f"{reference:.0f} deg")

@@ -13,9 +13,12 @@ folder (``plan --out DIR``, ``explore --out DIR``):
   are moved into place with ``os.replace``: each file appears whole, and an
   existing symlink of that name is replaced by the file, never followed (so no
   file outside the folder is ever written). Then the outputs of earlier runs
-  that this run did not write are removed (those listed in the previous
-  manifest, and the known output names), and the manifest
-  ``.srl-plan-manifest.json`` lists what this run wrote.
+  that this run did not write are removed: the known output names
+  (:data:`KNOWN_OUTPUTS`), and another name the previous manifest lists only while
+  the file still holds what that run wrote (its SHA-256 in the manifest), so a
+  user's file is never removed, even one a damaged or forged manifest lists. The
+  manifest ``.srl-plan-manifest.json`` lists what this run wrote, with each
+  file's SHA-256.
 
 :func:`write_file_atomic` and :func:`produce_file_atomic` write one file the same way (a
 temporary name in the same folder, then ``os.replace``) and touch nothing else: ``actuator --out
@@ -130,6 +133,22 @@ def produce_file_atomic(path: str | Path, producer: Callable[[Path], object]) ->
     finally:
         shutil.rmtree(private, ignore_errors=True)
     return path
+
+
+def _digest(path: Path) -> str | None:
+    """SHA-256 of the regular file ``path`` (``None``: not a regular file, or unreadable)."""
+    import hashlib
+
+    try:
+        if not stat.S_ISREG(os.lstat(path).st_mode):
+            return None
+        h = hashlib.sha256()
+        with open(path, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+        return h.hexdigest()
+    except OSError:
+        return None
 
 
 @dataclass
@@ -292,25 +311,38 @@ class OutputDir:
             os.replace(staging.folder / name, target)  # replaces a symlink itself, never its target
         previous = self._previous_manifest()
         for name in sorted((set(previous) | set(KNOWN_OUTPUTS)) - set(names)):
-            self._remove_stale(name)
+            # A known output name goes; another name only while it holds what the run that listed it wrote
+            # (its SHA-256 in the manifest): a user's file of that name, or one a forged manifest lists, stays.
+            if name in KNOWN_OUTPUTS or (
+                previous.get(name) is not None and _digest(self.path / name) == previous[name]
+            ):
+                self._remove_stale(name)
         manifest = {
             "command": self.command,
             "version": package_version(),
             "written_at_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "files": sorted(names),
+            "sha256": {name: _digest(self.path / name) for name in sorted(names)},
         }
         write_file_atomic(self.path / MANIFEST_NAME, json.dumps(manifest, indent=2) + "\n")
 
-    def _previous_manifest(self) -> list[str]:
+    def _previous_manifest(self) -> dict[str, str | None]:
+        """The files the previous run listed, each with the SHA-256 it recorded (``None``: none recorded)."""
         path = self.path / MANIFEST_NAME
         try:
             if not stat.S_ISREG(os.lstat(path).st_mode) or os.lstat(path).st_size > 1 << 20:
-                return []
+                return {}
             doc = json.loads(path.read_text())
         except (OSError, ValueError):
-            return []
+            return {}
         files = doc.get("files", []) if isinstance(doc, dict) else []
-        return [f for f in files if isinstance(f, str) and f == Path(f).name and not f.startswith(".")]
+        digests = doc.get("sha256") if isinstance(doc, dict) else None
+        digests = digests if isinstance(digests, dict) else {}
+        return {
+            f: (digests.get(f) if isinstance(digests.get(f), str) else None)
+            for f in files
+            if isinstance(f, str) and f == Path(f).name and not f.startswith(".")
+        }
 
     def _remove_stale(self, name: str) -> None:
         target = self.path / name

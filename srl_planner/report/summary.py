@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.inputs import printable
 from ..pipeline import PlanResult
 
 __all__ = ["summary"]
@@ -16,7 +17,7 @@ def summary(result: PlanResult) -> str:
         f"  (planned in {result.solve_time_s:.2f} s)"
     ]
     if result.task.description:
-        lines.append(f"  {result.task.description}")
+        lines.append(f"  {printable(result.task.description)}")  # a file's text: never a terminal escape
     for v in result.verdict.violations:
         lines.append(f"  violation: {v.message()}")
     for note in result.verdict.notes:
@@ -44,13 +45,21 @@ def summary(result: PlanResult) -> str:
         ]
     tracking = result.tracking
     if tracking is not None:
-        drill = "with drilling" if tracking.drilling is not None else "no drilling"
+        holds = bool(np.any(tracking.results[0].run.reference.hold))
+        drill = "no drilling" if tracking.drilling is None else ("with drilling" if holds else "no hold to drill in")
         selected = None if tracking.selected is None else tracking.selected.value
         lines.append(f"  force tracking in contact ({drill}; task controller {selected}):")
         for r in tracking.results:
+            if r.run.diverged:
+                finite = np.flatnonzero(np.isfinite(r.run.force_N))
+                stop = r.run.reference.t_s[finite[-1] if finite.size else 0]
+                lines.append(f"    {r.name:<12} DIVERGED at t = {stop:.3f} s (the simulation stopped)")
+                continue
             lo, hi = r.run.band_N()
+            lost = r.run.contact_lost_s
             lines.append(
                 f"    {r.name:<12} band {lo:+.2f} / {hi:+.2f} N, RMS {r.run.rms_N():.2f} N"
+                f"{'' if lost is None else f', contact lost at t = {lost:.3f} s'}"
                 f"{'' if r.run.stable else ', UNSTABLE'}"
             )
     return "\n".join(lines)

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.errors import InputError
+from ..core.errors import InputError, ParameterError
 from ..core.params import SrlParams
 
 __all__ = [
@@ -117,6 +117,13 @@ class WallContact:
     def from_params(cls, params: SrlParams, friction: float = 0.5) -> WallContact:
         """The paper's compliant test load ``[test_load]`` (k3, b3) as the panel, without its mass."""
         t = params.test_load
+        if not t.k3_N_m > 0.0:  # the bench takes k3 = 0 (no static force); the arm's panel cannot
+            raise ParameterError(
+                f"k3_N_m = {t.k3_N_m!r} N/m: the arm's panel contact is the test load's spring and needs k3 > 0"
+                " (allowed for the arm: (0, 1e9] N/m)",
+                file=params.source_file,
+                key="test_load.k3_N_m",
+            )
         return cls(k_N_m=t.k3_N_m, b_Ns_m=t.b3_Ns_m, friction=friction)
 
     @property

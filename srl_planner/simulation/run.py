@@ -91,10 +91,16 @@ class Run:
 
     @property
     def stable(self) -> bool:
-        """Not diverged, no contact loss in the second half of the holds, no growing error over the holds."""
+        """Not diverged, no contact loss in the second half of the holds, no growing error over the holds.
+
+        A task with next to no hold (fewer than 8 samples: a stroke, a press and release) is judged so over its
+        whole contact (the samples where the plan pushes).
+        """
         if self.diverged or not np.all(np.isfinite(self.force_N)):
             return False
         idx = np.flatnonzero(self.reference.hold)
+        if idx.size < 8:
+            idx = np.flatnonzero(self.reference.force_N > 0.0)
         if idx.size < 8:
             return True
         n = idx.size
@@ -152,8 +158,14 @@ def simulate(
     last = n
     for k in range(n):
         rows = env_list[k]
-        forces = plant.contact_forces(z, rows[0], anchor)
-        outputs = plant.outputs(z, forces)  # its pressures here, its torques for the step
+        try:
+            forces = plant.contact_forces(z, rows[0], anchor)
+            outputs = plant.outputs(z, forces)  # its pressures here, its torques for the step
+        except (ValueError, OverflowError):  # a state no longer finite (its posture indexes the step matrices)
+            if np.all(np.isfinite(z)):
+                raise
+            diverged, last = True, k  # this tick has no figures
+            break
         f_n = forces[0]
         Z[k], F[k] = z, f_n
         P[k] = plant.pressure_Pa(z, command) if plant.ideal else outputs[1][4:8]

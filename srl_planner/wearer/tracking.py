@@ -168,13 +168,17 @@ class ControllerResult:
         def gains(g: PIGains | None) -> dict | None:
             return None if g is None else {"kp": g.kp, "ki_per_s": g.ki_per_s}
 
+        def finite(x: float | None) -> float | None:  # a diverged run's figures: null, never NaN in the JSON
+            return None if x is None or not math.isfinite(x) else float(x)
+
         return {
-            "band_N": [lo, hi],
-            "rms_N": rms,
-            "min_force_N": r.min_force_N(),
+            "band_N": [finite(lo), finite(hi)],
+            "rms_N": finite(rms),
+            "min_force_N": finite(r.min_force_N()),
             "contact_lost_s": r.contact_lost_s,
-            "transient_band_N": [tlo, thi],
+            "transient_band_N": [finite(tlo), finite(thi)],
             "stable": bool(r.stable),
+            "diverged": bool(r.diverged),
             "gains": gains(self.gains),
             "bench_gains": gains(self.bench_gains),
             "tuning": self.tuning,
@@ -204,7 +208,12 @@ class TrackingReport:
     def to_json(self) -> dict:
         """JSON-ready dict for ``"tracking": {...}``."""
         ref = self.results[0].run.reference
-        window = ref.t_s[ref.window] if np.any(ref.window) else ref.t_s
+        if np.any(ref.window):  # the figures' samples (Run._mask): the window, else the holds, else the whole run
+            window, rule = ref.t_s[ref.window], f"hold phases from {SETTLE_S:g} s after each hold begins"
+        elif np.any(ref.hold):
+            window, rule = ref.t_s[ref.hold], f"the hold phases, whole (each shorter than {SETTLE_S:g} s)"
+        else:
+            window, rule = ref.t_s, "the whole run (no hold phase)"
         return {
             "model": "coupled",
             "selected": None if self.selected is None else self.selected.value,
@@ -212,7 +221,7 @@ class TrackingReport:
             "contact": self.contact.to_json(),
             "unplanned_motion": self.unplanned_motion,
             "window": {
-                "rule": f"hold phases from {SETTLE_S:g} s after each hold begins",
+                "rule": rule,
                 "start_s": float(window[0]),
                 "end_s": float(window[-1]),
             },
