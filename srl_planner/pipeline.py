@@ -12,6 +12,7 @@ peaks and, for a verified plan, the verdict's violations.
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -19,7 +20,7 @@ from pathlib import Path
 from .actuation.allocation import BatchAllocation, allocate_batch
 from .actuation.line_model import LineModel
 from .core.controllers import ExtraController
-from .core.errors import SrlError
+from .core.errors import InputError, SrlError
 from .core.forked import Standby, standby
 from .core.limits import Limit, LimitPeak, Verdict, Violation, trajectory_limit_table, violations_of
 from .core.params import SrlParams
@@ -179,12 +180,27 @@ class Pipeline:
             default ``DEFAULT_PLANNER_OPTIONS``.
     """
 
-    def __init__(self, params: SrlParams | None = None, *, planner_options: dict | None = None):
+    def __init__(self, params: SrlParams | str | Path | None = None, *, planner_options: dict | None = None):
+        if isinstance(params, (str, Path)):  # a parameter file
+            from .core.params import load_params
+
+            params = load_params(params)
+        if params is not None and not isinstance(params, SrlParams):
+            raise InputError(
+                f"Pipeline: params must be SrlParams or a parameter file path, got {type(params).__name__}"
+            )
+        options = DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options
+        if not isinstance(options, dict):
+            raise InputError(f"Pipeline: planner_options must be a dict, got {type(options).__name__}")
+        allowed = [n for n in inspect.signature(Planner).parameters if n != "arm"]
+        unknown = sorted(set(options) - set(allowed))
+        if unknown:
+            raise InputError(f"Pipeline: unknown planner option {unknown[0]!r}; allowed: {', '.join(allowed)}")
         self.params = params or SrlParams.default()
         self.arm = Arm.default() if params is None else Arm.from_params(self.params)
         self.wearer = Wearer(self.arm)
         self.support = SupportModel(self.wearer)
-        self.planner = Planner(self.arm, **(DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options))
+        self.planner = Planner(self.arm, **options)
         self._pending: Standby | None = None  # a plan's tuning child that did not track (:class:`_Tracker`)
 
     def plan(self, task: Task, *, track: bool = True) -> PlanResult:
@@ -193,6 +209,11 @@ class Pipeline:
         ``track``: also simulate the force tracking of a feasible plan (its report only: the verdict
         never depends on it; ``check`` and ``explore`` judge verdicts and peaks without it).
         """
+        if not isinstance(task, Task):
+            raise InputError(
+                f"Pipeline.plan: task must be a Task (srl_planner.tasks.load_task(path) reads a file),"
+                f" got {type(task).__name__}"
+            )
         start = time.perf_counter()
         check_task_size(task, self.planner.knots_per_second)  # bounded work, before anything is built
         check_task_for_design(task, self.params)
@@ -346,6 +367,8 @@ def plan_task(
         pipeline: a :class:`Pipeline` to reuse (its planner caches solvers across tasks).
     """
     if not isinstance(task, Task):
+        if not isinstance(task, (str, Path)):
+            raise InputError(f"plan_task: task must be a Task or a task file path, got {type(task).__name__}")
         task = load_task(task)
     if pipeline is None:
         pipeline = Pipeline(params)

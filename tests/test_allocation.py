@@ -18,7 +18,7 @@ from srl_planner.actuation.allocation import (
     coupled_forces,
     rate_limit_fraction,
 )
-from srl_planner.actuation.hydraulics import HydraulicChain
+from srl_planner.actuation.hydraulics import CYLINDERS, HydraulicChain
 from srl_planner.core.errors import InputError, ParameterError
 from srl_planner.core.limits import Limit, Violation
 from srl_planner.core.params import SrlParams
@@ -462,3 +462,22 @@ def test_budget_holds_when_one_joint_demands_exactly_the_whole_budget():
         )
         assert F.sum() <= budget * (1 + 1e-12)
         assert np.sign(F[2] - F[3]) == np.sign(tau_elbow)  # the elbow still gets its share, inside the budget
+
+
+def test_a_peak_is_never_below_what_the_allocation_writes():
+    """A 10 ms torque pulse: the clutch lag's rate limit holds the antagonist line above what the demand needs
+    when the pulse ends, so the line carries more than needed there. The peaks are of the larger (what the
+    trajectory file shows), and the allocation still breaks no limit."""
+    t = np.arange(0.0, 0.1, 1.0 / 1500.0)
+    tau = np.zeros((t.size, 2))
+    tau[(t >= 0.02) & (t < 0.03), 0] = 20.0
+    tau[(t >= 0.03) & (t < 0.04), 0] = -20.0
+    batch = allocate_batch(PARAMS, tau, t)
+    needed = batch.chain.pressure_Pa(batch.needed_force_N)
+    assert np.any(batch.pressure_Pa > needed * (1 + 1e-9))  # the case: the lines carry more than needed
+    peaks = {(p.limit, p.where): p for p in batch.peaks()}
+    for i, name in enumerate(CYLINDERS):
+        row = peaks[(Limit.LINE_PRESSURE, f"{name} cylinder")]
+        assert row.peak == pytest.approx(max(needed[:, i].max(), batch.pressure_Pa[:, i].max()), rel=1e-12)
+        assert row.peak >= batch.pressure_Pa[:, i].max()
+    assert not batch.violations()

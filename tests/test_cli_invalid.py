@@ -310,3 +310,49 @@ def test_a_parameter_file_without_a_panel_stiffness_is_named_for_the_arm(tmp_pat
     assert params.test_load.k3_N_m == 0.0
     with pytest.raises(ParameterError, match=r"k3\.toml: test_load\.k3_N_m: k3_N_m = 0\.0 N/m: the arm's panel"):
         WallContact.from_params(params)
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda P, plan: P(planner_options={"foo": 1}), r"Pipeline: unknown planner option 'foo'; allowed: knots_per"),
+        (lambda P, plan: P(planner_options=[1]), r"Pipeline: planner_options must be a dict, got list"),
+        (lambda P, plan: P(5), r"Pipeline: params must be SrlParams or a parameter file path, got int"),
+        (lambda P, plan: P().plan("x.toml"), r"Pipeline\.plan: task must be a Task .*load_task.*got str"),
+        (lambda P, plan: plan(None), r"plan_task: task must be a Task or a task file path, got NoneType"),
+        (lambda P, plan: plan({}), r"plan_task: task must be a Task or a task file path, got dict"),
+    ],
+)
+def test_the_python_api_refuses_wrong_arguments_with_an_input_error(call, match):
+    from srl_planner.core.errors import InputError
+    from srl_planner.pipeline import Pipeline, plan_task
+
+    with pytest.raises(InputError, match=match):
+        call(Pipeline, plan_task)
+
+
+def test_a_pipeline_takes_a_parameter_file_path():
+    from srl_planner.core.resources import robots_dir
+    from srl_planner.pipeline import Pipeline
+
+    path = robots_dir() / "srl_2dof.toml"
+    assert Pipeline(str(path)).params == Pipeline(path).params == Pipeline().params
+
+
+@pytest.mark.parametrize(
+    "golden, shown",
+    [
+        ({"light_panel_hold": 3}, "light_panel_hold: expected an object of peak values, got int"),
+        ({"light_panel_hold": {"joint_torque_Nm": 3}}, "light_panel_hold.joint_torque_Nm: expected a list or an"),
+    ],
+)
+def test_a_golden_file_of_the_wrong_layout_is_refused_before_any_task_is_planned(tmp_path, monkeypatch, golden, shown):
+    from srl_planner.commands import check
+
+    monkeypatch.setattr(check, "check_tasks", lambda *a, **k: pytest.fail("planned before the golden file was read"))
+    path = tmp_path / "golden.json"
+    path.write_text(json.dumps(golden))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["check", "--golden", str(path)]) == 2
+    assert err.getvalue().count("\n") == 1 and f"{path}: {shown}" in err.getvalue()

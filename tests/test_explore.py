@@ -167,3 +167,10 @@ def test_a_pool_never_outnumbers_the_designs(paths, in_process, monkeypatch):
     monkeypatch.setattr(multiprocessing, "get_context", no_pool)
     rows = run_sweep(DESIGNS[:1], paths, evaluator=Evaluator.STATICS, workers=8, progress=False)
     assert [(r.feasible, r.worst_margin) for r in rows] == [(r.feasible, r.worst_margin) for r in in_process[:1]]
+
+
+def test_a_key_varied_twice_sweeps_the_values_of_both():
+    from srl_planner.commands.explore import parse_vary
+
+    grid = parse_vary(["arm.link1_length_m=0.4", "mount.forward_m=0.1,0.2", "arm.link1_length_m=0.5,0.4"])
+    assert grid == {"arm.link1_length_m": [0.4, 0.5], "mount.forward_m": [0.1, 0.2]}

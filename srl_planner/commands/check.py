@@ -269,6 +269,12 @@ def run(args: argparse.Namespace) -> int:
             raise SrlError(f"{args.golden}: cannot read golden values (not JSON: {exc})") from None
         if not isinstance(golden_in, dict):
             raise SrlError(f"{args.golden}: golden values must be a JSON object of tasks")
+        for task, entry in golden_in.items():  # the layout too, before the work
+            if not isinstance(entry, dict):
+                raise SrlError(f"{args.golden}: {task}: expected an object of peak values, got {type(entry).__name__}")
+            for key in GOLDEN_ABS_TOL:
+                if not isinstance(entry.get(key), (list, dict)):
+                    raise SrlError(f"{args.golden}: {task}.{key}: expected a list or an object of peak values")
     rows = check_tasks(
         args.paths, params=params, progress=_Progress(args.quiet), knots_per_second=kps, track=args.track
     )

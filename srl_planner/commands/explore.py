@@ -60,16 +60,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def parse_vary(items: list[str]) -> dict[str, list[float]]:
-    """``["arm.link1_length_m=0.4,0.5"]`` -> ``{"arm.link1_length_m": [0.4, 0.5]}``."""
+    """``["arm.link1_length_m=0.4,0.5"]`` -> ``{"arm.link1_length_m": [0.4, 0.5]}``.
+
+    A key given twice sweeps the values of both, in order, each once (``K=0.4 --vary K=0.5`` is ``K=0.4,0.5``).
+    """
     grid: dict[str, list[float]] = {}
     for item in items:
         key, sep, values = item.partition("=")
-        if not sep or not key or not values:
+        if not sep or not key.strip() or not values:
             raise InputError(f"--vary {item!r}: expected KEY=V1,V2,... e.g. arm.link1_length_m=0.4,0.5")
         try:
-            grid[key.strip()] = [float(v) for v in values.split(",")]
+            numbers = [float(v) for v in values.split(",")]
         except ValueError:
             raise InputError(f"--vary {item!r}: values must be numbers separated by commas") from None
+        known = grid.setdefault(key.strip(), [])
+        known.extend(v for v in numbers if v not in known)
     return grid
 
 

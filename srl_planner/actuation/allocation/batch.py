@@ -62,17 +62,21 @@ class BatchAllocation(ChainQuantities):
         return np.abs(self.error_Nm) <= REACH_TOLERANCE_NM
 
     def _needed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # What the demand needs, or what the lines carry where more (a line the clutch lag cannot drop fast
+        # enough holds more than the demand needs): the peaks are never below the allocation's own.
         chain = self.chain
-        pressure = chain.pressure_Pa(self.needed_force_N)
-        torque = chain.clutch_torque_Nm(self.needed_force_N)
+        force = np.maximum(self.needed_force_N, self.force_N)
+        pressure = chain.pressure_Pa(force)
+        torque = chain.clutch_torque_Nm(force)
         return pressure, torque, torque.sum(axis=1)
 
     def peaks(self) -> tuple[LimitPeak, ...]:
         """Worst line pressure and clutch torque (per cylinder) and motor torque, with time.
 
-        Peaks are of what the demand needs (``needed_force_N``), so a negative
-        margin is a violation; when every demand is reachable they equal the
-        peaks of the allocation.
+        Peaks are of what the demand needs (``needed_force_N``), or of what a line
+        carries where that is more (the clutch lag's rate limit keeps a line's force
+        up), so a negative margin is a violation (the allocation itself never breaks
+        a limit) and no peak is below what the allocation writes.
         """
         chain = self.chain
         pressure, torque, motor = self._needed()
