@@ -446,6 +446,28 @@ def test_a_contact_with_no_hold_that_loses_the_wall_is_not_stable(arm, q_panel, 
     assert report.to_json()["window"]["rule"] == "the whole run (no hold phase)"
 
 
+@pytest.mark.parametrize("last_N, stable", [(0.002, True), (0.5, False)])
+def test_a_growing_error_is_unstable_only_beyond_the_floor(arm, q_panel, hold_gains, last_N, stable):
+    """The error grows a hundredfold over the hold: 2 mN RMS at the end is a settled loop (a 300 Hz controller's
+    run was marked UNSTABLE so), 0.5 N is a growing one."""
+    from dataclasses import replace as dc_replace
+
+    from srl_planner.simulation.run import GROWTH_FLOOR_N
+
+    contact = WallContact()
+    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
+    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
+    traj = _hold(arm, q_panel, FORCE_N)
+    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    run = setup.run(Controller.FORCE_PI, setup.environment())
+    idx = np.flatnonzero(run.reference.hold)
+    error = np.zeros(len(run.reference))
+    error[idx[len(idx) // 4 : len(idx) // 2]] = last_N / 100
+    error[idx[3 * len(idx) // 4 :]] = last_N
+    grown = dc_replace(run, force_N=run.reference.force_N + error)
+    assert grown.stable is stable and (last_N < GROWTH_FLOOR_N) is stable
+
+
 def test_elbow_locked_reproduces_the_one_line_model(arm, q_panel):
     """Elbow locked, one shoulder line attached, no gravity: the coupled plant is the Table-1 line with the
     shoulder's reflected inertia as m3 and the wall reflected through the pulley (LineModel, built independently)."""

@@ -29,6 +29,9 @@ __all__ = ["Run", "simulate", "DIVERGED_N", "CONTACT_MADE_N"]
 CONTACT_MADE_N = 1.0  # [N] contact counts as made once the load cell first reads this much
 DIVERGED_N = 1e4  # [N] a normal force this large ends the run as diverged
 _GROWTH = 3.0  # RMS error of the last quarter of the hold over its second quarter that marks divergence
+# [N] a last quarter's RMS error below this is no divergence, whatever its trend (an assumption: 200 times under
+# the paper's +-2 N band; a loop that settles to 2 mN RMS is not unstable for growing from 0.1 mN)
+GROWTH_FLOOR_N = 0.01
 
 
 @dataclass(frozen=True)
@@ -110,7 +113,7 @@ class Run:
         e = self.error_N
         second = math.sqrt(float(np.mean(e[idx[n // 4 : n // 2]] ** 2)))
         last = math.sqrt(float(np.mean(e[idx[3 * n // 4 :]] ** 2)))
-        return last <= _GROWTH * max(second, 1e-6)
+        return last <= max(_GROWTH * second, GROWTH_FLOOR_N)
 
     def _mask(self, mask: np.ndarray | None) -> np.ndarray:
         m = self.reference.window if mask is None else np.asarray(mask, dtype=bool)
