@@ -356,3 +356,20 @@ def test_a_golden_file_of_the_wrong_layout_is_refused_before_any_task_is_planned
     with contextlib.redirect_stderr(err):
         assert main(["check", "--golden", str(path)]) == 2
     assert err.getvalue().count("\n") == 1 and f"{path}: {shown}" in err.getvalue()
+
+
+@pytest.mark.parametrize(
+    "option, value, shown",
+    [
+        ("--wall-distance-m", "0.1", "--wall-distance-m 0.1 is outside the allowed range (0.121, 3] m"),
+        ("--force-N", "1e308", "--force-N 1e+308 is outside the allowed range (0, 500] N"),
+        ("--height-m", "nan", "--height-m nan is outside the allowed range (0, 2.5] m"),
+    ],
+)
+def test_demo_options_have_the_task_files_ranges(option, value, shown):
+    """The wall behind the shoulder axis, a 1e308 N force: refused as a task file refuses them, in one short line."""
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        assert main(["demo", "--statics-only", option, value]) == 2
+    line = err.getvalue()
+    assert line.count("\n") == 1 and shown in line and len(line) < 120

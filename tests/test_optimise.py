@@ -142,3 +142,17 @@ def test_cli_optimise_without_a_feasible_stance_is_a_verdict_exit_1(capsys):
     assert captured.err == ""
     assert main(["optimise", str(task), "-q", "--mount", "right_hip"]) == 1
     assert "infeasible: no feasible stance" in capsys.readouterr().out
+
+
+def test_cli_optimise_plan_exits_1_when_the_task_plans_infeasible_at_the_recommended_stance(capsys):
+    """The statics recommend a stance for the paint stroke; planned there, its joints are too slow: a verdict."""
+    import json
+    from pathlib import Path
+
+    from srl_planner.cli import main
+
+    task = Path(__file__).resolve().parents[1] / "tasks" / "paint_wall_stroke.toml"
+    assert main(["optimise", str(task), "--plan", "--json", "-q"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["planned"]["recommended"]["feasible"] is False
+    assert {v["limit"] for v in doc["planned"]["recommended"]["violations"]} == {"joint_velocity"}

@@ -73,11 +73,21 @@ def statics_table(
 def run(args: argparse.Namespace) -> int:
     """Run the demo; returns the exit code."""
     from ..core.errors import InputError
+    from ..core.params import SrlParams
+    from ..core.phases import MAX_FORCE_N
 
-    for name in ("force_N", "height_m", "wall_distance_m"):
+    # the task files' ranges (srl_planner.tasks), the wall beyond the shoulder axis as there (task_bounds)
+    wall_lo = max(0.05, float(SrlParams.default().mount.forward_m) + 1e-3)
+    for name, hi, unit, lo in (
+        ("force_N", MAX_FORCE_N, "N", 0.0),
+        ("height_m", 2.5, "m", 0.0),
+        ("wall_distance_m", 3.0, "m", wall_lo),
+    ):
         value = getattr(args, name)
-        if not math.isfinite(value) or value <= 0:
-            raise InputError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+        if not (math.isfinite(value) and lo < value <= hi):
+            raise InputError(
+                f"--{name.replace('_', '-')} {value:.6g} is outside the allowed range ({lo:g}, {hi:g}] {unit}"
+            )
     from ..report.outputs import OutputDir
 
     out = None if args.statics_only else OutputDir(args.out, command="demo").prepare()  # refused before any work

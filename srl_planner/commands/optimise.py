@@ -71,8 +71,10 @@ def format_recommendation(recommendation, goal) -> str:
 def run(args: argparse.Namespace) -> int:
     """Optimise the task's stance and print the comparison; returns the exit code.
 
-    0: a stance recommended; 1: no feasible stance on any mount (the reason printed, or
-    ``{"task", "feasible": false, "reason"}`` with ``--json``).
+    0: a stance recommended (with ``--plan``: and the task plans feasible at it); 1: no feasible stance on
+    any mount (the reason printed, or ``{"task", "feasible": false, "reason"}`` with ``--json``), or with
+    ``--plan`` the task plans infeasible at the recommended stance (its violations printed; the statics that
+    recommended it do not see e.g. the joints' speed).
     """
     from ..design.mounts import MOUNT_CANDIDATES, goal_from_task
     from ..design.stance import optimise_stance, plan_stance
@@ -123,4 +125,4 @@ def run(args: argparse.Namespace) -> int:
         for label, verdict in planned.items():
             bad = "; ".join(f"{v['where']} {v['limit']}" for v in verdict["violations"])
             print(f"planned at the {label} stance: {'feasible' if verdict['feasible'] else 'infeasible: ' + bad}")
-    return 0
+    return 1 if planned.get("recommended", {}).get("feasible") is False else 0
