@@ -384,13 +384,21 @@ def test_drilling_source_follows_its_rationale():
     np.testing.assert_allclose(d.acceleration(t), -((2 * np.pi * d.frequency_Hz) ** 2) * d.displacement(t))
 
 
-def test_contact_loss_is_detected_with_its_time(arm, q_panel, hold_gains):
-    """The wall jumps 5 mm away at 0.2 s: the pad, pushing 23 N (1.9 mm deep), leaves it there."""
+def _on_the_wall(arm, q_panel, hold_gains, phase: str = "hold"):
+    """``(contact, plant, setup)``: a still 23 N hold at the panel posture, the wall where the pad sits; its knots in
+    ``phase``."""
     contact = WallContact()
     pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
     plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
     traj = _hold(arm, q_panel, FORCE_N)
+    traj = replace(traj, phase=np.array([phase] * len(traj), dtype=object))
     setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    return contact, plant, setup
+
+
+def test_contact_loss_is_detected_with_its_time(arm, q_panel, hold_gains):
+    """The wall jumps 5 mm away at 0.2 s: the pad, pushing 23 N (1.9 mm deep), leaves it there."""
+    contact, plant, setup = _on_the_wall(arm, q_panel, hold_gains)
     env = np.array(setup.environment())
     jump = setup.reference.t_s >= 0.2
     env[jump, :, 0] = -5e-3  # the mount 5 mm back: the wall 5 mm further from the shoulder
@@ -406,11 +414,7 @@ def test_a_state_that_stops_being_finite_ends_the_run_as_diverged(arm, q_panel, 
     turns NaN, the run stops there as diverged (not a traceback), and its figures are null in the JSON, never NaN."""
     import json
 
-    contact = WallContact()
-    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
-    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
-    traj = _hold(arm, q_panel, FORCE_N)
-    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    contact, plant, setup = _on_the_wall(arm, q_panel, hold_gains)
     env = np.array(setup.environment())
     env[setup.reference.t_s >= 0.2, :, 4] = np.nan  # the mount's forward acceleration
     run = setup.run(Controller.FORCE_PI, env)
@@ -426,14 +430,7 @@ def test_a_contact_with_no_hold_that_loses_the_wall_is_not_stable(arm, q_panel, 
     """A press with no hold phase (a stroke is judged so too): the wall jumps 5 mm away at 0.45 s, in the last
     quarter of the contact, and the pad leaves it. With next to no hold samples the run is judged over its whole
     contact: unstable (before, fewer than 8 hold samples always counted as stable); the window is named."""
-    from dataclasses import replace as dc_replace
-
-    contact = WallContact()
-    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
-    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
-    traj = _hold(arm, q_panel, FORCE_N)
-    traj = dc_replace(traj, phase=np.array(["press"] * len(traj), dtype=object))
-    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    contact, plant, setup = _on_the_wall(arm, q_panel, hold_gains, phase="press")
     assert not np.any(setup.reference.hold)
     steady = setup.run(Controller.FORCE_PI, setup.environment())
     assert steady.stable and steady.contact_lost_s is None
@@ -454,11 +451,7 @@ def test_a_growing_error_is_unstable_only_beyond_the_floor(arm, q_panel, hold_ga
 
     from srl_planner.simulation.run import GROWTH_FLOOR_N
 
-    contact = WallContact()
-    pad, _ = CoupledArm(arm, wall_forward_m=0.0).kinematics(q_panel)
-    plant = CoupledArm(arm, contact=contact, wall_forward_m=pad[0] - FORCE_N / contact.k_N_m)
-    traj = _hold(arm, q_panel, FORCE_N)
-    setup = TrackingSetup(arm, arm.params, plant, ContactReference.from_trajectory(traj, plant.dt_s), None, hold_gains)
+    contact, plant, setup = _on_the_wall(arm, q_panel, hold_gains)
     run = setup.run(Controller.FORCE_PI, setup.environment())
     idx = np.flatnonzero(run.reference.hold)
     error = np.zeros(len(run.reference))
