@@ -106,7 +106,7 @@ def _no_empty_paths(args: argparse.Namespace) -> None:
     """Refuse a path option given as an empty string (``--out ""``): it would be ignored, or mean the current folder."""
     for name in _PATH_OPTIONS:
         value = getattr(args, name, None)
-        if isinstance(value, str) and not value.strip():
+        if isinstance(value, str) and not value:  # (a name of blanks is a folder like any other)
             what = "folder" if name == "out" else "file"
             raise InputError(f"--{name.replace('_', '-')} {value!r}: an empty path; give a {what}")
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import inspect
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -190,8 +191,8 @@ class Pipeline:
                 f"Pipeline: params must be SrlParams or a parameter file path, got {type(params).__name__}"
             )
         options = DEFAULT_PLANNER_OPTIONS if planner_options is None else planner_options
-        if not isinstance(options, dict):
-            raise InputError(f"Pipeline: planner_options must be a dict, got {type(options).__name__}")
+        if not isinstance(options, Mapping):
+            raise InputError(f"Pipeline: planner_options must be a mapping, got {type(options).__name__}")
         allowed = [n for n in inspect.signature(Planner).parameters if n != "arm"]
         unknown = sorted(set(options) - set(allowed))
         if unknown:

@@ -481,3 +481,19 @@ def test_a_peak_is_never_below_what_the_allocation_writes():
         assert row.peak == pytest.approx(max(needed[:, i].max(), batch.pressure_Pa[:, i].max()), rel=1e-12)
         assert row.peak >= batch.pressure_Pa[:, i].max()
     assert not batch.violations()
+
+
+def test_the_motor_peak_is_of_one_ticks_sum_never_of_each_lines_larger_value():
+    """A shoulder torque reversal under a constant elbow torque: the old line is still high (the clutch lag) while
+    the new one is low. The motor carries one tick's sum of the lines: 22 N·m needed, 24.6 N·m allocated, both
+    within its 30 N·m; the sum of each line's larger value (30.2 N·m) is no tick's and no violation."""
+    t = np.arange(0.0, 0.1, 1.0 / 1500.0)
+    tau = np.zeros((t.size, 2))
+    tau[(t >= 0.02) & (t < 0.03), 0] = 31.25
+    tau[(t >= 0.03) & (t < 0.06), 0] = -31.25
+    tau[:, 1] = 20.0
+    batch = allocate_batch(PARAMS, tau, t)
+    motor = next(p for p in batch.peaks() if p.limit is Limit.MOTOR_TORQUE)
+    needed = batch.chain.clutch_torque_Nm(batch.needed_force_N).sum(axis=1)
+    assert motor.peak == pytest.approx(max(needed.max(), batch.motor_torque_Nm.max()), rel=1e-12)
+    assert motor.peak < 30.0 and not batch.violations()

@@ -272,7 +272,7 @@ def test_a_task_description_prints_as_one_line_never_a_terminal_escape(tmp_path,
     "argv, shown",
     [
         (["plan", "t.toml", "--out", ""], "--out '': an empty path; give a folder"),
-        (["plan", "t.toml", "--params", " "], "--params ' ': an empty path; give a file"),
+        (["plan", "t.toml", "--params", ""], "--params '': an empty path; give a file"),
         (["demo", "--out", ""], "--out '': an empty path; give a folder"),
         (["actuator", "--line", ""], "--line '': an empty path; give a file"),
         (["check", "--write-golden", ""], "--write-golden '': an empty path; give a file"),
@@ -316,7 +316,7 @@ def test_a_parameter_file_without_a_panel_stiffness_is_named_for_the_arm(tmp_pat
     "call, match",
     [
         (lambda P, plan: P(planner_options={"foo": 1}), r"Pipeline: unknown planner option 'foo'; allowed: knots_per"),
-        (lambda P, plan: P(planner_options=[1]), r"Pipeline: planner_options must be a dict, got list"),
+        (lambda P, plan: P(planner_options=[1]), r"Pipeline: planner_options must be a mapping, got list"),
         (lambda P, plan: P(5), r"Pipeline: params must be SrlParams or a parameter file path, got int"),
         (lambda P, plan: P().plan("x.toml"), r"Pipeline\.plan: task must be a Task .*load_task.*got str"),
         (lambda P, plan: plan(None), r"plan_task: task must be a Task or a task file path, got NoneType"),

@@ -154,5 +154,5 @@ def test_cli_optimise_plan_exits_1_when_the_task_plans_infeasible_at_the_recomme
     task = Path(__file__).resolve().parents[1] / "tasks" / "paint_wall_stroke.toml"
     assert main(["optimise", str(task), "--plan", "--json", "-q"]) == 1
     doc = json.loads(capsys.readouterr().out)
-    assert doc["planned"]["recommended"]["feasible"] is False
+    assert doc["planned"]["recommended"]["feasible"] is False and doc["feasible"] is False
     assert {v["limit"] for v in doc["planned"]["recommended"]["violations"]} == {"joint_velocity"}

@@ -214,3 +214,29 @@ def test_a_manifest_never_removes_a_file_the_run_it_lists_did_not_write(tmp_path
     _write_run(out_dir, {"plan.json": "{}"})
     names = sorted(p.name for p in out_dir.iterdir() if not p.name.startswith("."))
     assert names == ["notes.txt", "other.txt", "plan.json", "task.toml"]
+
+
+def test_drawn_in_place_files_replace_a_symlink_and_a_failure_leaves_no_private_folder(tmp_path, monkeypatch):
+    """The plots are drawn into a private folder and moved into place; when a drawing fails in this process while
+    the forked child still draws (as when SIGTERM stops the command), the private folder goes with it."""
+    from srl_planner.report.writing import draw_in_place
+
+    monkeypatch.setenv("SRL_WORKERS", "2")
+    outside = tmp_path / "outside.png"
+    outside.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "joint_torques.txt").symlink_to(outside)
+    (out / "notes.txt").write_text("the user's")
+    placed = draw_in_place(_drawings(["scene", "joint_torques"]), out)
+    assert placed == {"scene": out / "scene.txt", "joint_torques": out / "joint_torques.txt"}
+    assert not (out / "joint_torques.txt").is_symlink() and outside.read_text() == "keep me"
+
+    def slow(path):
+        time.sleep(1.0)
+        path.write_text("late")
+
+    boom = _drawings(["boom"])[0][2]
+    with pytest.raises(RuntimeError, match="boom drawn"):
+        draw_in_place([("scene", "scene.txt", boom), ("joint_torques", "slow.txt", slow)], out)
+    assert sorted(p.name for p in out.iterdir()) == ["joint_torques.txt", "notes.txt", "scene.txt"]

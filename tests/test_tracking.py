@@ -427,9 +427,9 @@ def test_a_state_that_stops_being_finite_ends_the_run_as_diverged(arm, q_panel, 
 
 
 def test_a_contact_with_no_hold_that_loses_the_wall_is_not_stable(arm, q_panel, hold_gains):
-    """A press with no hold phase (a stroke is judged so too): the wall jumps 5 mm away at 0.45 s, in the last
-    quarter of the contact, and the pad leaves it. With next to no hold samples the run is judged over its whole
-    contact: unstable (before, fewer than 8 hold samples always counted as stable); the window is named."""
+    """A press with no hold phase (a stroke is judged so too): the wall jumps 5 mm away at 0.45 s and the pad
+    leaves it. With next to no hold samples a contact loss makes the run unstable (before, fewer than 8 hold
+    samples always counted as stable); the window is named."""
     contact, plant, setup = _on_the_wall(arm, q_panel, hold_gains, phase="press")
     assert not np.any(setup.reference.hold)
     steady = setup.run(Controller.FORCE_PI, setup.environment())
@@ -441,24 +441,6 @@ def test_a_contact_with_no_hold_that_loses_the_wall_is_not_stable(arm, q_panel, 
     result = tracking.ControllerResult("force_pi", run, None, None, None, "test")
     report = tracking.TrackingReport((result,), None, contact)
     assert report.to_json()["window"]["rule"] == "the whole run (no hold phase)"
-
-
-@pytest.mark.parametrize("last_N, stable", [(0.002, True), (0.5, False)])
-def test_a_growing_error_is_unstable_only_beyond_the_floor(arm, q_panel, hold_gains, last_N, stable):
-    """The error grows a hundredfold over the hold: 2 mN RMS at the end is a settled loop (a 300 Hz controller's
-    run was marked UNSTABLE so), 0.5 N is a growing one."""
-    from dataclasses import replace as dc_replace
-
-    from srl_planner.simulation.run import GROWTH_FLOOR_N
-
-    contact, plant, setup = _on_the_wall(arm, q_panel, hold_gains)
-    run = setup.run(Controller.FORCE_PI, setup.environment())
-    idx = np.flatnonzero(run.reference.hold)
-    error = np.zeros(len(run.reference))
-    error[idx[len(idx) // 4 : len(idx) // 2]] = last_N / 100
-    error[idx[3 * len(idx) // 4 :]] = last_N
-    grown = dc_replace(run, force_N=run.reference.force_N + error)
-    assert grown.stable is stable and (last_N < GROWTH_FLOOR_N) is stable
 
 
 def test_elbow_locked_reproduces_the_one_line_model(arm, q_panel):

@@ -378,8 +378,7 @@ def _table(report: dict[str, Any], plots: list[str]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Compute the report, write the plots, print the table or the JSON object; exit code 0."""
     from ..report import actuation_plots
-    from ..report.outputs import produce_file_atomic
-    from ..report.writing import draw_side_by_side
+    from ..report.writing import draw_in_place
 
     out = Path(args.out)
     try:  # before the work: a bad folder fails at once
@@ -400,8 +399,7 @@ def run(args: argparse.Namespace) -> int:
     }
     # each plot appears whole, in place of a symlink (never through it); the folder's other files stay; two
     # drawn side by side with the other two
-    drawings = [(name, name, lambda path, plot=plot: produce_file_atomic(path, plot)) for name, plot in figures.items()]
-    plots = list(draw_side_by_side(drawings, out).values())
+    plots = list(draw_in_place([(name, name, plot) for name, plot in figures.items()], out).values())
     report["plots"] = [str(p) for p in plots]
     report = round_times(report)  # times to 1 µs, as plan.json (samples are 1/1500 s apart)
     if args.json:

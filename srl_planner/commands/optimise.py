@@ -118,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
         doc = {"task": task.name, "feasible": True, **recommendation.to_json()}
         if args.plan:
             doc["planned"] = planned
+            doc["feasible"] = planned.get("recommended", {}).get("feasible") is not False  # as the exit code
         print(json.dumps(doc))
     else:
         print(f"Task {task.name}: {printable(task.description)}")

@@ -21,8 +21,9 @@ folder (``plan --out DIR``, ``explore --out DIR``):
   file's SHA-256.
 
 :func:`write_file_atomic` and :func:`produce_file_atomic` write one file the same way (a
-temporary name in the same folder, then ``os.replace``) and touch nothing else: ``actuator --out
-DIR`` writes its plots so, beside whatever else the folder holds.
+temporary name in the same folder, then ``os.replace``) and touch nothing else; ``actuator --out
+DIR`` writes its plots so too, beside whatever else the folder holds
+(:func:`srl_planner.report.writing.draw_in_place`).
 """
 
 from __future__ import annotations

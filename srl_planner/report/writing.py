@@ -18,7 +18,7 @@ from .plots import plot_contact_force, plot_joint_torques, plot_wearer_load
 if TYPE_CHECKING:
     from ..pipeline import PlanResult
 
-__all__ = ["write_report", "report_drawings", "draw_side_by_side", "limit_names", "Drawing"]
+__all__ = ["write_report", "report_drawings", "draw_side_by_side", "draw_in_place", "limit_names", "Drawing"]
 
 Drawing = tuple[str, str, Callable[[Path], object]]
 """``(role, file name, draw(path))``: one file of a report, drawn to ``path``."""
@@ -90,6 +90,45 @@ def draw_side_by_side(drawings: list[Drawing], folder: str | Path) -> dict[str, 
     for part in fork_map(draw, [g for g in groups if g]):
         drawn.update(part)
     return {role: drawn[role] for role, _, _ in drawings}
+
+
+def draw_in_place(drawings: list[Drawing], folder: str | Path) -> dict[str, Path]:
+    """:func:`draw_side_by_side` into a private folder inside ``folder``, then each file moved into place whole.
+
+    Each file appears whole and replaces a symlink of its name (never written through); the folder's other
+    files stay. The private folder is this process's to remove, whatever happens (a forked child stopped
+    mid-drawing leaves nothing behind). ``actuator --out`` writes its plots so.
+
+    Raises:
+        OutputError: the folder cannot be written.
+    """
+    import os
+    import shutil
+    import tempfile
+
+    from ..core.errors import OutputError
+
+    folder = Path(folder)
+    try:
+        private = Path(tempfile.mkdtemp(prefix=".srl-plots-", suffix=".tmp", dir=folder))
+    except OSError as exc:
+        raise OutputError(f"{folder}: cannot write into this folder ({exc.strerror})") from None
+    try:
+        drawn = draw_side_by_side(drawings, private)
+        placed: dict[str, Path] = {}
+        for role, path in drawn.items():
+            if not path.is_file():
+                raise OutputError(f"{path.name}: the writer produced no file")
+            target = folder / path.name
+            try:
+                os.chmod(path, 0o644)
+                os.replace(path, target)
+            except OSError as exc:
+                raise OutputError(f"{target}: cannot write ({exc.strerror})") from None
+            placed[role] = target
+        return placed
+    finally:
+        shutil.rmtree(private, ignore_errors=True)
 
 
 def write_report(result: PlanResult, out_dir: str | Path, *, scene: bool = True) -> dict[str, Path]:

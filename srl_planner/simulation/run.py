@@ -29,9 +29,6 @@ __all__ = ["Run", "simulate", "DIVERGED_N", "CONTACT_MADE_N"]
 CONTACT_MADE_N = 1.0  # [N] contact counts as made once the load cell first reads this much
 DIVERGED_N = 1e4  # [N] a normal force this large ends the run as diverged
 _GROWTH = 3.0  # RMS error of the last quarter of the hold over its second quarter that marks divergence
-# [N] a last quarter's RMS error below this is no divergence, whatever its trend (an assumption: 200 times under
-# the paper's +-2 N band; a loop that settles to 2 mN RMS is not unstable for growing from 0.1 mN)
-GROWTH_FLOOR_N = 0.01
 
 
 @dataclass(frozen=True)
@@ -96,16 +93,15 @@ class Run:
     def stable(self) -> bool:
         """Not diverged, no contact loss in the second half of the holds, no growing error over the holds.
 
-        A task with next to no hold (fewer than 8 samples: a stroke, a press and release) is judged so over its
-        whole contact (the samples where the plan pushes).
+        A task with next to no hold (fewer than 8 samples: a stroke, a press and release), whose reference
+        moves all along, has no settled error to compare: it is stable unless it loses the contact while the
+        plan pushes (:attr:`contact_lost_s`).
         """
         if self.diverged or not np.all(np.isfinite(self.force_N)):
             return False
         idx = np.flatnonzero(self.reference.hold)
         if idx.size < 8:
-            idx = np.flatnonzero(self.reference.force_N > 0.0)
-        if idx.size < 8:
-            return True
+            return self.contact_lost_s is None
         n = idx.size
         late = idx[n // 2 :]
         if np.any((self.force_N[late] <= 0.0) & (self.reference.force_N[late] > 0.0)):
@@ -113,7 +109,7 @@ class Run:
         e = self.error_N
         second = math.sqrt(float(np.mean(e[idx[n // 4 : n // 2]] ** 2)))
         last = math.sqrt(float(np.mean(e[idx[3 * n // 4 :]] ** 2)))
-        return last <= max(_GROWTH * second, GROWTH_FLOOR_N)
+        return last <= _GROWTH * max(second, 1e-6)
 
     def _mask(self, mask: np.ndarray | None) -> np.ndarray:
         m = self.reference.window if mask is None else np.asarray(mask, dtype=bool)

@@ -64,11 +64,14 @@ class BatchAllocation(ChainQuantities):
     def _needed(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # What the demand needs, or what the lines carry where more (a line the clutch lag cannot drop fast
         # enough holds more than the demand needs): the peaks are never below the allocation's own.
+        # The motor carries the sum over the lines at one tick: the larger of the two sums, never a sum of each
+        # line's larger value (after a torque reversal the old line is still high while the new one is low).
         chain = self.chain
         force = np.maximum(self.needed_force_N, self.force_N)
         pressure = chain.pressure_Pa(force)
         torque = chain.clutch_torque_Nm(force)
-        return pressure, torque, torque.sum(axis=1)
+        motor = np.maximum(chain.clutch_torque_Nm(self.needed_force_N).sum(axis=1), self.motor_torque_Nm)
+        return pressure, torque, motor
 
     def peaks(self) -> tuple[LimitPeak, ...]:
         """Worst line pressure and clutch torque (per cylinder) and motor torque, with time.
