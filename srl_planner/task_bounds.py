@@ -8,7 +8,7 @@ shoulder axis of the design the task is planned with.
 from __future__ import annotations
 
 from .core.errors import TaskError
-from .tasks import Task
+from .tasks import WALL_DISTANCE_RANGE_M, Task
 
 __all__ = [
     "DEFAULT_KNOTS_PER_SECOND",
@@ -16,6 +16,7 @@ __all__ = [
     "task_intervals",
     "check_task_size",
     "check_task_for_design",
+    "min_wall_distance_m",
 ]
 
 DEFAULT_KNOTS_PER_SECOND = 100.0  # [1/s] the planner's default grid density
@@ -57,6 +58,11 @@ def check_task_size(
     return n
 
 
+def min_wall_distance_m(params) -> float:
+    """The nearest wall [m] ahead of the pelvis a design takes (open bound): 1 mm beyond its shoulder axis."""
+    return max(WALL_DISTANCE_RANGE_M[0], float(params.mount.forward_m) + 1e-3)
+
+
 def check_task_for_design(task: Task, params) -> None:
     """Checks of the task that depend on the design ``params`` (:class:`~srl_planner.core.params.SrlParams`).
 
@@ -67,7 +73,7 @@ def check_task_for_design(task: Task, params) -> None:
         TaskError: naming the file, ``wearer.wall_distance_m`` and the range for this design.
     """
     forward = float(params.mount.forward_m)
-    lo = max(0.05, forward + 1e-3)
+    lo = min_wall_distance_m(params)
     wall = task.wearer.wall_distance_m
     if wall <= lo:
         raise TaskError(

@@ -183,6 +183,10 @@ EXPECT_KEYS = ("feasible", "limits")
 MPC_KEYS = ("horizon_s", "knots", "rate_Hz")
 
 
+WALL_DISTANCE_RANGE_M = (0.05, 3.0)  # [m] wearer.wall_distance_m, lower bound open (and beyond the shoulder axis)
+HEIGHT_RANGE_M = (0.0, 2.5)  # [m] contact.height_m and a stroke's to_height_m above the ground, lower bound open
+
+
 def _mpc_options(raw: Any, file: str | None) -> MpcOptions:
     r = TableReader({} if raw is None else raw, file, "mpc", MPC_KEYS)
     defaults = MpcOptions()
@@ -230,7 +234,7 @@ def _phases(raw: Any, file: str | None) -> tuple[PhaseSpec, ...]:
             r.forbid("force_N", f"in a {kind.value} phase (it starts or ends at zero force)")
             new_force = 0.0
         if kind is PhaseKind.STROKE:
-            to_height = r.number("to_height_m", 0.0, 2.5, lo_open=True)
+            to_height = r.number("to_height_m", *HEIGHT_RANGE_M, lo_open=True)
         else:
             r.forbid("to_height_m", f"in a {kind.value} phase (only stroke moves along the wall)")
         r.finish()
@@ -280,7 +284,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     else:
         top.forbid("mpc", 'unless controller = "mpc"')
     w = TableReader(top.get("wearer", True), file, "wearer", WEARER_KEYS)
-    wall = w.number("wall_distance_m", 0.05, 3.0, lo_open=True)
+    wall = w.number("wall_distance_m", *WALL_DISTANCE_RANGE_M, lo_open=True)
     motion = w.string("motion", choices=("still", "sway", "random"))
     random_rms, random_seed = (0.0, 0.0), 0
     if motion == "sway":
@@ -304,7 +308,7 @@ def parse_task(data: dict, file: str | None = None) -> Task:
     w.finish()
     c = TableReader(top.get("contact", True), file, "contact", CONTACT_KEYS)
     contact = ContactSpec(
-        height_m=c.number("height_m", 0.0, 2.5, lo_open=True),
+        height_m=c.number("height_m", *HEIGHT_RANGE_M, lo_open=True),
         friction=c.number("friction", 0.0, 2.0),
         panel_mass_kg=c.number("panel_mass_kg", 0.0, 50.0, default=0.0),
     )

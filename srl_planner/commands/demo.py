@@ -75,13 +75,14 @@ def run(args: argparse.Namespace) -> int:
     from ..core.errors import InputError
     from ..core.params import SrlParams
     from ..core.phases import MAX_FORCE_N
+    from ..task_bounds import min_wall_distance_m
+    from ..tasks import HEIGHT_RANGE_M, WALL_DISTANCE_RANGE_M
 
-    # the task files' ranges (srl_planner.tasks), the wall beyond the shoulder axis as there (task_bounds)
-    wall_lo = max(0.05, float(SrlParams.default().mount.forward_m) + 1e-3)
+    # the task files' ranges, the wall beyond the shoulder axis as there
     for name, hi, unit, lo in (
         ("force_N", MAX_FORCE_N, "N", 0.0),
-        ("height_m", 2.5, "m", 0.0),
-        ("wall_distance_m", 3.0, "m", wall_lo),
+        ("height_m", HEIGHT_RANGE_M[1], "m", HEIGHT_RANGE_M[0]),
+        ("wall_distance_m", WALL_DISTANCE_RANGE_M[1], "m", min_wall_distance_m(SrlParams.default())),
     ):
         value = getattr(args, name)
         if not (math.isfinite(value) and lo < value <= hi):

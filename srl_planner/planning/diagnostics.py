@@ -161,11 +161,9 @@ def relaxation_violations(
         )
         return False
 
-    for j, name in enumerate(JOINT_NAMES):
+    for j, name in enumerate(JOINT_NAMES):  # the torque and velocity rows are the violations' own figures
         if slack[j] > SLACK_RELATIVE_TOLERANCE * torque_bound[j] and breaks(torque_limits[j], name, slack[j], "N·m"):
-            k = int(np.argmax(np.abs(traj.tau[:, j])))
-            value = float(abs(traj.tau[k, j]))
-            out.append(Violation(torque_limits[j], name, value, float(torque_bound[j]), float(traj.t[k]), "N·m"))
+            out.append(table[(torque_limits[j], name)].violation())
     for j, name in enumerate(JOINT_NAMES):
         if slack[2 + j] > SLACK_RELATIVE_TOLERANCE and breaks(Limit.JOINT_RANGE, name, slack[2 + j], "rad"):
             above = traj.q[:, j] - arm.upper[j]
@@ -175,11 +173,10 @@ def relaxation_violations(
             else:
                 k, bound = int(np.argmax(below)), arm.lower[j]
             out.append(Violation(Limit.JOINT_RANGE, name, float(traj.q[k, j]), float(bound), float(traj.t[k]), "rad"))
-    v_peak, v_time = traj.velocity_peaks()
     for j, name in enumerate(JOINT_NAMES):
         vmax = float(arm.velocity_limit[j])
         if slack[4 + j] > SLACK_RELATIVE_TOLERANCE * vmax and breaks(Limit.JOINT_VELOCITY, name, slack[4 + j], "rad/s"):
-            out.append(Violation(Limit.JOINT_VELOCITY, name, float(v_peak[j]), vmax, float(v_time[j]), "rad/s"))
+            out.append(table[(Limit.JOINT_VELOCITY, name)].violation())
     rows, r, outside = outside_annulus(arm, knots)
     if slack[SLACKS.slice("reach")][0] > REACH_SLACK_TOLERANCE_M and rows.size and np.max(outside) > 0.0:
         # The wall point relative to the (swaying) mount, against the workspace annulus.

@@ -41,6 +41,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..core.checked_file import sha256_file
 from ..core.errors import OutputError
 
 __all__ = [
@@ -48,6 +49,8 @@ __all__ = [
     "Staging",
     "write_file_atomic",
     "produce_file_atomic",
+    "private_folder",
+    "move_into_place",
     "LOCK_NAME",
     "MANIFEST_NAME",
     "KNOWN_OUTPUTS",
@@ -120,34 +123,51 @@ def produce_file_atomic(path: str | Path, producer: Callable[[Path], object]) ->
     folder = path.parent if str(path.parent) else Path(".")
     if path.is_dir() and not path.is_symlink():
         raise OutputError(f"{path}: is a folder; give a file name")
+    with private_folder(folder, f".{path.name}.", for_path=path) as private:
+        tmp = private / path.name  # the file's own name: writers such as matplotlib pick the format from it
+        try:
+            producer(tmp)
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot write ({_strerror(exc)})") from None
+        return move_into_place(tmp, path)
+
+
+@contextlib.contextmanager
+def private_folder(folder: Path, prefix: str, *, for_path: Path | None = None) -> Iterator[Path]:
+    """A fresh private folder inside ``folder``, removed with what it still holds however the block ends.
+
+    Raises:
+        OutputError: ``folder`` cannot be written (naming ``for_path``, the file meant to be written, if given).
+    """
     try:
-        private = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder))
+        private = Path(tempfile.mkdtemp(prefix=prefix, suffix=".tmp", dir=folder))
     except OSError as exc:
-        raise OutputError(f"{path}: cannot write into {folder} ({_strerror(exc)})") from None
-    tmp = private / path.name  # the file's own name: writers such as matplotlib pick the format from it
+        what = f"{for_path}: cannot write into {folder}" if for_path else f"{folder}: cannot write into this folder"
+        raise OutputError(f"{what} ({_strerror(exc)})") from None
     try:
-        producer(tmp)
+        yield private
+    finally:
+        shutil.rmtree(private, ignore_errors=True)
+
+
+def move_into_place(tmp: Path, path: Path) -> Path:
+    """Move the finished file ``tmp`` to ``path`` whole (``os.replace``: a symlink there is replaced, never followed).
+
+    Raises:
+        OutputError: naming ``path`` and the reason.
+    """
+    try:
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write ({_strerror(exc)})") from None
-    finally:
-        shutil.rmtree(private, ignore_errors=True)
     return path
 
 
 def _digest(path: Path) -> str | None:
     """SHA-256 of the regular file ``path`` (``None``: not a regular file, or unreadable)."""
-    import hashlib
-
     try:
-        if not stat.S_ISREG(os.lstat(path).st_mode):
-            return None
-        h = hashlib.sha256()
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-        return h.hexdigest()
+        return sha256_file(path) if stat.S_ISREG(os.lstat(path).st_mode) else None
     except OSError:
         return None
 

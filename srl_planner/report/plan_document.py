@@ -23,7 +23,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ..core.errors import OutputError
 from .outputs import OutputDir, package_version
 from .trajectory_csv import trajectory_csv
 
@@ -118,9 +117,7 @@ def write_plan_outputs(
     with out.writing() as staging:
         for role, name, _ in drawings:
             staging.path(role, name)  # recorded (and checked) before any is drawn
-        for path in draw_side_by_side(drawings, staging.folder).values():
-            if not path.is_file():
-                raise OutputError(f"{path.name}: the writer produced no file")
+        draw_side_by_side(drawings, staging.folder)
         document = plan_document(result, knots_per_second=knots_per_second, intervals=intervals)
         staging.write("json", "plan.json", json.dumps(document, indent=2) + "\n")
         if result.trajectory is not None:

@@ -70,7 +70,13 @@ def draw_side_by_side(drawings: list[Drawing], folder: str | Path) -> dict[str, 
     """Draw every file of ``drawings`` into ``folder``, two groups side by side; the paths by role, in order.
 
     A drawing that raises raises here (the other group's files may be written already).
+
+    Raises:
+        OutputError: a drawing wrote no file.
     """
+    from ..core.errors import OutputError
+    from ..core.forked import fork_map
+
     folder = Path(folder)
     groups: list[list[Drawing]] = [[], []]
     load = [0.0, 0.0]
@@ -84,11 +90,12 @@ def draw_side_by_side(drawings: list[Drawing], folder: str | Path) -> dict[str, 
             produce(folder / name)
         return {role: folder / name for role, name, _ in group}
 
-    from ..core.forked import fork_map
-
     drawn: dict[str, Path] = {}
     for part in fork_map(draw, [g for g in groups if g]):
         drawn.update(part)
+    for path in drawn.values():
+        if not path.is_file():
+            raise OutputError(f"{path.name}: the writer produced no file")
     return {role: drawn[role] for role, _, _ in drawings}
 
 
@@ -102,33 +109,12 @@ def draw_in_place(drawings: list[Drawing], folder: str | Path) -> dict[str, Path
     Raises:
         OutputError: the folder cannot be written.
     """
-    import os
-    import shutil
-    import tempfile
-
-    from ..core.errors import OutputError
+    from .outputs import move_into_place, private_folder
 
     folder = Path(folder)
-    try:
-        private = Path(tempfile.mkdtemp(prefix=".srl-plots-", suffix=".tmp", dir=folder))
-    except OSError as exc:
-        raise OutputError(f"{folder}: cannot write into this folder ({exc.strerror})") from None
-    try:
+    with private_folder(folder, ".srl-plots-") as private:
         drawn = draw_side_by_side(drawings, private)
-        placed: dict[str, Path] = {}
-        for role, path in drawn.items():
-            if not path.is_file():
-                raise OutputError(f"{path.name}: the writer produced no file")
-            target = folder / path.name
-            try:
-                os.chmod(path, 0o644)
-                os.replace(path, target)
-            except OSError as exc:
-                raise OutputError(f"{target}: cannot write ({exc.strerror})") from None
-            placed[role] = target
-        return placed
-    finally:
-        shutil.rmtree(private, ignore_errors=True)
+        return {role: move_into_place(path, folder / path.name) for role, path in drawn.items()}
 
 
 def write_report(result: PlanResult, out_dir: str | Path, *, scene: bool = True) -> dict[str, Path]:
